@@ -1,0 +1,1 @@
+"""The asyncio runtime: dialog manager, delivery tasks, idle-time learning and the command line."""

@@ -1,0 +1,70 @@
+"""The `krr-assistant` command line: the composition root that wires the packages together.
+
+Each sub-command lives in its own module under `assistant/commands/` with two functions,
+`add_parser(subparsers)` and `run(args) -> int`. The list below is explicit on purpose (no
+registry filled at import time): a newcomer reads it and knows every command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+from types import ModuleType
+
+from bus.errors import KrrError
+
+#: Sub-command modules in the order `--help` lists them.
+COMMAND_MODULES: tuple[str, ...] = (
+    "assistant.commands.bench",
+)
+
+EPILOG = """\
+examples:
+  krr-assistant demo                 learn on the default office and show a navigation demo
+  krr-assistant learn --seed 3       idle-time R-Max learning, updating the knowledge base
+  krr-assistant bench navigation     the paper's Figure 5 (learning curves with extraction)
+  krr-assistant <command> --help     everything a command takes
+"""
+
+
+def _load(name: str) -> ModuleType:
+    return importlib.import_module(name)
+
+
+def build_parser(modules: Sequence[ModuleType]) -> argparse.ArgumentParser:
+    """The top-level parser with one sub-parser per command module."""
+    parser = argparse.ArgumentParser(
+        prog="krr-assistant",
+        description=(
+            "A delivery robot that talks with people, reasons with P-log knowledge and learns "
+            "how hard navigation is with R-Max (after KRR-RL, SIGDIAL 2020)."
+        ),
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in modules:
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; exit code 0 on success, 2 on bad usage or bad input (one line, no trace)."""
+    modules = [_load(name) for name in COMMAND_MODULES]
+    parser = build_parser(modules)
+    args = parser.parse_args(argv)
+    try:
+        code = int(args.func(args))
+    except KrrError as exc:
+        print(f"krr-assistant {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"krr-assistant {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

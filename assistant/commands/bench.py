@@ -1,0 +1,66 @@
+"""`krr-assistant bench NAME`: run one of the paper's experiments and write its tables and plots."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from assistant.experiments.common import BenchContext, write_outputs
+from assistant.settings import CommonSettings, add_common_options
+from bus.errors import BadInputError
+
+#: Experiment name -> module (each defines NAME, SUMMARY, DEFAULT_TRIALS and run(ctx)).
+EXPERIMENTS: dict[str, str] = {}
+
+
+def add_parser(sub: Any) -> None:
+    """Register `bench` on the top-level sub-parsers."""
+    listing = "\n".join(f"  {name}" for name in EXPERIMENTS) or "  (none yet)"
+    p = sub.add_parser(
+        "bench",
+        help="run one of the paper's experiments (tables as JSON + Markdown, plots as PNG)",
+        description="Run one of the paper's experiments. Writes DIR/NAME.json, DIR/NAME.md and "
+        "DIR/NAME*.png, and prints the Markdown table with the paper's numbers beside ours.",
+        epilog="experiments:\n" + listing,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("experiment", metavar="NAME", help="experiment name (see below)")
+    p.add_argument("--trials", type=int, default=None, help="trials (default: per experiment)")
+    p.add_argument(
+        "--out", metavar="DIR", default="out/bench", help="output folder (default: out/bench)"
+    )
+    add_common_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the named experiment and write its outputs."""
+    if args.experiment not in EXPERIMENTS:
+        known = ", ".join(EXPERIMENTS) or "none"
+        raise BadInputError(f"unknown experiment {args.experiment!r} (known: {known})")
+    module = importlib.import_module(EXPERIMENTS[args.experiment])
+    trials = int(args.trials if args.trials is not None else module.DEFAULT_TRIALS)
+    if trials < 1:
+        raise BadInputError(f"--trials must be at least 1, not {trials}")
+    settings = CommonSettings.from_args(args)
+    ctx = BenchContext(
+        settings=settings, trials=trials, out_dir=Path(args.out),
+        progress=(not settings.json) and sys.stderr.isatty(),
+    )
+    start = time.perf_counter()
+    result = module.run(ctx)
+    wall = time.perf_counter() - start
+    json_path, md_path, text = write_outputs(args.experiment, ctx, result, wall)
+    if settings.json:
+        print(json.dumps({"experiment": args.experiment, "json": str(json_path),
+                          "markdown": str(md_path), "wall_s": round(wall, 3),
+                          "rows": result.rows}, default=float))
+    else:
+        print(text)
+        print(f"wrote {json_path}, {md_path}" + "".join(f", {p}" for p in result.plots))
+    return 0

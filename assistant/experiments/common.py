@@ -1,0 +1,126 @@
+"""The shape every benchmark shares: its context in, its result out, and how results are written.
+
+Outputs follow DESIGN.md: `DIR/NAME.json` (one object with experiment, seed, trials, wall_s, rows,
+paper), `DIR/NAME.md` (the Markdown table, ours beside the paper's) and plots `DIR/NAME*.png`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from assistant.settings import CommonSettings
+
+Row = Mapping[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
+class BenchContext:
+    """Everything an experiment needs from the command line."""
+
+    settings: CommonSettings
+    trials: int
+    out_dir: Path
+    progress: bool
+    """Show tqdm progress bars (off with --json or when stderr is not a terminal in CI)."""
+
+
+@dataclass(slots=True)
+class BenchResult:
+    """What an experiment found; `notes` are Markdown paragraphs printed under the table."""
+
+    rows: list[dict[str, Any]]
+    paper: list[dict[str, Any]] = field(default_factory=list)
+    columns: Sequence[str] | None = None
+    """Columns of the Markdown table, in order (default: the keys of the first row)."""
+    notes: list[str] = field(default_factory=list)
+    plots: list[Path] = field(default_factory=list)
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Further JSON fields (e.g. curves) written beside rows."""
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "–"
+        if value != 0 and abs(value) < 0.001:
+            return f"{value:.2e}"
+        return f"{value:.3f}"
+    return str(value)
+
+
+def markdown_table(rows: Iterable[Row], columns: Sequence[str] | None = None) -> str:
+    """A GitHub Markdown table of flat rows."""
+    rows = list(rows)
+    if not rows:
+        return "_(no rows)_"
+    cols = list(columns) if columns else list(rows[0].keys())
+    out = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    out += ["| " + " | ".join(_fmt(r.get(c, "")) for c in cols) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write a file so a crash leaves the old or the new version (write, fsync, rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_outputs(
+    name: str, ctx: BenchContext, result: BenchResult, wall_s: float
+) -> tuple[Path, Path, str]:
+    """Write NAME.json and NAME.md into the output folder; return their paths and the Markdown."""
+    doc: dict[str, Any] = {
+        "experiment": name,
+        "seed": ctx.settings.seed,
+        "trials": ctx.trials,
+        "wall_s": round(wall_s, 3),
+        "rows": result.rows,
+        "paper": result.paper,
+    }
+    doc.update(result.extra)
+    header = f"seed {ctx.settings.seed}, {ctx.trials} trials, wall time {wall_s:.1f} s"
+    table = markdown_table(result.rows, result.columns)
+    md = [f"## bench {name}", "", header, "", "### ours", "", table]
+    if result.paper:
+        md += ["", "### paper", "", markdown_table(result.paper)]
+    for note in result.notes:
+        md += ["", note]
+    for plot in result.plots:
+        md += ["", f"![{plot.stem}]({plot.name})"]
+    text = "\n".join(md) + "\n"
+    json_path = ctx.out_dir / f"{name}.json"
+    md_path = ctx.out_dir / f"{name}.md"
+    atomic_write_text(json_path, json.dumps(doc, indent=2, default=float) + "\n")
+    atomic_write_text(md_path, text)
+    return json_path, md_path, text
+
+
+ProgressFn = Callable[[Iterable[Any], str, int | None], Iterable[Any]]
+
+
+def progress(ctx: BenchContext, iterable: Iterable[Any], desc: str, total: int | None = None
+             ) -> Iterable[Any]:
+    """Wrap an iterable in a tqdm bar on stderr when the context wants progress."""
+    if not ctx.progress:
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, desc=desc, total=total, leave=False, dynamic_ncols=True)

@@ -1,0 +1,1 @@
+"""The shared vocabulary: message types, key expressions, codec and transports."""

@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The whole default test run: layering contract, lint, then pytest. pytest's exit 5 ("no tests
+# collected") is a failure here, never a silent pass.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+export PYTHONHASHSEED=0 PYTHONDONTWRITEBYTECODE=1 MPLBACKEND=Agg
+out=$(.venv/bin/lint-imports --no-cache 2>&1) || { echo "$out" >&2; exit 1; }
+echo "import contracts kept: $(echo "$out" | grep -c KEPT)"
+.venv/bin/ruff check --quiet . || exit 1
+.venv/bin/python -m pytest -q -m "not slow" -p no:cacheprovider "$@"
+rc=$?
+if [ "$rc" = 5 ]; then echo "test.sh: pytest collected no tests: failing" >&2; exit 1; fi
+exit "$rc"

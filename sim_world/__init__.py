@@ -1,0 +1,1 @@
+"""The office: map files, the fast grid simulator and the pybullet world."""

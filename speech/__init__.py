@@ -1,0 +1,1 @@
+"""Speech: audio in and out, voice activity detection, recognisers, synthesis, text front end."""
