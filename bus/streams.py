@@ -1,0 +1,150 @@
+"""Bounded drop-oldest streams on the asyncio loop, and the Subscription/LivelinessWatch on them.
+
+Both transports feed these from the event loop's thread only (zenoh's callbacks hop over with
+``loop.call_soon_threadsafe``), so nothing here needs a lock.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections import deque
+from collections.abc import Callable
+from typing import Generic, Self, TypeVar
+
+from bus import codec
+from bus.errors import PayloadError
+from bus.protocols import BadPayload, LivelinessEvent, Received
+
+T = TypeVar("T")
+
+MAX_BAD_PAYLOAD = 4096
+"""Bytes of a bad payload kept in `BadPayload.payload`."""
+
+
+class BoundedStream(Generic[T]):
+    """A queue of at most ``maxsize`` items that drops the oldest when full; ends on `finish`."""
+
+    def __init__(self, maxsize: int) -> None:
+        if maxsize < 1:
+            raise ValueError(f"maxsize must be at least 1, not {maxsize}")
+        self._items: deque[T] = deque(maxlen=maxsize)
+        self._ready = asyncio.Event()
+        self._finished = False
+        self.dropped = 0
+        """Items dropped because the consumer was behind."""
+
+    @property
+    def finished(self) -> bool:
+        """True once `finish` was called (queued items may remain)."""
+        return self._finished
+
+    def push(self, item: T) -> None:
+        """Append an item, dropping the oldest when full (event-loop thread only)."""
+        if self._finished:
+            return
+        if len(self._items) == self._items.maxlen:
+            self.dropped += 1
+        self._items.append(item)
+        self._ready.set()
+
+    def finish(self) -> None:
+        """No more items will come; consumers drain what is queued, then stop."""
+        self._finished = True
+        self._ready.set()
+
+    async def get(self) -> T:
+        """The next item; raises EOFError once finished and drained."""
+        while not self._items:
+            if self._finished:
+                raise EOFError("stream closed")
+            self._ready.clear()
+            await self._ready.wait()
+        return self._items.popleft()
+
+
+class _StreamBase(Generic[T]):
+    def __init__(self, key_expr: str, maxsize: int, on_close: Callable[[], None]) -> None:
+        self.key_expr = key_expr
+        self._stream: BoundedStream[T] = BoundedStream(maxsize)
+        self._on_close: Callable[[], None] | None = on_close
+
+    @property
+    def dropped(self) -> int:
+        """Items lost to the bounded queue so far."""
+        return self._stream.dropped
+
+    def _finish(self) -> None:
+        """End iteration without calling back the transport (the transport is closing)."""
+        self._on_close = None
+        self._stream.finish()
+
+    async def close(self) -> None:
+        """Stop receiving (idempotent)."""
+        callback, self._on_close = self._on_close, None
+        self._stream.finish()
+        if callback is not None:
+            callback()
+
+    def __aiter__(self) -> Self:
+        return self
+
+    async def __aenter__(self) -> Self:
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+
+class QueueSubscription(_StreamBase[tuple[str, bytes]]):
+    """A `bus.protocols.Subscription` over raw payloads, decoded as the consumer takes them."""
+
+    def __init__(
+        self,
+        key_expr: str,
+        *,
+        expected: type | None,
+        maxsize: int,
+        on_close: Callable[[], None],
+    ) -> None:
+        super().__init__(key_expr, maxsize, on_close)
+        self.expected = expected
+
+    def deliver(self, key: str, payload: bytes) -> None:
+        """Queue one raw payload (event-loop thread only)."""
+        self._stream.push((key, payload))
+
+    def _decode(self, key: str, payload: bytes) -> Received:
+        try:
+            return key, codec.decode(payload, self.expected)
+        except PayloadError as exc:
+            return key, BadPayload(key=key, error=str(exc), payload=payload[:MAX_BAD_PAYLOAD])
+
+    async def __anext__(self) -> Received:
+        try:
+            key, payload = await self._stream.get()
+        except EOFError:
+            raise StopAsyncIteration from None
+        return self._decode(key, payload)
+
+    async def recv(self, timeout: float | None = None) -> Received:
+        """The next item within ``timeout`` seconds (TimeoutError); EOFError once closed."""
+        key, payload = await asyncio.wait_for(self._stream.get(), timeout)
+        return self._decode(key, payload)
+
+
+class QueueLivelinessWatch(_StreamBase[LivelinessEvent]):
+    """A `bus.protocols.LivelinessWatch` over a bounded stream."""
+
+    def deliver(self, event: LivelinessEvent) -> None:
+        """Queue one event (event-loop thread only)."""
+        self._stream.push(event)
+
+    async def __anext__(self) -> LivelinessEvent:
+        try:
+            return await self._stream.get()
+        except EOFError:
+            raise StopAsyncIteration from None
+
+    async def recv(self, timeout: float | None = None) -> LivelinessEvent:
+        """The next event within ``timeout`` seconds (TimeoutError); EOFError once closed."""
+        return await asyncio.wait_for(self._stream.get(), timeout)
