@@ -1,0 +1,278 @@
+"""The knowledge base: human knowledge (P-log files), learned pr-atoms, and the queries on them.
+
+Every probability here comes from plingo through `reasoning.plingo_adapter`. Each query program
+holds only what the question needs (plingo enumerates every possible world): the request prior
+uses the sorts and the request attributes, a factor distribution one factor, the navigation
+model the factors, the (area, move) device and the learned pr-atoms.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from bus.errors import BadInputError, KnowledgeError
+from reasoning import plingo_adapter
+from reasoning.requests import Request, all_requests
+from reasoning.store import OUTCOMES, KnowledgeStore, LearnedKnowledge
+from sim_world.office_map import OPEN, OfficeMap
+from speech.protocols import Vocabulary
+
+#: The bundled human-knowledge programs, in the order they are combined.
+PROGRAMS: tuple[str, ...] = ("sorts.lp", "request.lp", "factors.lp", "navigation.lp")
+FactorEvidence = Mapping[str, Sequence[str]]
+
+
+def program_text(name: str) -> str:
+    """The text of a bundled program in reasoning/programs."""
+    return (resources.files("reasoning") / "programs" / name).read_text(encoding="utf-8")
+
+
+@dataclass(frozen=True, slots=True)
+class OutcomeModel:
+    """Procedure 2's reasoned outcome distributions for one state of knowledge about factors.
+
+    ``probs[a, m, o]`` is P(outcome o | a move m from a cell in area `areas[a]`, evidence),
+    with moves in `moves` order and outcomes in `store.OUTCOMES` order; rows sum to 1.
+    """
+
+    areas: tuple[str, ...]
+    moves: tuple[str, ...]
+    probs: np.ndarray
+    evidence: tuple[tuple[str, tuple[str, ...]], ...]
+    factor_probs: Mapping[str, Mapping[str, float]]
+    """P(factor value | evidence) for each factor, as reasoned by plingo."""
+    plingo_calls: int
+    worlds: int
+
+
+def _facts_program(office: OfficeMap) -> str:
+    """The map as P-log facts: areas, factors and which areas they affect (no cells: too big)."""
+    lines = [f"area({a})." for a in office.area_names]
+    lines += [f"map_room({r})." for r in office.rooms]
+    for f in office.factors:
+        lines.append(f"factor({f.name}).")
+        lines += [f"factor_value({f.name},{v})." for v in f.values]
+        lines += [f"affects({f.name},{a})." for a in f.affects]
+    if "elevator" in office.area_names:
+        lines.append("elevator(elevator).")
+    return "\n".join(lines) + "\n"
+
+
+def _section(text: str, drop: Sequence[str]) -> str:
+    """The text without the lines that mention any of `drop` (used to cut random attributes)."""
+    out = [ln for ln in text.splitlines() if not any(d in ln for d in drop)]
+    return "\n".join(out) + "\n"
+
+
+class KnowledgeBase:
+    """Human knowledge plus learned knowledge about one office, answering queries with plingo."""
+
+    def __init__(self, office: OfficeMap, user: Sequence[tuple[str, str]],
+                 store: KnowledgeStore | None) -> None:
+        self.office = office
+        self._user = tuple(user)
+        self._store = store
+        self._lock = threading.Lock()
+        self._map_facts = _facts_program(office)
+        rigid = program_text("sorts.lp") + "".join(text for _, text in self._user)
+        self._rigid = rigid + self._map_facts
+        self.vocabulary = self._read_vocabulary()
+        self._learned, self._learned_lp = (store.load() if store is not None
+                                           else (LearnedKnowledge(office.name), ""))
+        self.version = self._learned.version
+
+    @classmethod
+    def load(cls, office: OfficeMap, kb_paths: Sequence[Path] = (),
+             state_dir: Path | None = None) -> KnowledgeBase:
+        """The default knowledge base plus `kb_paths`, with learned knowledge from `state_dir`.
+
+        Raises:
+            KnowledgeError: a file is unreadable, does not parse, or contradicts the map.
+        """
+        user: list[tuple[str, str]] = []
+        for path in kb_paths:
+            try:
+                text = Path(path).read_text(encoding="utf-8")
+            except (OSError, UnicodeDecodeError) as exc:
+                reason = getattr(exc, "strerror", None) or str(exc)
+                raise KnowledgeError(f"{path}: cannot read knowledge file ({reason})") from None
+            plingo_adapter.check_syntax(text, origin=str(path))
+            user.append((str(path), text))
+        store = KnowledgeStore(state_dir, office.name) if state_dir is not None else None
+        return cls(office, user, store)
+
+    # -- vocabulary and requests ---------------------------------------------------------
+
+    def _read_vocabulary(self) -> Vocabulary:
+        origin = "knowledge base (" + ", ".join(["sorts.lp", *(p for p, _ in self._user)]) + ")"
+        sigs = [("item", 1), ("room", 1), ("person", 1), ("office", 2)]
+        found = plingo_adapter.facts(self._rigid, sigs, origin=origin)
+        items = tuple(a[0] for a in found[("item", 1)])
+        rooms = tuple(a[0] for a in found[("room", 1)])
+        persons = tuple(a[0] for a in found[("person", 1)])
+        for name, values in (("item", items), ("room", rooms), ("person", persons)):
+            if not values:
+                raise KnowledgeError(f"{origin}: no {name}/1 facts")
+        for room in rooms:
+            if room not in self.office.rooms:
+                raise KnowledgeError(f"{origin}: room {room} has no region on map "
+                                     f"{self.office.name} (rooms: {', '.join(self.office.rooms)})")
+        offices: dict[str, str] = {}
+        for person, room in found[("office", 2)]:
+            if person not in persons or room not in rooms:
+                raise KnowledgeError(f"{origin}: office({person},{room}) names an unknown "
+                                     "person or room")
+            if person in offices:
+                raise KnowledgeError(f"{origin}: {person} has two offices "
+                                     f"({offices[person]}, {room})")
+            offices[person] = room
+        self.offices: Mapping[str, str] = offices
+        return Vocabulary(items=items, rooms=rooms, persons=persons)
+
+    def requests(self) -> list[Request]:
+        """Every request, item-major then room then person (fixed order)."""
+        v = self.vocabulary
+        return all_requests(v.items, v.rooms, v.persons)
+
+    def request_program(self) -> str:
+        """The P-log program of the request prior (sorts + request attributes + user files)."""
+        return self._rigid + program_text("request.lp")
+
+    def request_prior(self) -> np.ndarray:
+        """P over `requests()`, from plingo: the joint prior (marginals may look uniform)."""
+        reqs = self.requests()
+        answer = plingo_adapter.query(self.request_program(), [r.atom() for r in reqs],
+                                      origin="request prior")
+        prior = np.array([answer.probabilities[plingo_adapter.canonical(r.atom())]
+                          for r in reqs])
+        return prior / prior.sum()  # remove plingo's 1e-5 weight rounding
+
+    # -- exogenous factors ---------------------------------------------------------------
+
+    def _check_evidence(self, factors: FactorEvidence | None) -> dict[str, tuple[str, ...]]:
+        known = {f.name: f for f in self.office.factors}
+        out: dict[str, tuple[str, ...]] = {}
+        for name, values in (factors or {}).items():
+            if name not in known:
+                raise BadInputError(f"unknown factor {name!r} (map {self.office.name} has: "
+                                    f"{', '.join(known) or 'none'})")
+            vals = (values,) if isinstance(values, str) else tuple(values)
+            bad = [v for v in vals if v not in known[name].values]
+            if bad or not vals:
+                raise BadInputError(f"factor {name}: {bad[0] if bad else 'no value'!r} is not "
+                                    f"one of {', '.join(known[name].values)}")
+            out[name] = tuple(dict.fromkeys(vals))
+        return out
+
+    def _evidence_text(self, evidence: Mapping[str, tuple[str, ...]]) -> str:
+        known = {f.name: f for f in self.office.factors}
+        lines = []
+        for name, vals in evidence.items():
+            lines += [f"&obs {{ curr_factor({name},{v}) }} = false."
+                      for v in known[name].values if v not in vals]
+        return "\n".join(lines) + "\n"
+
+    def factor_program(self, factors: Sequence[str], evidence: Mapping[str, tuple[str, ...]]
+                       ) -> str:
+        """Sorts, map facts restricted to `factors`, their random attributes and evidence."""
+        others = [f"factor({f.name})." for f in self.office.factors if f.name not in factors]
+        return (_section(self._rigid, others) + program_text("factors.lp")
+                + self._evidence_text({k: v for k, v in evidence.items() if k in factors}))
+
+    def factor_distribution(self, factor: str, evidence: Sequence[str] | None = None
+                            ) -> dict[str, float]:
+        """P(factor = value | the value is one of `evidence`), e.g. evidence ("morning", "noon").
+
+        Raises:
+            BadInputError: unknown factor or value.
+        """
+        values = next((f.values for f in self.office.factors if f.name == factor), None)
+        ev = self._check_evidence({factor: tuple(evidence) if evidence else values or ()})
+        assert values is not None  # _check_evidence rejected unknown factors
+        atoms = [f"curr_factor({factor},{v})" for v in values]
+        answer = plingo_adapter.query(self.factor_program([factor], ev), atoms,
+                                      origin=f"factor {factor}")
+        probs = np.array([answer.probabilities[a] for a in atoms])
+        probs = probs / probs.sum()
+        return {v: float(p) for v, p in zip(values, probs, strict=True)}
+
+    # -- learned knowledge and Procedure 2 -----------------------------------------------
+
+    def learned(self) -> LearnedKnowledge:
+        """The learned counts and rates currently in effect."""
+        with self._lock:
+            return self._learned
+
+    def learned_program(self) -> str:
+        """The generated pr-atoms currently in effect."""
+        with self._lock:
+            return self._learned_lp
+
+    def navigation_program(self, evidence: Mapping[str, tuple[str, ...]]) -> str:
+        """One program answering every (area, move) outcome distribution under the evidence.
+
+        Factors that affect no area are left out (they cannot change any answer).
+        """
+        relevant = [f.name for f in self.office.factors if f.affects]
+        return (self.factor_program(relevant, evidence) + program_text("navigation.lp")
+                + self.learned_program())
+
+    def outcome_model(self, factors: FactorEvidence | None = None) -> OutcomeModel:
+        """Procedure 2, reasoning step: P(outcome | area, move, evidence on factors).
+
+        One plingo call: the learned pr-atoms condition the outcome on (area, move, values of
+        the factors affecting the area); the factors are random attributes restricted by the
+        evidence, so plingo returns the reasoned mixture (e.g. morning-or-noon). Contexts never
+        learned get P-log's default (uniform over outcomes).
+        """
+        evidence = self._check_evidence(factors)
+        areas = tuple(self.office.area_names)
+        moves = ("up", "down", "left", "right")
+        atoms = [f"next({a},{m},{o})" for a in areas for m in moves for o in OUTCOMES]
+        relevant = [f for f in self.office.factors if f.affects]
+        atoms_f = [f"curr_factor({f.name},{v})" for f in relevant for v in f.values]
+        answer = plingo_adapter.query(self.navigation_program(evidence), atoms + atoms_f,
+                                      origin="navigation model")
+        p = np.array([answer.probabilities[a] for a in atoms]).reshape(
+            len(areas), len(moves), len(OUTCOMES))
+        p = p / p.sum(axis=2, keepdims=True)
+        factor_probs = {f.name: {v: answer.probabilities[f"curr_factor({f.name},{v})"]
+                                 for v in f.values} for f in relevant}
+        return OutcomeModel(areas, moves, p, tuple(sorted(evidence.items())), factor_probs,
+                            1, answer.worlds)
+
+    def success_rates(self, factors: FactorEvidence | None = None) -> dict[tuple[str, str], float]:
+        """The (reasoned) probability that a move goes as intended, per (area, move)."""
+        model = self.outcome_model(factors)
+        return {(a, m): float(model.probs[i, j, 0]) for i, a in enumerate(model.areas)
+                for j, m in enumerate(model.moves)}
+
+    def navigation_model(self, factors: FactorEvidence | None = None):  # type: ignore[no-untyped-def]
+        """Procedure 2: the task-oriented grid MDP over the robot's cell (see construction)."""
+        from reasoning.construction import build_navigation_mdp
+
+        return build_navigation_mdp(self.office, self.outcome_model(factors))
+
+    def update(self, learned: LearnedKnowledge) -> int:
+        """Merge a learning session's counts (store refresh rule) and write a new version.
+
+        Raises:
+            KnowledgeError: the knowledge base has no state directory.
+        """
+        if self._store is None:
+            raise KnowledgeError("cannot save learned knowledge: no state directory")
+        with self._lock:
+            merged = self._learned.merge(learned)
+            self._store.save(merged)
+            self._learned, self._learned_lp = self._store.load()
+            self.version = self._learned.version
+            return self.version
+
+
+__all__ = ["OPEN", "KnowledgeBase", "OutcomeModel", "program_text"]
