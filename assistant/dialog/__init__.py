@@ -1,0 +1,1 @@
+"""The POMDP dialog manager: model (pomdp), belief update (belief), solver, policy, manager."""

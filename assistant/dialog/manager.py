@@ -1,0 +1,101 @@
+"""The dialog manager of one delivery: opening, questions, belief after each turn, then serve."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from assistant.dialog import actions as act
+from assistant.dialog.actions import DialogAction
+from assistant.dialog.belief import OPENING, BeliefSummary, summary, update
+from assistant.dialog.policy import DialogPolicy
+from speech.protocols import Observation
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Turn:
+    """One completed turn: what the robot did, what it heard, the belief afterwards."""
+
+    action: DialogAction
+    observation: Observation
+    belief: BeliefSummary
+
+
+class DialogManager:
+    """Runs one dialog with a solved policy.
+
+    Usage: ``a = dm.start()``; then, while ``not a.is_serve``: say ``a.text``, recognise the
+    answer under ``a.expectation`` and call ``a = dm.step(observation)``. After 20 (the model's
+    `max_turns`) questions the manager serves the most likely request (``a.truncated``).
+    """
+
+    def __init__(self, policy: DialogPolicy, top_k: int = 3) -> None:
+        """Create a manager.
+
+        Args:
+            policy: The solved dialog policy (recompute it when the knowledge base changes).
+            top_k: How many top requests summaries list.
+        """
+        self.policy = policy
+        self.model = policy.model
+        self.top_k = top_k
+        self.belief: FloatArray = self.model.prior.copy()
+        self.questions = 0
+        self.qa_cost = 0.0
+        self.history: list[Turn] = []
+        self.pending: DialogAction | None = None
+        self.served: DialogAction | None = None
+
+    @property
+    def turn(self) -> int:
+        """Observations processed so far (the opening answer is turn 1)."""
+        return len(self.history)
+
+    @property
+    def done(self) -> bool:
+        """The dialog has served."""
+        return self.served is not None
+
+    def summary(self) -> BeliefSummary:
+        """The current belief summary (the bus's `belief` key)."""
+        return summary(self.belief, self.model, self.turn, self.top_k)
+
+    def start(self) -> DialogAction:
+        """Reset to the prior and return the opening "How can I help you?"."""
+        self.belief = self.model.prior.copy()
+        self.questions = 0
+        self.qa_cost = 0.0
+        self.history = []
+        self.served = None
+        self.pending = act.opening()
+        return self.pending
+
+    def step(self, observation: Observation) -> DialogAction:
+        """Take the answer to the pending action and return the next action.
+
+        Raises:
+            RuntimeError: `start()` was not called, or the dialog has already served.
+        """
+        if self.pending is None:
+            raise RuntimeError("DialogManager.step before start() or after serving")
+        pending = self.pending
+        index = OPENING if pending.index < 0 else pending.index
+        self.belief = update(self.belief, index, observation, self.model)
+        self.history.append(Turn(pending, observation, self.summary()))
+        return self._next()
+
+    def _next(self) -> DialogAction:
+        index, truncated = self.policy.act(self.belief, self.questions)
+        nxt = act.from_index(self.model, index, truncated)
+        if nxt.is_serve:
+            self.served = nxt
+            self.pending = None
+        else:
+            self.questions += 1
+            self.qa_cost += nxt.cost
+            self.pending = nxt
+        return nxt

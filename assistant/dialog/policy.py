@@ -1,0 +1,143 @@
+"""The dialog policy: the point-based solve of a `DialogModel`, plus the 20-turn truncation rule."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from assistant.dialog.pomdp import ActionKind, DialogModel
+from assistant.dialog.solver import AlphaPolicy, SolveResult, solve
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+
+def sample_requests(model: DialogModel, m: int, rng: np.random.Generator) -> IntArray:
+    """Draw `m` true requests from the model's prior."""
+    return rng.choice(model.n, size=m, p=model.prior).astype(np.int64)
+
+
+def opening_observations(obs_prob: FloatArray, model: DialogModel, truth: IntArray,
+                         rng: np.random.Generator) -> IntArray:
+    """Simulate the opening request sentence: one heard observation per slot, [m, 3].
+
+    Each slot is heard independently through its general-question channel `obs_prob[k]` (the
+    general question about slot k is action k): a value of the slot or ``unknown``.
+    """
+    m = truth.size
+    out = np.empty((m, len(model.slots)), dtype=np.int64)
+    for k, slot in enumerate(model.slots):
+        off = model.slot_offset(slot)
+        cols = np.array([*range(off, off + len(model.values[k])), model.unknown])
+        probs = obs_prob[k][truth][:, cols]
+        cum = np.cumsum(probs, axis=1)
+        draw = np.minimum(np.sum(cum <= rng.random((m, 1)) * cum[:, -1:], axis=1),
+                          len(cols) - 1)
+        out[:, k] = cols[draw]
+    return out
+
+
+def opening_likelihood(model: DialogModel, heard: IntArray) -> FloatArray:
+    """The robot's likelihood [m, n] of opening observations `heard` ([m, 3])."""
+    lik = np.ones((heard.shape[0], model.n))
+    for k in range(len(model.slots)):
+        lik *= model.obs_prob[k][:, heard[:, k]].T
+    return lik
+
+
+def opening_beliefs(model: DialogModel, m: int, rng: np.random.Generator
+                    ) -> tuple[IntArray, FloatArray]:
+    """True requests drawn from the prior and the beliefs after their opening sentences."""
+    truth = sample_requests(model, m, rng)
+    heard = opening_observations(model.obs_prob, model, truth, rng)
+    b = model.prior[None, :] * opening_likelihood(model, heard)
+    return truth, b / b.sum(axis=1, keepdims=True)
+
+
+def _explorer(model: DialogModel, eps: float = 0.3):  # type: ignore[no-untyped-def]
+    """Exploration for belief sampling: mostly ask/confirm the likeliest value of a slot."""
+    n_slots = len(model.slots)
+    confirm_base = np.array([n_slots + model.slot_offset(s) for s in model.slots])
+    questions = np.array([a for a, spec in enumerate(model.actions)
+                          if spec.kind is not ActionKind.SERVE])
+
+    def explore(beliefs: FloatArray, rng: np.random.Generator) -> IntArray:
+        m = len(beliefs)
+        slot = rng.integers(n_slots, size=m)
+        out = questions[rng.integers(questions.size, size=m)]
+        for k in range(n_slots):
+            rows = np.flatnonzero(slot == k)
+            if rows.size == 0:
+                continue
+            marg = np.zeros((rows.size, len(model.values[k])))
+            np.add.at(marg.T, model.value_index[:, k], beliefs[rows].T)
+            top = np.argmax(marg, axis=1)
+            confident = marg[np.arange(rows.size), top] > 0.4
+            greedy = np.where(confident, confirm_base[k] + top, k)
+            use = rng.random(rows.size) >= eps
+            out[rows[use]] = greedy[use]
+        return out.astype(np.int64)
+
+    return explore
+
+
+@dataclass(frozen=True, slots=True)
+class DialogPolicy:
+    """A solved dialog model: action choice with forced serving after `max_turns` questions."""
+
+    model: DialogModel
+    alpha: AlphaPolicy
+    result: SolveResult
+
+    def act(self, b: FloatArray, questions_asked: int) -> tuple[int, bool]:
+        """(action index, truncated) for belief `b` after `questions_asked` questions."""
+        if questions_asked >= self.model.max_turns:
+            return self.model.serve_index(int(np.argmax(b))), True
+        return self.alpha.action(b), False
+
+    def act_batch(self, beliefs: FloatArray, questions_asked: IntArray
+                  ) -> tuple[IntArray, npt.NDArray[np.bool_]]:
+        """The same for many dialogs at once ([m, n], [m])."""
+        acts = self.alpha.actions_batch(beliefs)
+        forced = questions_asked >= self.model.max_turns
+        serve0 = self.model.serve_index(0)
+        acts = np.where(forced, serve0 + np.argmax(beliefs, axis=1), acts)
+        return acts.astype(np.int64), forced
+
+    def value(self, b: FloatArray) -> float:
+        """The policy's value estimate at belief `b`."""
+        return self.alpha.value(b)
+
+
+def compute_policy(
+    model: DialogModel,
+    rng: np.random.Generator,
+    *,
+    n_points: int = 600,
+    starts: int = 200,
+    tol: float = 1e-3,
+    probe_points: int = 100,
+) -> DialogPolicy:
+    """Solve the dialog POMDP with Perseus on beliefs reachable from opening sentences.
+
+    Args:
+        model: The dialog model (one knowledge-base version; re-run when T^D changes).
+        rng: Source of every draw (belief sampling and Perseus' point order).
+        n_points: Size of the belief set.
+        starts: Opening beliefs the trajectories start from (the prior itself is added).
+        tol: Convergence threshold on the value at the belief points.
+        probe_points: Fresh beliefs for the error-bound estimate.
+
+    Returns:
+        The policy.
+    """
+    _, b0 = opening_beliefs(model, starts, rng)
+    eye = np.eye(model.n)
+    start = np.vstack([model.prior[None, :], b0])
+    pts_extra = np.vstack([start, eye])
+    result = solve(model.pomdp, pts_extra, rng, n_points=n_points + model.n,
+                   depth=model.max_turns, explore=_explorer(model), tol=tol,
+                   probe_points=probe_points)
+    return DialogPolicy(model, result.policy, result)

@@ -1,0 +1,348 @@
+"""The dialog POMDP as plain arrays: states are requests, actions questions or serves.
+
+States are the service requests `<item, room, person>` the knowledge base lists (30 in the default
+office) plus the two terminal states success and failure. Actions, in this order:
+
+* one general question per slot ("Which item is it?", cost `ask_cost`),
+* one confirming question per value of every slot ("Should I deliver a coke?", `confirm_cost`),
+* one `serve(I, R, P)` per request.
+
+Questions do not change the state; serving moves to success with probability `T^D[s, j]` (the
+knowledge base's delivery success, which includes the navigation) and to failure otherwise, so
+the expected reward of serving `j` in state `s` is
+``R(s, serve j) = success_reward * T^D[s, j] - failure_penalty * (1 - T^D[s, j])``.
+
+Observations are one flat set: every value of every slot, then ``yes``, ``no``, ``unknown``. A
+general question about a slot observes a value of that slot or ``unknown``; a confirmation
+observes ``yes``/``no``/``unknown``; the opening request sentence observes every slot at once,
+each through the same channel as its general question. The channel comes from
+`ObservationParams` (recogniser error rates), never from the policy code.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from assistant.dialog.solver import Pomdp
+from bus.errors import BadInputError
+from speech.protocols import SLOTS, Vocabulary
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+RequestTuple = tuple[str, str, str]
+
+
+@dataclass(frozen=True, slots=True)
+class ObservationParams:
+    """Recogniser error rates the observation model is built from (simulated or calibrated).
+
+    A general question about a slot with `m` values is answered with `unknown` with probability
+    `value_unknown`; otherwise the true value is heard with probability `value_accuracy` and each
+    other value with `(1 - value_accuracy) / (m - 1)`. A confirmation is answered `unknown` with
+    probability `confirm_unknown`; otherwise the true answer (yes when the value is right) is
+    heard with probability `confirm_accuracy` and the opposite one otherwise.
+    """
+
+    value_accuracy: float = 0.7
+    """P(the true value is heard | a value is heard), general questions and the opening."""
+    value_unknown: float = 0.1
+    """P(nothing usable is heard) for a general question or a slot of the opening."""
+    confirm_accuracy: float = 0.85
+    """P(the true yes/no is heard | yes or no is heard)."""
+    confirm_unknown: float = 0.05
+    """P(nothing usable is heard) for a confirming question."""
+
+    def __post_init__(self) -> None:
+        """Reject rates outside [0, 1] (one-line message naming the field)."""
+        for name in ("value_accuracy", "value_unknown", "confirm_accuracy", "confirm_unknown"):
+            v = float(getattr(self, name))
+            if not 0.0 <= v <= 1.0:
+                raise BadInputError(f"ObservationParams.{name} must be in [0, 1], not {v}")
+        if self.value_unknown >= 1.0 or self.confirm_unknown >= 1.0:
+            raise BadInputError("ObservationParams: an unknown rate of 1 makes questions useless")
+
+    @classmethod
+    def calibrate(
+        cls, value_counts: tuple[int, int, int], confirm_counts: tuple[int, int, int],
+        prior_weight: float = 1.0,
+    ) -> ObservationParams:
+        """Estimate the rates from counted real recognitions (Laplace-smoothed).
+
+        Args:
+            value_counts: (right value heard, wrong value heard, unknown) over general questions.
+            confirm_counts: (right answer, wrong answer, unknown) over confirmations.
+            prior_weight: Pseudo-count added to every cell.
+
+        Returns:
+            The calibrated parameters.
+        """
+        vr, vw, vu = (c + prior_weight for c in value_counts)
+        cr, cw, cu = (c + prior_weight for c in confirm_counts)
+        return cls(vr / (vr + vw), vu / (vr + vw + vu), cr / (cr + cw), cu / (cr + cw + cu))
+
+
+class ActionKind(enum.Enum):
+    """The three kinds of POMDP action (the opening request is not a policy action)."""
+
+    ASK = "ask"
+    CONFIRM = "confirm"
+    SERVE = "serve"
+
+
+@dataclass(frozen=True, slots=True)
+class ActionSpec:
+    """One POMDP action: what it asks or serves."""
+
+    kind: ActionKind
+    slot: str | None = None
+    """ASK / CONFIRM: the slot."""
+    value: str | None = None
+    """CONFIRM: the value confirmed."""
+    request: int = -1
+    """SERVE: index of the served request."""
+
+
+@dataclass(frozen=True, slots=True)
+class DialogModel:
+    """The dialog POMDP of one knowledge-base version (build it with `build_model`)."""
+
+    requests: tuple[RequestTuple, ...]
+    values: tuple[tuple[str, ...], ...]
+    """Per slot (in `SLOTS` order) its values."""
+    value_index: IntArray
+    """[n, 3]: index of each request's value within each slot."""
+    prior: FloatArray
+    """[n]: the joint prior over requests (from P-log)."""
+    td: FloatArray
+    """[n, n]: T^D[i, j] = P(request i is fulfilled | serve(j))."""
+    params: ObservationParams
+    actions: tuple[ActionSpec, ...]
+    observations: tuple[str, ...]
+    """Observation labels: "slot=value" for each value, then "yes", "no", "unknown"."""
+    obs_prob: FloatArray
+    """[A, n, O]: O(o | s, a) for questions (serve rows are unused and set to "unknown")."""
+    obs_mask: npt.NDArray[np.bool_]
+    """[A, O]: which observations an action can produce (restricts the solver's backups)."""
+    reward: FloatArray
+    """[A, n]: expected immediate reward R(s, a)."""
+    gamma: float
+    max_turns: int
+    ask_cost: float
+    confirm_cost: float
+    success_reward: float
+    failure_penalty: float
+    pomdp: Pomdp = field(repr=False)
+    """The generic POMDP (requests + success + failure) the solver works on."""
+
+    @property
+    def n(self) -> int:
+        """Number of request states."""
+        return len(self.requests)
+
+    @property
+    def slots(self) -> tuple[str, ...]:
+        """The slot names, in order."""
+        return SLOTS
+
+    @property
+    def unknown(self) -> int:
+        """Index of the ``unknown`` observation."""
+        return len(self.observations) - 1
+
+    @property
+    def yes(self) -> int:
+        """Index of the ``yes`` observation."""
+        return len(self.observations) - 3
+
+    @property
+    def no(self) -> int:
+        """Index of the ``no`` observation."""
+        return len(self.observations) - 2
+
+    def slot_offset(self, slot: str) -> int:
+        """Index of a slot's first value among the observations."""
+        k = SLOTS.index(slot)
+        return sum(len(v) for v in self.values[:k])
+
+    def value_obs(self, slot: str, value: str) -> int:
+        """The observation index of hearing `value` for `slot` (unknown if not a value)."""
+        vals = self.values[SLOTS.index(slot)]
+        if value not in vals:
+            return self.unknown
+        return self.slot_offset(slot) + vals.index(value)
+
+    def serve_index(self, request: int) -> int:
+        """The action index of serving request `request`."""
+        return len(self.actions) - self.n + request
+
+    def slot_likelihood(self, slot: str, heard: str | None) -> FloatArray:
+        """P(hearing `heard` for `slot` | s) over requests, through the general-question channel.
+
+        `heard=None` (nothing usable) gives the constant `value_unknown`.
+        """
+        k = SLOTS.index(slot)
+        m = len(self.values[k])
+        p = self.params
+        if heard is None or heard not in self.values[k]:
+            return np.full(self.n, p.value_unknown)
+        right = (1.0 - p.value_unknown) * (p.value_accuracy if m > 1 else 1.0)
+        wrong = (1.0 - p.value_unknown) * (1.0 - p.value_accuracy) / max(m - 1, 1)
+        hit = self.value_index[:, k] == self.values[k].index(heard)
+        return np.where(hit, right, wrong)
+
+
+def _obs_labels(values: Sequence[Sequence[str]]) -> tuple[str, ...]:
+    labels = [f"{slot}={v}" for slot, vals in zip(SLOTS, values, strict=True) for v in vals]
+    return (*labels, "yes", "no", "unknown")
+
+
+def build_model(
+    requests: Sequence[Any],
+    prior: npt.ArrayLike,
+    delivery_success: npt.ArrayLike,
+    params: ObservationParams | None = None,
+    *,
+    vocabulary: Vocabulary | None = None,
+    ask_cost: float = 2.0,
+    confirm_cost: float = 1.5,
+    success_reward: float = 80.0,
+    failure_penalty: float = 80.0,
+    gamma: float = 0.99,
+    max_turns: int = 20,
+) -> DialogModel:
+    """Build the dialog POMDP from the knowledge base's pieces.
+
+    Args:
+        requests: The requests in the knowledge base's order: objects with `item`, `room`,
+            `person` attributes (``reasoning.requests.Request``) or 3-tuples.
+        prior: [n] joint prior over the requests (normalised here).
+        delivery_success: [n, n] T^D (rows: true request, columns: served request).
+        params: Recogniser error rates (default `ObservationParams()`).
+        vocabulary: Slot values; default: the values that occur in `requests`, in first-seen
+            order.
+        ask_cost: Cost of a general question.
+        confirm_cost: Cost of a confirming question.
+        success_reward: Reward of a fulfilled serve.
+        failure_penalty: Penalty of an unfulfilled serve (positive number).
+        gamma: Discount factor of the solver.
+        max_turns: Questions after which the most likely request is served (truncation).
+
+    Returns:
+        The model; raises BadInputError on inconsistent shapes or values.
+    """
+    reqs = tuple(_as_tuple(r) for r in requests)
+    n = len(reqs)
+    if n == 0:
+        raise BadInputError("dialog model: the knowledge base lists no requests")
+    if len(set(reqs)) != n:
+        raise BadInputError("dialog model: duplicate requests")
+    pr = np.asarray(prior, dtype=np.float64).reshape(-1)
+    td = np.asarray(delivery_success, dtype=np.float64)
+    if pr.shape != (n,) or np.any(pr < 0) or not np.isfinite(pr).all() or pr.sum() <= 0:
+        raise BadInputError(f"dialog model: prior must be {n} non-negative numbers")
+    if td.shape != (n, n) or np.any(td < 0) or np.any(td > 1) or not np.isfinite(td).all():
+        raise BadInputError(f"dialog model: delivery_success must be an {n}x{n} matrix in [0, 1]")
+    if not 0.0 < gamma <= 1.0:
+        raise BadInputError(f"dialog model: gamma must be in (0, 1], not {gamma}")
+    if max_turns < 1:
+        raise BadInputError(f"dialog model: max_turns must be at least 1, not {max_turns}")
+    params = params or ObservationParams()
+    if vocabulary is not None:
+        values = tuple(tuple(vocabulary.values(s)) for s in SLOTS)
+    else:
+        values = tuple(tuple(dict.fromkeys(r[k] for r in reqs)) for k in range(len(SLOTS)))
+    try:
+        vidx = np.array([[values[k].index(r[k]) for k in range(3)] for r in reqs], dtype=np.int64)
+    except ValueError as exc:
+        raise BadInputError(f"dialog model: a request uses a value outside the vocabulary: {exc}"
+                            ) from None
+    actions = (
+        *(ActionSpec(ActionKind.ASK, slot=s) for s in SLOTS),
+        *(ActionSpec(ActionKind.CONFIRM, slot=s, value=v)
+          for s, vals in zip(SLOTS, values, strict=True) for v in vals),
+        *(ActionSpec(ActionKind.SERVE, request=j) for j in range(n)),
+    )
+    labels = _obs_labels(values)
+    n_obs, n_act = len(labels), len(actions)
+    unknown, yes, no = n_obs - 1, n_obs - 3, n_obs - 2
+    obs = np.zeros((n_act, n, n_obs))
+    mask = np.zeros((n_act, n_obs), dtype=bool)
+    reward = np.zeros((n_act, n))
+    offsets = np.cumsum([0, *(len(v) for v in values)])
+    p = params
+    for a, spec in enumerate(actions):
+        if spec.kind is ActionKind.ASK:
+            k = SLOTS.index(spec.slot or "")
+            m = len(values[k])
+            right = (1 - p.value_unknown) * (p.value_accuracy if m > 1 else 1.0)
+            wrong = (1 - p.value_unknown) * (1 - p.value_accuracy) / max(m - 1, 1)
+            block = np.full((n, m), wrong if m > 1 else 0.0)
+            block[np.arange(n), vidx[:, k]] = right
+            obs[a, :, offsets[k]:offsets[k + 1]] = block
+            obs[a, :, unknown] = p.value_unknown
+            mask[a, offsets[k]:offsets[k + 1]] = True
+            mask[a, unknown] = True
+            reward[a] = -ask_cost
+        elif spec.kind is ActionKind.CONFIRM:
+            k = SLOTS.index(spec.slot or "")
+            match = vidx[:, k] == values[k].index(spec.value or "")
+            heard = 1 - p.confirm_unknown
+            obs[a, :, yes] = np.where(match, heard * p.confirm_accuracy,
+                                      heard * (1 - p.confirm_accuracy))
+            obs[a, :, no] = heard - obs[a, :, yes]
+            obs[a, :, unknown] = p.confirm_unknown
+            mask[a, [yes, no, unknown]] = True
+            reward[a] = -confirm_cost
+        else:
+            obs[a, :, unknown] = 1.0
+            mask[a, unknown] = True
+            reward[a] = success_reward * td[:, spec.request] - failure_penalty * (
+                1 - td[:, spec.request])
+    pomdp = _generic(obs, mask, reward, td, n, n_act, gamma, actions)
+    return DialogModel(
+        requests=reqs, values=values, value_index=vidx, prior=pr / pr.sum(), td=td,
+        params=params, actions=actions, observations=labels, obs_prob=obs, obs_mask=mask,
+        reward=reward, gamma=float(gamma), max_turns=int(max_turns), ask_cost=float(ask_cost),
+        confirm_cost=float(confirm_cost), success_reward=float(success_reward),
+        failure_penalty=float(failure_penalty), pomdp=pomdp,
+    )
+
+
+def _generic(obs: FloatArray, mask: npt.NDArray[np.bool_], reward: FloatArray, td: FloatArray,
+             n: int, n_act: int, gamma: float, actions: Sequence[ActionSpec]) -> Pomdp:
+    """The same POMDP with explicit success/failure states, for the generic solver."""
+    s_all = n + 2
+    trans = np.zeros((n_act, s_all, s_all))
+    o_all = np.zeros((n_act, s_all, obs.shape[2]))
+    r_all = np.zeros((n_act, s_all))
+    unknown = obs.shape[2] - 1
+    for a, spec in enumerate(actions):
+        trans[a, n, n] = trans[a, n + 1, n + 1] = 1.0
+        o_all[a, n:, unknown] = 1.0
+        r_all[a, :n] = reward[a]
+        if spec.kind is ActionKind.SERVE:
+            trans[a, np.arange(n), n] = td[:, spec.request]
+            trans[a, np.arange(n), n + 1] = 1.0 - td[:, spec.request]
+        else:
+            trans[a, np.arange(n), np.arange(n)] = 1.0
+        o_all[a, :n] = obs[a]
+    terminal = np.zeros(s_all, dtype=bool)
+    terminal[n:] = True
+    return Pomdp(transition=trans, observation=o_all, reward=r_all, gamma=gamma,
+                 terminal=terminal, obs_mask=mask)
+
+
+def _as_tuple(r: Any) -> RequestTuple:
+    if isinstance(r, tuple | list) and len(r) == 3:
+        return (str(r[0]), str(r[1]), str(r[2]))
+    try:
+        return (str(r.item), str(r.room), str(r.person))
+    except AttributeError:
+        raise BadInputError(f"dialog model: {r!r} is not a request (item, room, person)"
+                            ) from None

@@ -1,0 +1,100 @@
+"""Known-answer problems for the point-based solver."""
+
+import numpy as np
+import pytest
+
+from assistant.dialog.policy import compute_policy, opening_beliefs
+from assistant.dialog.pomdp import ActionKind, ObservationParams, build_model
+from assistant.dialog.simulate import run_dialogs
+from assistant.dialog.solver import Pomdp, solve
+
+LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
+HEAR_LEFT, HEAR_RIGHT, NONE = 0, 1, 2
+
+
+def tiger(accuracy: float = 0.85, gamma: float = 0.95) -> Pomdp:
+    """Tiger behind the left (0) or right (1) door; opening a door ends the episode (state 2)."""
+    t = np.zeros((3, 3, 3))
+    t[LISTEN] = np.eye(3)
+    t[OPEN_LEFT, :, 2] = t[OPEN_RIGHT, :, 2] = 1.0
+    o = np.zeros((3, 3, 3))
+    o[LISTEN, 0] = [accuracy, 1 - accuracy, 0]
+    o[LISTEN, 1] = [1 - accuracy, accuracy, 0]
+    o[LISTEN, 2] = [0, 0, 1]
+    o[OPEN_LEFT, :, NONE] = o[OPEN_RIGHT, :, NONE] = 1.0
+    r = np.array([[-1.0, -1.0, 0.0], [-100.0, 10.0, 0.0], [10.0, -100.0, 0.0]])
+    mask = np.array([[True, True, False], [False, False, True], [False, False, True]])
+    return Pomdp(t, o, r, gamma, np.array([False, False, True]), mask)
+
+
+def _belief(d: int, accuracy: float = 0.85) -> np.ndarray:
+    """Belief after hearing "left" d more times than "right"."""
+    left = accuracy**d / (accuracy**d + (1 - accuracy) ** d)
+    return np.array([left, 1 - left])
+
+
+def test_tiger_listens_until_three_net_observations_then_opens_the_other_door():
+    # Exact answer (value iteration on the count chain d = #left - #right, gamma 0.95):
+    # listen while |d| <= 2, open the door away from the tiger at |d| >= 3; V(uniform) = 3.770.
+    res = solve(tiger(), np.array([[0.5, 0.5]]), np.random.default_rng(0), n_points=200,
+                probe_points=50)
+    pol = res.policy
+    assert res.converged
+    for d in (-2, -1, 0, 1, 2):
+        assert pol.action(_belief(d)) == LISTEN, d
+    for d in (3, 4, 5):
+        assert pol.action(_belief(d)) == OPEN_RIGHT, d
+        assert pol.action(_belief(-d)) == OPEN_LEFT, -d
+    assert pol.value(np.array([0.5, 0.5])) == pytest.approx(3.770, abs=0.02)
+    assert np.isfinite(res.bound) and res.bound >= 0
+
+
+def test_tiger_with_a_perfect_ear_listens_once():
+    res = solve(tiger(accuracy=1.0), np.array([[0.5, 0.5]]), np.random.default_rng(1),
+                n_points=50, probe_points=0)
+    assert res.policy.action(np.array([0.5, 0.5])) == LISTEN
+    assert res.policy.action(np.array([1.0, 0.0])) == OPEN_RIGHT
+    assert res.policy.value(np.array([0.5, 0.5])) == pytest.approx(-1 + 0.95 * 10, abs=1e-6)
+
+
+def test_dialog_where_the_prior_decides_the_person_never_asks_about_the_person():
+    # The knowledge says the request is (almost surely) for bob, whatever the item and room:
+    # asking or confirming the person cannot pay, but item and room must still be asked.
+    items, rooms, persons = ("coke", "coffee", "soda"), ("room1", "room2", "room3"), ("john", "bob")
+    reqs = [(i, r, p) for i in items for r in rooms for p in persons]
+    prior = np.array([0.999 if p == "bob" else 0.001 for _, _, p in reqs])
+    td = np.where(np.eye(len(reqs), dtype=bool), 0.8, 0.8**3)
+    model = build_model(reqs, prior, td, ObservationParams(value_accuracy=0.6))
+    policy = compute_policy(model, np.random.default_rng(0), n_points=300)
+    person_actions = {a for a, s in enumerate(model.actions)
+                      if s.kind is not ActionKind.SERVE and s.slot == "person"}
+
+    _, beliefs = opening_beliefs(model, 300, np.random.default_rng(5))
+    assert person_actions.isdisjoint(policy.alpha.actions_batch(beliefs).tolist())
+
+    rng = np.random.default_rng(2)
+    truth = rng.choice(model.n, size=500, p=model.prior)
+    batch = run_dialogs(policy, truth, rng)
+    assert batch.questions.mean() > 1.0          # it does ask (about item and room)
+    assert batch.correct.mean() > 0.7
+    assert person_actions.isdisjoint(_actions_used(policy, model, rng))
+
+
+def _actions_used(policy, model, rng):
+    """Every action the policy takes along 200 simulated dialogs."""
+    from assistant.dialog.belief import update
+    from assistant.dialog.person import PersonChannel
+
+    used = set()
+    channel = PersonChannel.of(model)
+    _, beliefs = opening_beliefs(model, 200, rng)
+    truth = rng.choice(model.n, size=200, p=model.prior)
+    for b, s in zip(beliefs, truth, strict=True):
+        for turn in range(model.max_turns):
+            a, _ = policy.act(b, turn)
+            if model.actions[a].kind is ActionKind.SERVE:
+                break
+            used.add(a)
+            o = int(channel.sample(np.array([s]), np.array([a]), rng)[0])
+            b = update(b, a, o, model)
+    return used
