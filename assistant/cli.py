@@ -18,6 +18,7 @@ from bus.errors import KrrError
 #: Sub-command modules in the order `--help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
     "assistant.commands.bench",
+    "assistant.commands.chat",
 )
 
 EPILOG = """\

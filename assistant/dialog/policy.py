@@ -8,7 +8,14 @@ import numpy as np
 import numpy.typing as npt
 
 from assistant.dialog.pomdp import ActionKind, DialogModel
-from assistant.dialog.solver import AlphaPolicy, SolveResult, solve
+from assistant.dialog.solver import (
+    AlphaPolicy,
+    SolveResult,
+    density,
+    error_bound,
+    perseus,
+    sample_beliefs,
+)
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -111,21 +118,43 @@ class DialogPolicy:
         return self.alpha.value(b)
 
 
+def _policy_explorer(model: DialogModel, alpha: AlphaPolicy, eps: float = 0.2
+                     ):  # type: ignore[no-untyped-def]
+    """Exploration along the current policy (the heuristic where it would serve or at random)."""
+    heuristic = _explorer(model, eps=1.0 if eps >= 1.0 else 0.3)
+    serve0 = model.serve_index(0)
+
+    def explore(beliefs: FloatArray, rng: np.random.Generator) -> IntArray:
+        acts = alpha.actions_batch(beliefs)
+        other = heuristic(beliefs, rng)
+        swap = (acts >= serve0) | (rng.random(len(beliefs)) < eps)
+        return np.where(swap, other, acts).astype(np.int64)
+
+    return explore
+
+
 def compute_policy(
     model: DialogModel,
     rng: np.random.Generator,
     *,
-    n_points: int = 600,
+    n_points: int = 300,
+    refine_points: int = 300,
     starts: int = 200,
-    tol: float = 1e-3,
+    tol: float = 1e-2,
     probe_points: int = 100,
 ) -> DialogPolicy:
     """Solve the dialog POMDP with Perseus on beliefs reachable from opening sentences.
 
+    Two rounds: Perseus on `n_points` beliefs from heuristic exploration, then on those plus
+    `refine_points` beliefs met along the first policy (PBVI-style belief expansion), warm
+    started from the first value function (a lower bound of the same POMDP, so Perseus'
+    monotonicity holds).
+
     Args:
         model: The dialog model (one knowledge-base version; re-run when T^D changes).
         rng: Source of every draw (belief sampling and Perseus' point order).
-        n_points: Size of the belief set.
+        n_points: Size of the first belief set.
+        refine_points: Beliefs added along the first policy (0: one round only).
         starts: Opening beliefs the trajectories start from (the prior itself is added).
         tol: Convergence threshold on the value at the belief points.
         probe_points: Fresh beliefs for the error-bound estimate.
@@ -134,10 +163,22 @@ def compute_policy(
         The policy.
     """
     _, b0 = opening_beliefs(model, starts, rng)
-    eye = np.eye(model.n)
-    start = np.vstack([model.prior[None, :], b0])
-    pts_extra = np.vstack([start, eye])
-    result = solve(model.pomdp, pts_extra, rng, n_points=n_points + model.n,
-                   depth=model.max_turns, explore=_explorer(model), tol=tol,
-                   probe_points=probe_points)
-    return DialogPolicy(model, result.policy, result)
+    start = np.vstack([model.prior[None, :], b0, np.eye(model.n)])
+    pomdp = model.pomdp
+    pts = sample_beliefs(pomdp, start, n_points + len(start), rng, depth=model.max_turns,
+                         explore=_explorer(model))
+    alpha, stages, converged, residual = perseus(pomdp, pts, rng, tol=tol)
+    if refine_points > 0:
+        more = sample_beliefs(pomdp, start, refine_points + len(start), rng,
+                              depth=model.max_turns, explore=_policy_explorer(model, alpha))
+        pts = np.unique(np.vstack([pts, more]), axis=0)
+        alpha, s2, converged, residual = perseus(pomdp, pts, rng, tol=tol, init=alpha)
+        stages += s2
+    eps_b = bound = float("nan")
+    if probe_points > 0:
+        probe = sample_beliefs(pomdp, start, probe_points, rng, depth=model.max_turns,
+                               explore=_policy_explorer(model, alpha))
+        eps_b = density(pts, probe)
+        bound = error_bound(pomdp, eps_b)
+    result = SolveResult(alpha, stages, converged, residual, len(pts), eps_b, bound)
+    return DialogPolicy(model, alpha, result)

@@ -22,7 +22,7 @@ certificate, and for gamma near 1 it is loose); the residual of the last stage i
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -111,6 +111,56 @@ class _Backup:
     reward: FloatArray
     """[A, n]."""
     gamma: float
+    groups: tuple[tuple[IntArray, FloatArray | None, FloatArray, FloatArray], ...] = ()
+    """Pairs sharing one transition matrix, in factored form: (representative rows, T or None
+    for the identity, coefficients C [R_g, r], basis U [r, n]) with O(o_p | .) = (C U)[row]. A
+    dialog's questions all keep the state and their observation vectors span few dimensions (a
+    constant and one indicator per slot value), so b . M_p alpha_k costs r, not P_g, products."""
+    rep_row: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """[P]: the representative row of each pair (proportional observation vectors share one)."""
+    n_rows: int = 0
+
+
+def _factor_groups(mats_t: list[FloatArray], obs_vecs: list[FloatArray]
+                   ) -> tuple[tuple[tuple[IntArray, FloatArray | None, FloatArray, FloatArray],
+                                    ...], IntArray]:
+    """Group pairs by transition matrix and factor each group's observation vectors (SVD).
+
+    Pairs of one group whose observation vectors are proportional (e.g. every question's
+    ``unknown``, whose probability does not depend on the state) pick the same best vector, so
+    only one representative per class is evaluated.
+
+    Returns:
+        The groups (representative rows only) and, per pair, the row of its representative.
+    """
+    groups: list[tuple[IntArray, FloatArray | None, FloatArray, FloatArray]] = []
+    seen: list[tuple[FloatArray, list[int]]] = []
+    for p, t in enumerate(mats_t):
+        for ref, members in seen:
+            if ref.shape == t.shape and np.array_equal(ref, t):
+                members.append(p)
+                break
+        else:
+            seen.append((t, [p]))
+    rep_row = np.zeros(len(mats_t), dtype=np.int64)
+    row = 0
+    for t, members in seen:
+        o = np.array([obs_vecs[p] for p in members])                 # [P_g, n]
+        scaled = np.round(o / np.max(np.abs(o), axis=1, keepdims=True), 10)
+        _, first, inverse = np.unique(scaled, axis=0, return_index=True, return_inverse=True)
+        reps = np.sort(first)
+        position = {int(r): i for i, r in enumerate(reps)}
+        for j, p in enumerate(members):
+            rep_row[p] = row + position[int(first[inverse.reshape(-1)[j]])]
+        o = o[reps]
+        u_, sv, vt = np.linalg.svd(o, full_matrices=False)
+        r = int(np.sum(sv > sv[0] * 1e-10)) if sv.size else 0
+        coef, basis = u_[:, :r] * sv[:r], vt[:r]
+        ident = t.shape[0] == t.shape[1] and np.array_equal(t, np.eye(t.shape[0]))
+        rows = np.arange(row, row + reps.size, dtype=np.int64)
+        groups.append((rows, None if ident else t, coef, basis))
+        row += reps.size
+    return tuple(groups), rep_row
 
 
 def _prepare(pomdp: Pomdp) -> _Backup:
@@ -118,7 +168,7 @@ def _prepare(pomdp: Pomdp) -> _Backup:
     if live.size == 0:
         raise BadInputError("POMDP: every state is terminal")
     t_live = pomdp.transition[:, live][:, :, live]
-    mats, acts = [], []
+    mats, acts, mats_t, obs_vecs = [], [], [], []
     n_act = pomdp.transition.shape[0]
     looping = [a for a in range(n_act) if np.any(t_live[a] > 0)]
     for a in looping:
@@ -127,9 +177,12 @@ def _prepare(pomdp: Pomdp) -> _Backup:
             if np.any(m > 0):
                 mats.append(m)
                 acts.append(a)
+                mats_t.append(t_live[a])
+                obs_vecs.append(pomdp.observation[a, live, o])
     looping = [a for a in looping if a in acts]
     ending = [a for a in range(n_act) if a not in looping]
     starts = [acts.index(a) for a in looping]
+    groups, rep_row = _factor_groups(mats_t, obs_vecs)
     n = live.size
     return _Backup(
         pair_matrix=np.array(mats).reshape(len(mats), n, n),
@@ -139,6 +192,9 @@ def _prepare(pomdp: Pomdp) -> _Backup:
         ending=np.array(ending, dtype=np.int64),
         reward=pomdp.reward[:, live],
         gamma=float(pomdp.gamma),
+        groups=groups,
+        rep_row=rep_row,
+        n_rows=int(rep_row.max()) + 1 if rep_row.size else 0,
     )
 
 
@@ -160,24 +216,44 @@ def _blind_vectors(pomdp: Pomdp, prep: _Backup) -> tuple[FloatArray, IntArray]:
     return np.array(vecs), np.array(acts, dtype=np.int64)
 
 
-def _backup(beliefs: FloatArray, gam: FloatArray, prep: _Backup) -> tuple[FloatArray, IntArray]:
+def _pair_values(beliefs: FloatArray, alphas: FloatArray, prep: _Backup) -> FloatArray:
+    """B . g_{a,o,k} per representative pair, belief and vector, [R, m, K] (factored groups).
+
+    Computed in float32: the values only choose the best vector per pair (the vectors
+    themselves stay float64).
+    """
+    m, n = beliefs.shape
+    k = alphas.shape[0]
+    out = np.empty((prep.n_rows, m, k), dtype=np.float32)
+    b32, a32 = beliefs.astype(np.float32), alphas.T.astype(np.float32)
+    for idx, t, coef, basis in prep.groups:
+        c = b32 if t is None else b32 @ t.astype(np.float32)
+        r = basis.shape[0]
+        w = ((c[:, None, :] * basis[None, :, :].astype(np.float32)).reshape(m * r, n) @ a32)
+        w = w.reshape(m, r, k).transpose(1, 0, 2).reshape(r, m * k)
+        out[idx] = (coef.astype(np.float32) @ w).reshape(idx.size, m, k)
+    return out
+
+
+def _backup(beliefs: FloatArray, gam: FloatArray, prep: _Backup,
+            alphas: FloatArray) -> tuple[FloatArray, IntArray]:
     """Point-based backups of many beliefs at once against precomputed g_{a,o} vectors.
 
     Args:
         beliefs: [m, n] beliefs over live states.
         gam: [P, K, n] g_{a,o,k} = sum_s' T(s'|s,a) O(o|s',a) alpha_k(s').
         prep: The prepared POMDP.
+        alphas: [K, n] the vectors `gam` was computed from.
 
     Returns:
         The backed-up alpha vector [m, n] and its action [m] at each belief.
     """
     m, n = beliefs.shape
-    n_pairs, k, _ = gam.shape
+    n_pairs = gam.shape[0]
     n_act = prep.reward.shape[0]
     cand = np.broadcast_to(prep.reward, (m, n_act, n)).copy()
     if n_pairs:
-        vals = (beliefs @ gam.reshape(n_pairs * k, n).T).reshape(m, n_pairs, k)
-        best = np.argmax(vals, axis=2)
+        best = np.argmax(_pair_values(beliefs, alphas, prep), axis=2).T[:, prep.rep_row]
         chosen = gam[np.arange(n_pairs)[None, :], best]          # [m, P, n]
         summed = np.add.reduceat(chosen, prep.pair_start, axis=1)   # [m, looping, n]
         cand[:, prep.looping] += prep.gamma * summed
@@ -234,7 +310,7 @@ def perseus(
         while todo.any():
             idx = np.flatnonzero(todo)
             pick = rng.choice(idx, size=min(batch, idx.size), replace=False)
-            a_b, u_b = _backup(beliefs[pick], gam, prep)
+            a_b, u_b = _backup(beliefs[pick], gam, prep, alphas)
             worse = np.einsum("mn,mn->m", beliefs[pick], a_b) < v_old[pick]
             if worse.any():
                 keep = np.argmax(beliefs[pick[worse]] @ alphas.T, axis=1)
@@ -244,6 +320,9 @@ def perseus(
             v_new = np.maximum(v_new, np.max(beliefs @ a_b.T, axis=1))
             todo = v_new < v_old - 1e-12
         alphas, acts = _unique(np.vstack(new_a), np.concatenate(new_u))
+        # keep only vectors that are best somewhere on B (the others never change V on B)
+        used = np.unique(np.argmax(beliefs @ alphas.T, axis=1))
+        alphas, acts = alphas[used], acts[used]
         residual = float(np.max(np.abs(v_new - v_old)))
         if residual < tol:
             return AlphaPolicy(alphas, acts), stage, True, residual

@@ -1,0 +1,130 @@
+"""`krr-assistant chat`: a typed conversation with the POMDP dialog manager on stdin/stdout."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import IO, Any
+
+import numpy as np
+
+from assistant.dialog.belief import BeliefSummary
+from assistant.dialog.from_kb import delivery_success_matrix, model_from_kb
+from assistant.dialog.manager import DialogManager
+from assistant.dialog.policy import compute_policy
+from assistant.dialog.pomdp import ObservationParams
+from assistant.settings import CommonSettings, add_common_options
+from bus.errors import BadInputError, KnowledgeError
+
+#: P^N used for T^D only when the knowledge base cannot give navigation success yet.
+ASSUMED_NAV_SUCCESS = 0.8
+
+
+def add_parser(sub: Any) -> None:
+    """Register `chat` on the top-level sub-parsers."""
+    p = sub.add_parser(
+        "chat",
+        help="talk with the dialog manager by typing (a request, then answers to its questions)",
+        description="A text conversation with the POMDP dialog manager on the default knowledge "
+        "base: type a request (\"a coke for bob to office two\") and answer the robot's "
+        "questions. Unknown words and empty lines count as 'not understood'. End with EOF "
+        "(Ctrl-D).",
+    )
+    p.add_argument("--verbose", "-v", action="store_true",
+                   help="show the belief (marginals per slot, top requests) after each turn")
+    p.add_argument("--once", action="store_true",
+                   help="stop after one delivery request instead of starting over")
+    p.add_argument("--accuracy", type=float, default=ObservationParams().value_accuracy,
+                   metavar="P", help="recogniser accuracy the robot assumes for answers "
+                   "(default: %(default)s)")
+    add_common_options(p)
+    p.set_defaults(func=run)
+
+
+def _bar(p: float, width: int = 20) -> str:
+    return "#" * round(p * width)
+
+
+def _belief_lines(s: BeliefSummary) -> list[str]:
+    lines = [f"  belief after turn {s.turn} (entropy {s.entropy:.2f} bits):"]
+    for slot, marg in s.marginals.items():
+        best = sorted(marg.items(), key=lambda kv: -kv[1])
+        head = f"{best[0][0]} {best[0][1]:.2f} {_bar(best[0][1])}"
+        rest = "  ".join(f"{v} {p:.2f}" for v, p in best[1:])
+        lines.append(f"    {slot:<6} {head}  | {rest}")
+    top = ", ".join(f"<{r[0]},{r[1]},{r[2]}> {p:.2f}" for r, p in s.top)
+    lines.append(f"    top    {top}")
+    return lines
+
+
+def _emit(out: IO[str], as_json: bool, event: dict[str, Any], text: str) -> None:
+    out.write((json.dumps(event) if as_json else text) + "\n")
+    out.flush()
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the knowledge base, solve the dialog policy and talk until EOF."""
+    from reasoning.kb import KnowledgeBase
+    from sim_world.office_map import load_map
+    from speech.text_frontend import TextRecognizer
+
+    settings = CommonSettings.from_args(args)
+    if not 0.0 < args.accuracy <= 1.0:
+        raise BadInputError(f"--accuracy must be in (0, 1], not {args.accuracy}")
+    params = ObservationParams(value_accuracy=float(args.accuracy))
+    office = load_map(settings.map_path)
+    kb = KnowledgeBase.load(office, settings.kb_paths, settings.state_dir)
+    note = "navigation success from the knowledge base"
+    try:
+        model = model_from_kb(kb, params)
+    except KnowledgeError:
+        td = delivery_success_matrix(kb.requests(), lambda s, g: ASSUMED_NAV_SUCCESS)
+        model = model_from_kb(kb, params, delivery_success=td)
+        note = f"navigation success assumed {ASSUMED_NAV_SUCCESS} (knowledge base gives no T^D)"
+    policy = compute_policy(model, np.random.default_rng(settings.seed))
+    recognizer = TextRecognizer(kb.vocabulary)
+    out, inp = sys.stdout, sys.stdin
+    as_json = settings.json
+    _emit(out, as_json, {"event": "start", "requests": model.n, "kb_version": kb.version,
+                         "note": note},
+          f"[dialog over {model.n} requests, knowledge base v{kb.version}; {note}; "
+          "end with EOF]")
+    while True:
+        dm = DialogManager(policy)
+        action = dm.start()
+        while not action.is_serve:
+            _emit(out, as_json, {"event": "robot", "text": action.text,
+                                 "action": action.kind.value}, f"robot: {action.text}")
+            if not as_json:
+                out.write("you: ")
+                out.flush()
+            line = inp.readline()
+            if not line:
+                if not as_json:
+                    out.write("\n")
+                _emit(out, as_json, {"event": "end"}, "bye")
+                return 0
+            if not as_json and not inp.isatty():
+                out.write(line.rstrip("\n") + "\n")  # echo piped input so the log reads well
+            assert action.expectation is not None
+            rec = recognizer.recognize(line.rstrip("\n"), action.expectation)
+            action = dm.step(rec.observation)
+            s = dm.summary()
+            _emit(out, as_json, {"event": "heard", "text": rec.text,
+                                 "observation": rec.observation.kind.value,
+                                 "slots": dict(rec.observation.slots),
+                                 "belief": s.to_dict()},
+                  "\n".join(_belief_lines(s)) if args.verbose else
+                  f"  (heard: {rec.observation.kind.value}"
+                  + (f" {dict(rec.observation.slots)})" if rec.observation.slots else ")"))
+        request = action.request or model.requests[0]
+        _emit(out, as_json, {"event": "serve", "text": action.text,
+                             "request": dict(zip(("item", "room", "person"), request,
+                                                 strict=True)),
+                             "questions": dm.questions, "qa_cost": dm.qa_cost,
+                             "truncated": action.truncated},
+              f"robot: {action.text}  [{dm.questions} questions, QA cost {dm.qa_cost:.1f}"
+              + (", turn limit" if action.truncated else "") + "]")
+        if args.once:
+            return 0
