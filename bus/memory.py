@@ -180,14 +180,14 @@ class MemoryTransport:
         if self._closed:
             return
         self._closed = True
-        for token in tuple(self.tokens):
-            token.drop()
         for sub in tuple(self.subscriptions):
             self.hub.subscriptions.discard(sub)
             sub._finish()
         self.hub.watches = {(w, e) for (w, e) in self.hub.watches if w not in self.watches}
         for watch in tuple(self.watches):
             watch._finish()
+        for token in tuple(self.tokens):
+            token.drop()
         self.subscriptions.clear()
         self.watches.clear()
 

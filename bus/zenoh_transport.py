@@ -1,0 +1,282 @@
+"""The zenoh bus (the only module that imports zenoh): `ZenohTransport` over one zenoh session.
+
+zenoh's Python API is synchronous and calls back on zenoh's own threads. Every callback here
+only copies the sample's key and bytes and hands them to the event loop with
+``loop.call_soon_threadsafe`` into a bounded drop-oldest stream (`bus.streams`); it never
+blocks, never calls zenoh and never decodes. The session always closes (`close`, or leaving
+``async with``), so no process hangs at exit. How sessions find each other (the 7447 hub
+scheme, a user's JSON5 file) is `bus.config`'s job.
+
+    async with await ZenohTransport.open(ZenohConfig()) as bus:
+        await bus.publish(keys.pose, pose)
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+from collections.abc import Callable
+from types import TracebackType
+from typing import Any
+
+import zenoh
+
+from bus import codec
+from bus.config import OpenAttempt, ZenohConfig
+from bus.errors import ConfigError
+from bus.keyexpr import check_expr, check_key
+from bus.messages import Message
+from bus.protocols import LivelinessEvent
+from bus.streams import QueueLivelinessWatch, QueueSubscription
+
+MAX_PUBLISHERS = 256
+"""Declared publishers kept per transport (one per key published on)."""
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    # zenoh appends source locations (" at /path/file.rs:61."); people do not need them.
+    cut = text.find(" at /")
+    return (text[:cut] if cut > 0 else text).rstrip(". ")
+
+
+def _build_config(attempt: OpenAttempt, described: str) -> zenoh.Config:
+    try:
+        conf = zenoh.Config() if attempt.base_json5 is None else (
+            zenoh.Config.from_json5(attempt.base_json5)
+        )
+    except (zenoh.ZError, ValueError, TypeError) as exc:
+        raise ConfigError(f"{described}: rejected by zenoh: {_one_line(exc)}") from None
+    for path, value in attempt.inserts:
+        if attempt.base_json5 is not None and path == "connect/endpoints":
+            value = _merged_endpoints(conf, value)
+        try:
+            conf.insert_json5(path, value)
+        except (zenoh.ZError, ValueError, TypeError) as exc:
+            detail = _one_line(exc)
+            raise ConfigError(f"{described}: bad setting {path}={value}: {detail}") from None
+    return conf
+
+
+def _merged_endpoints(conf: zenoh.Config, value: str) -> str:
+    try:
+        existing = json.loads(conf.get_json("connect/endpoints"))
+    except (zenoh.ZError, ValueError, TypeError):
+        return value
+    if isinstance(existing, list):
+        return json.dumps([*existing, *json.loads(value)])
+    return value
+
+
+class ZenohToken:
+    """A zenoh liveliness token."""
+
+    def __init__(self, transport: ZenohTransport, key: str, token: Any) -> None:
+        self.key = key
+        self._transport = transport
+        self._token: Any = token
+
+    async def undeclare(self) -> None:
+        """Withdraw the token (idempotent)."""
+        self.drop()
+
+    def drop(self) -> None:
+        """Withdraw synchronously (used by close)."""
+        token, self._token = self._token, None
+        if token is not None:
+            self._transport.tokens.discard(self)
+            # A closed session has withdrawn it already.
+            with contextlib.suppress(zenoh.ZError):
+                token.undeclare()
+
+
+class ZenohTransport:
+    """A `bus.protocols.Transport` over one zenoh session (open it with `ZenohTransport.open`)."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        loop: asyncio.AbstractEventLoop,
+        role: str,
+        config: ZenohConfig,
+    ) -> None:
+        self.session = session
+        self.role = role
+        """"hub" when this process listens on the hub endpoint, "member" or "file" otherwise."""
+        self.config = config
+        self.subscriptions: dict[QueueSubscription, Any] = {}
+        self.watches: dict[QueueLivelinessWatch, Any] = {}
+        self.tokens: set[ZenohToken] = set()
+        self._publishers: dict[str, Any] = {}
+        self._loop = loop
+        self._closed = False
+
+    @classmethod
+    async def open(cls, config: ZenohConfig | None = None) -> ZenohTransport:
+        """Open a session following ``config`` (default: the loopback hub scheme on 7447).
+
+        Raises:
+            ConfigError: zenoh rejected the configuration or could not open a session.
+        """
+        config = config or ZenohConfig()
+        loop = asyncio.get_running_loop()
+        attempts = config.attempts()
+        described = config.describe()
+        for i, attempt in enumerate(attempts):
+            conf = _build_config(attempt, described)
+            try:
+                # zenoh.open can wait (up to ~0.5 s) for a first connection: keep the loop free.
+                session = await asyncio.to_thread(zenoh.open, conf)
+            except zenoh.ZError as exc:
+                message = _one_line(exc)
+                listen_failed = "listener" in message or "in use" in message
+                if attempt.fallback_on_listen_error and listen_failed and i + 1 < len(attempts):
+                    continue
+                raise ConfigError(f"cannot open the bus ({described}): {message}") from None
+            return cls(session, loop, attempt.role, config)
+        raise ConfigError(f"cannot open the bus ({described}): no configuration to try")
+
+    # --- callbacks (zenoh threads): copy, hand over, never block -----------------------------
+
+    def _handoff(self, fn: Callable[..., None], *args: Any) -> None:
+        # A closed loop means the process is shutting down: drop the item.
+        with contextlib.suppress(RuntimeError):
+            self._loop.call_soon_threadsafe(fn, *args)
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("transport is closed")
+
+    # --- Transport ---------------------------------------------------------------------------
+
+    def _publisher(self, key: str) -> Any:
+        pub = self._publishers.get(key)
+        if pub is None:
+            if len(self._publishers) >= MAX_PUBLISHERS:
+                _, old = self._publishers.popitem()
+                old.undeclare()
+            # express: send at once instead of batching (latency over throughput; rates are low).
+            # BLOCK: when the link's send queue is full, wait instead of dropping. zenoh's
+            # default (DROP after 1 ms) loses the third of three quick puts on a busy machine.
+            pub = self.session.declare_publisher(
+                key, express=True, congestion_control=zenoh.CongestionControl.BLOCK
+            )
+            self._publishers[key] = pub
+        return pub
+
+    async def publish(self, key: str, msg: Message) -> None:
+        """Encode and publish one message."""
+        await self.publish_raw(key, codec.encode(msg))
+
+    async def publish_raw(self, key: str, payload: bytes) -> None:
+        """Publish bytes as they are."""
+        self._check_open()
+        self._publisher(check_key(key)).put(bytes(payload))
+
+    def subscribe(
+        self, key_expr: str, *, expected: type | None = None, maxsize: int = 256
+    ) -> QueueSubscription:
+        """Subscribe to a key expression (see `bus.protocols`)."""
+        self._check_open()
+        check_expr(key_expr)
+
+        def forget() -> None:
+            zsub = self.subscriptions.pop(sub, None)
+            if zsub is not None:
+                zsub.undeclare()
+
+        sub = QueueSubscription(key_expr, expected=expected, maxsize=maxsize, on_close=forget)
+        deliver = sub.deliver
+        put = zenoh.SampleKind.PUT
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind == put:
+                self._handoff(deliver, str(sample.key_expr), sample.payload.to_bytes())
+
+        self.subscriptions[sub] = self.session.declare_subscriber(key_expr, on_sample)
+        return sub
+
+    async def wait_for_subscribers(self, key: str, timeout: float) -> bool:
+        """Wait until a subscriber somewhere matches ``key``; False on timeout."""
+        self._check_open()
+        pub = self._publisher(check_key(key))
+        if pub.matching_status.matching:
+            return True
+        matched = asyncio.Event()
+
+        def on_status(status: zenoh.MatchingStatus) -> None:
+            if status.matching:
+                self._handoff(matched.set)
+
+        listener = pub.declare_matching_listener(on_status)
+        try:
+            if pub.matching_status.matching:
+                return True
+            await asyncio.wait_for(matched.wait(), timeout)
+            return True
+        except TimeoutError:
+            return False
+        finally:
+            listener.undeclare()
+
+    async def declare_token(self, key: str) -> ZenohToken:
+        """Declare a liveliness token."""
+        self._check_open()
+        token = ZenohToken(self, key, self.session.liveliness().declare_token(check_key(key)))
+        self.tokens.add(token)
+        return token
+
+    def watch_liveliness(
+        self, key_expr: str, *, history: bool = True, maxsize: int = 1024
+    ) -> QueueLivelinessWatch:
+        """Watch tokens matching ``key_expr`` (history reports those already alive)."""
+        self._check_open()
+        check_expr(key_expr)
+
+        def forget() -> None:
+            zsub = self.watches.pop(watch, None)
+            if zsub is not None:
+                zsub.undeclare()
+
+        watch = QueueLivelinessWatch(key_expr, maxsize, forget)
+        deliver = watch.deliver
+        put = zenoh.SampleKind.PUT
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            event = LivelinessEvent(key=str(sample.key_expr), alive=sample.kind == put)
+            self._handoff(deliver, event)
+
+        self.watches[watch] = self.session.liveliness().declare_subscriber(
+            key_expr, on_sample, history=history
+        )
+        return watch
+
+    async def close(self) -> None:
+        """Withdraw tokens, end subscriptions and watches, close the session (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        for token in tuple(self.tokens):
+            token.drop()
+        for sub in self.subscriptions:
+            sub._finish()
+        for watch in self.watches:
+            watch._finish()
+        self.subscriptions.clear()
+        self.watches.clear()
+        self._publishers.clear()
+        # Closing undeclares everything the session declared; off the loop so callbacks that
+        # are in flight can still hand over (they are dropped: the streams are finished).
+        await asyncio.to_thread(self.session.close)
+
+    async def __aenter__(self) -> ZenohTransport:
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        await self.close()
