@@ -8,6 +8,7 @@ model the factors, the (area, move) device and the learned pr-atoms.
 
 from __future__ import annotations
 
+import itertools
 import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -19,7 +20,7 @@ import numpy as np
 from bus.errors import BadInputError, KnowledgeError
 from reasoning import plingo_adapter
 from reasoning.requests import Request, all_requests
-from reasoning.store import OUTCOMES, KnowledgeStore, LearnedKnowledge
+from reasoning.store import OUTCOMES, KnowledgeStore, LearnedKnowledge, factor_key
 from sim_world.office_map import OPEN, OfficeMap
 from speech.protocols import Vocabulary
 
@@ -61,6 +62,12 @@ def _facts_program(office: OfficeMap) -> str:
         lines += [f"affects({f.name},{a})." for a in f.affects]
     if "elevator" in office.area_names:
         lines.append("elevator(elevator).")
+    for area in office.area_names:
+        affecting = sorted((f for f in office.factors if area in f.affects), key=lambda f: f.name)
+        for combo in itertools.product(*(f.values for f in affecting)):
+            pairs = tuple(zip((f.name for f in affecting), combo, strict=True))
+            body = [f"at_area({area})", "act_move(M)"] + [f"curr_factor({f},{v})" for f, v in pairs]
+            lines.append(f"ctx({area},M,{factor_key(pairs)}) :- " + ", ".join(body) + ".")
     return "\n".join(lines) + "\n"
 
 

@@ -135,13 +135,21 @@ def pr_atoms(learned: LearnedKnowledge) -> str:
     ]
     for e in learned.known():
         ctx = e.context
-        body = [f"at_area({ctx.area})", f"act_move({ctx.move})"]
-        body += [f"curr_factor({f},{v})" for f, v in ctx.factors]
+        vals = factor_key(ctx.factors)
         for outcome, count in zip(OUTCOMES, e.counts, strict=True):
             if count:
-                lines.append(f'&pr {{ move_outcome({outcome}) }} = "{count}/{e.total}" :- '
-                             + ", ".join(body) + ".")
+                lines.append(f"&pr {{ move_outcome({ctx.area},{ctx.move},{vals},{outcome}) }} "
+                             f'= "{count}/{e.total}".')
     return "\n".join(lines) + "\n"
+
+
+def factor_key(factors: FactorKey) -> str:
+    """The P-log constant naming a combination of factor values (``morning``; ``none``).
+
+    plingo cannot put compound terms inside theory atoms, so a context's factor values are
+    joined into one constant: values of the factors sorted by name, joined by ``__``.
+    """
+    return "__".join(v for _, v in sorted(factors)) or "none"
 
 
 def _counts_doc(learned: LearnedKnowledge) -> dict[str, Any]:

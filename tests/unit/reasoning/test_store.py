@@ -36,9 +36,8 @@ def _learned(n: int = 10) -> LearnedKnowledge:
 
 def test_pr_atoms_are_exact_fractions_of_known_contexts() -> None:
     text = pr_atoms(_learned())
-    assert ('&pr { move_outcome(intended) } = "5/10" :- at_area(elevator), act_move(up), '
-            "curr_factor(time,morning).") in text
-    assert '&pr { move_outcome(intended) } = "10/10" :- at_area(open), act_move(left).' in text
+    assert '&pr { move_outcome(elevator,up,morning,intended) } = "5/10".' in text
+    assert '&pr { move_outcome(open,left,none,intended) } = "10/10".' in text
     assert "veer_left) } = \"0/" not in text  # zero counts give no atom
     assert "ba1" not in text  # fewer than M samples: not known
     assert _learned().rates()[Context("elevator", MORNING, "up")][0] == Fraction(1, 2)
