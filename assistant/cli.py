@@ -19,6 +19,7 @@ from bus.errors import KrrError
 COMMAND_MODULES: tuple[str, ...] = (
     "assistant.commands.bench",
     "assistant.commands.chat",
+    "assistant.commands.monitor",
 )
 
 EPILOG = """\

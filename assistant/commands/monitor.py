@@ -1,0 +1,305 @@
+"""`krr-assistant monitor`: print what crosses the bus as it arrives, one line per event.
+
+A person sees pose, belief (with bars), dialog turns, task changes, knowledge updates,
+navigation results and which components are alive; ``--json`` prints one JSON object per line
+instead (``{"key": ..., "schema": ..., ...fields}``, ``{"key": ..., "error": ...}`` for a bad
+payload, ``{"key": ..., "alive": true|false}`` for liveliness). High-rate streams (sim/*, pose,
+cmd_vel) are thinned to one line per key every ``--throttle`` seconds; events never are.
+Ctrl-C (or SIGTERM) stops it at once and closes the zenoh session.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import math
+import signal
+import sys
+import time
+from collections.abc import Callable
+from typing import Any, TextIO
+
+from assistant.settings import CommonSettings, add_common_options
+from bus import codec
+from bus.config import ZenohConfig
+from bus.errors import BadInputError
+from bus.keys import ALL_ROBOTS, Keys, robot_of
+from bus.messages import (
+    Belief,
+    Clock,
+    CmdVel,
+    DeliveryRequest,
+    DialogTurn,
+    ErrorReply,
+    KnowledgeUpdate,
+    Message,
+    MoveResult,
+    NavGoal,
+    NavResult,
+    Odom,
+    Pose,
+    Scan,
+    TaskEvent,
+    Truth,
+    Walkers,
+)
+from bus.protocols import BadPayload, LivelinessEvent, Received, Transport
+from bus.zenoh_transport import ZenohTransport
+
+STREAMS: tuple[type, ...] = (Clock, Scan, Odom, Truth, Walkers, CmdVel, Pose)
+"""Message types published at sensor/control rates (thinned by --throttle)."""
+
+BAR = 10
+"""Characters of a belief bar."""
+
+
+def add_parser(sub: Any) -> None:
+    """Register `monitor` on the top-level sub-parsers."""
+    p = sub.add_parser(
+        "monitor",
+        help="subscribe to the bus and print pose, belief, dialog, task and knowledge events",
+        description="Print bus traffic as it arrives: one readable line per event, or JSON lines "
+        "with --json. Joins the local bus (tcp/127.0.0.1:7447) unless told otherwise.",
+    )
+    p.add_argument("--key", metavar="EXPR", help="key expression (default: krr/** or the robot's)")
+    p.add_argument("--robot", metavar="ID", help="only this robot's keys (krr/ID/**)")
+    p.add_argument("--zenoh-config", metavar="FILE", help="zenoh JSON5 config (overrides all)")
+    p.add_argument(
+        "--connect", metavar="ENDPOINT", action="append", default=[],
+        help="zenoh endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable)",
+    )
+    p.add_argument("--count", type=int, metavar="N", help="stop after N messages")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument(
+        "--throttle", type=float, default=0.5, metavar="S",
+        help="at most one line per stream key every S seconds (0: print all; default 0.5)",
+    )
+    p.add_argument("--no-liveliness", action="store_true", help="do not report alive/gone")
+    add_common_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Monitor until Ctrl-C, --count or --duration."""
+    settings = CommonSettings.from_args(args)
+    if args.count is not None and args.count < 1:
+        raise BadInputError(f"--count must be at least 1, not {args.count}")
+    if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
+        raise BadInputError(f"--duration must be a positive number of seconds, not {args.duration}")
+    if args.throttle < 0:
+        raise BadInputError(f"--throttle must not be negative, not {args.throttle}")
+    expr = args.key or (Keys(args.robot).everything if args.robot else ALL_ROBOTS)
+    live_expr = Keys(args.robot).alive_all if args.robot else "krr/*/alive/*"
+    config = ZenohConfig.from_options(args.zenoh_config, args.connect)
+    monitor = Monitor(
+        out=sys.stdout, as_json=settings.json, throttle=args.throttle, count=args.count
+    )
+    with contextlib.suppress(BrokenPipeError):
+        asyncio.run(
+            _main(config, expr, None if args.no_liveliness else live_expr, monitor, args.duration)
+        )
+    return 0
+
+
+async def _main(
+    config: ZenohConfig,
+    expr: str,
+    live_expr: str | None,
+    monitor: Monitor,
+    duration: float | None,
+) -> None:
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, stop.set)
+    async with await ZenohTransport.open(config) as bus:
+        await watch(bus, expr, live_expr, monitor, stop, duration)
+
+
+async def watch(
+    bus: Transport,
+    expr: str,
+    live_expr: str | None,
+    monitor: Monitor,
+    stop: asyncio.Event,
+    duration: float | None = None,
+) -> None:
+    """Print from ``bus`` until ``stop`` is set, the count is reached or ``duration`` passes."""
+    sub = bus.subscribe(expr, maxsize=1024)
+    live = bus.watch_liveliness(live_expr) if live_expr else None
+
+    async def pump_messages() -> None:
+        async for item in sub:
+            if monitor.received(item):
+                stop.set()
+                return
+
+    async def pump_liveliness() -> None:
+        if live is not None:
+            async for event in live:
+                monitor.liveliness(event)
+
+    async with asyncio.TaskGroup() as tg:
+        tasks = [
+            tg.create_task(pump_messages(), name="monitor-messages"),
+            tg.create_task(pump_liveliness(), name="monitor-liveliness"),
+        ]
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(stop.wait(), duration)
+        for task in tasks:
+            task.cancel()
+    await sub.close()
+    if live is not None:
+        await live.close()
+
+
+class Monitor:
+    """Turns bus items into printed lines (prose or JSON) and counts them."""
+
+    def __init__(
+        self,
+        out: TextIO,
+        *,
+        as_json: bool,
+        throttle: float,
+        count: int | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.out = out
+        self.as_json = as_json
+        self.throttle = throttle
+        self.count = count
+        self.printed = 0
+        self._clock = clock
+        self._last: dict[str, float] = {}
+
+    def received(self, item: Received) -> bool:
+        """Print one item (unless thinned); True once ``count`` messages have been printed."""
+        key, msg = item
+        if not isinstance(msg, BadPayload) and self._thinned(key, msg):
+            return False
+        if self.as_json:
+            if isinstance(msg, BadPayload):
+                obj: dict[str, Any] = {"key": key, "error": msg.error,
+                                       "payload": msg.payload[:200].decode("utf-8", "replace")}
+            else:
+                obj = {"key": key, **codec.to_json_obj(msg)}
+            self._emit(json.dumps(obj, ensure_ascii=False))
+        else:
+            self._emit(format_line(key, msg))
+        self.printed += 1
+        return self.count is not None and self.printed >= self.count
+
+    def liveliness(self, event: LivelinessEvent) -> None:
+        """Print that a component appeared or went away."""
+        if self.as_json:
+            self._emit(json.dumps({"key": event.key, "alive": event.alive}))
+        else:
+            state = "alive" if event.alive else "GONE"
+            self._emit(f"{'':>9} {_robot(event.key):<7} {event.key.rsplit('/', 1)[-1]} {state}")
+
+    def _thinned(self, key: str, msg: Message) -> bool:
+        if self.throttle <= 0 or not isinstance(msg, STREAMS):
+            return False
+        now = self._clock()
+        last = self._last.get(key)
+        if last is not None and now - last < self.throttle:
+            return True
+        self._last[key] = now
+        return False
+
+    def _emit(self, line: str) -> None:
+        self.out.write(line + "\n")
+        self.out.flush()
+
+
+# --- prose ---------------------------------------------------------------------------------
+
+
+def _robot(key: str) -> str:
+    return robot_of(key) or "-"
+
+
+def _bar(p: float) -> str:
+    filled = max(0, min(BAR, round(p * BAR)))
+    return "█" * filled + "·" * (BAR - filled)
+
+
+def _deg(rad: float) -> str:
+    return f"{math.degrees(rad):6.1f}°"
+
+
+def _describe(msg: Message) -> str:  # one branch per message type, flat on purpose
+    if isinstance(msg, Pose):
+        sx, sy = math.sqrt(max(msg.covariance[0], 0.0)), math.sqrt(max(msg.covariance[4], 0.0))
+        return (f"pose     x={msg.x:7.3f} y={msg.y:7.3f} θ={_deg(msg.theta)} cell={msg.cell} "
+                f"σ=({sx:.3f}, {sy:.3f}) m")
+    if isinstance(msg, Belief):
+        slots = "  ".join(
+            f"{slot} {best} {_bar(p)} {p:.2f}"
+            for slot, values in msg.marginals.items() if values
+            for best, p in [max(values.items(), key=lambda kv: kv[1])]
+        )
+        top = ""
+        if msg.top:
+            r = msg.top[0]
+            top = f"  top {r.request.item}/{r.request.room}/{r.request.person} {r.probability:.2f}"
+        return f"belief   {msg.task_id} turn {msg.turn} H={msg.entropy:.2f} bits  {slots}{top}"
+    if isinstance(msg, DialogTurn):
+        heard = f'"{msg.heard}"' if msg.heard else "(nothing)"
+        slots = "".join(f" {k}={v}" for k, v in msg.slots.items())
+        said = f' robot: "{msg.utterance}"' if msg.utterance else ""
+        return (f"dialog   {msg.task_id} turn {msg.turn} heard {heard} "
+                f"({msg.confidence:.2f}, {msg.observation}{slots}) -> {msg.action}{said}")
+    if isinstance(msg, TaskEvent):
+        req = f" {msg.request.item}/{msg.request.room}/{msg.request.person}" if msg.request else ""
+        outcome = f" outcome={msg.outcome}" if msg.outcome else ""
+        note = f" - {msg.message}" if msg.message else ""
+        return f"task     {msg.task_id} {msg.state}{req} {msg.progress:.0%}{outcome}{note}"
+    if isinstance(msg, KnowledgeUpdate):
+        rates = ", ".join(
+            f"{r.area}{'@' + ','.join(r.factors.values()) if r.factors else ''} "
+            f"{r.success_rate:.2f} (n={r.trials})" for r in msg.rates[:6]
+        )
+        more = f" +{len(msg.rates) - 6} more" if len(msg.rates) > 6 else ""
+        return (f"knowledge v{msg.version}: {rates or 'no rates'}{more}; episodes {msg.episodes}"
+                + (f" - {msg.message}" if msg.message else ""))
+    if isinstance(msg, NavGoal):
+        where = msg.goal or "cell"
+        return f"nav goal {msg.task_id} -> {where}{'' if msg.cell is None else ' ' + str(msg.cell)}"
+    if isinstance(msg, NavResult):
+        return (f"nav done {msg.task_id} {msg.status.value} steps={msg.steps} cost={msg.cost:.1f}"
+                + (f" - {msg.message}" if msg.message else ""))
+    if isinstance(msg, MoveResult):
+        return (f"move     {msg.move.value:<5} {msg.start}->{msg.end} {msg.outcome}"
+                + (" BLOCKED" if msg.blocked else ""))
+    if isinstance(msg, CmdVel):
+        return f"cmd_vel  v={msg.v:6.3f} m/s ω={msg.omega:6.3f} rad/s"
+    if isinstance(msg, Scan):
+        near = min(msg.ranges) if msg.ranges else float("nan")
+        return f"scan     {len(msg.ranges)} beams, nearest {near:.2f} m (max {msg.range_max:.1f})"
+    if isinstance(msg, Odom):
+        return f"odom     dx={msg.dx:.4f} dy={msg.dy:.4f} dθ={_deg(msg.dtheta)}"
+    if isinstance(msg, Truth):
+        return f"truth    x={msg.x:7.3f} y={msg.y:7.3f} θ={_deg(msg.theta)}"
+    if isinstance(msg, Walkers):
+        blocked = ", ".join(msg.blocked) or "none"
+        return f"walkers  {len(msg.positions)} walking, blocked: {blocked}"
+    if isinstance(msg, Clock):
+        return f"clock    step {msg.step}"
+    if isinstance(msg, DeliveryRequest):
+        who = f" from {msg.sender}" if msg.sender else ""
+        return f'request  "{msg.text}"{who}' + (f" id={msg.request_id}" if msg.request_id else "")
+    if isinstance(msg, ErrorReply):
+        return f"error    about {msg.about}: {msg.message}"
+    return type(msg).__name__  # pragma: no cover - every type is handled above
+
+
+def format_line(key: str, msg: Message | BadPayload) -> str:
+    """One readable line: sim time, robot, then what the message says."""
+    if isinstance(msg, BadPayload):
+        return f"{'':>9} {_robot(key):<7} BAD PAYLOAD on {key}: {msg.error}"
+    return f"{msg.stamp:9.3f} {_robot(key):<7} {_describe(msg)}"

@@ -1,0 +1,102 @@
+"""Every message type round-trips through the codec; strategies derived from the type hints."""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import json
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bus import codec
+from bus.errors import PayloadError
+from bus.messages import MESSAGE_TYPES
+
+FLOATS = st.floats(allow_nan=False, allow_infinity=False, width=64)
+TEXT = st.text(max_size=12)
+NINE = "covariance"  # fields that must hold 3x3 = 9 numbers
+
+
+def strategy(hint: Any, name: str = "") -> st.SearchStrategy[Any]:
+    if hint is float:
+        return FLOATS
+    if hint is int:
+        return st.integers(min_value=-(2**53), max_value=2**53)
+    if hint is str:
+        return TEXT
+    if hint is bool:
+        return st.booleans()
+    if hint is type(None):
+        return st.none()
+    if isinstance(hint, type) and issubclass(hint, enum.Enum):
+        return st.sampled_from(list(hint))
+    if dataclasses.is_dataclass(hint):
+        return builds(hint)
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            if name == NINE:
+                return st.tuples(*[strategy(args[0])] * 9)
+            return st.lists(strategy(args[0]), max_size=6).map(tuple)
+        return st.tuples(*[strategy(a) for a in args])
+    if origin in (dict, Mapping):
+        return st.dictionaries(TEXT, strategy(args[1]), max_size=4)
+    if origin in (typing.Union, types.UnionType):
+        return st.one_of(*[strategy(a, name) for a in args])
+    raise TypeError(f"no strategy for {hint!r}")
+
+
+def builds(cls: type) -> st.SearchStrategy[Any]:
+    hints = typing.get_type_hints(cls)
+    return st.fixed_dictionaries(
+        {f.name: strategy(hints[f.name], f.name) for f in dataclasses.fields(cls)}
+    ).map(lambda kw: cls(**kw))
+
+
+def same(a: Any, b: Any) -> bool:
+    """Equality that treats int-valued floats and mappings as the codec does."""
+    return bool(codec.to_json_obj(a) == codec.to_json_obj(b)) and a == b
+
+
+@pytest.mark.parametrize("cls", MESSAGE_TYPES, ids=lambda c: c.__name__)
+@settings(max_examples=40, deadline=None)
+@given(data=st.data())
+def test_round_trip(cls: type, data: st.DataObject) -> None:
+    msg = data.draw(builds(cls))
+    payload = codec.encode(msg)
+    obj = json.loads(payload.decode("utf-8"))
+    assert obj["schema"] == cls.SCHEMA  # type: ignore[attr-defined]
+    assert "stamp" in obj
+    back = codec.decode(payload, cls)
+    assert type(back) is cls
+    assert same(back, msg)
+    assert codec.encode(back) == payload
+
+
+@pytest.mark.parametrize("cls", MESSAGE_TYPES, ids=lambda c: c.__name__)
+@settings(max_examples=25, deadline=None)
+@given(data=st.data())
+def test_any_single_field_corruption_is_a_payload_error_or_valid(
+    cls: type, data: st.DataObject
+) -> None:
+    """Replacing one field by junk never crashes the decoder with anything but PayloadError."""
+    msg = data.draw(builds(cls))
+    obj = codec.to_json_obj(msg)
+    field = data.draw(st.sampled_from(sorted(obj)))
+    obj[field] = data.draw(
+        st.one_of(st.none(), st.booleans(), st.integers(), FLOATS, TEXT,
+                  st.lists(st.integers(), max_size=3), st.dictionaries(TEXT, st.integers(),
+                                                                       max_size=2))
+    )
+    try:
+        back = codec.decode(json.dumps(obj).encode())
+    except PayloadError as exc:
+        assert "\n" not in str(exc)
+    else:
+        assert dataclasses.is_dataclass(back)
