@@ -18,7 +18,16 @@ from pathlib import Path
 import numpy as np
 
 from bus.errors import BadInputError, KnowledgeError
+from nav.mdp import GridMDP
 from reasoning import plingo_adapter
+from reasoning.construction import (
+    NavigationTable,
+    build_navigation_mdp,
+    default_horizon,
+    delivery_matrix,
+    navigation_success,
+    navigation_table,
+)
 from reasoning.requests import Request, all_requests
 from reasoning.store import OUTCOMES, KnowledgeStore, LearnedKnowledge, factor_key
 from sim_world.office_map import OPEN, OfficeMap
@@ -86,6 +95,7 @@ class KnowledgeBase:
         self._user = tuple(user)
         self._store = store
         self._lock = threading.Lock()
+        self._tables: dict[object, NavigationTable] = {}
         self._map_facts = _facts_program(office)
         rigid = program_text("sorts.lp") + "".join(text for _, text in self._user)
         self._rigid = rigid + self._map_facts
@@ -260,11 +270,47 @@ class KnowledgeBase:
         return {(a, m): float(model.probs[i, j, 0]) for i, a in enumerate(model.areas)
                 for j, m in enumerate(model.moves)}
 
-    def navigation_model(self, factors: FactorEvidence | None = None):  # type: ignore[no-untyped-def]
-        """Procedure 2: the task-oriented grid MDP over the robot's cell (see construction)."""
-        from reasoning.construction import build_navigation_mdp
+    def navigation_model(self, factors: FactorEvidence | None = None) -> GridMDP:
+        """Procedure 2: the task-oriented grid MDP over the robot's cell.
 
+        Its transitions are reasoned from the learned pr-atoms and what is known of the factors
+        (`factors`, e.g. ``{"time": ["morning", "noon"]}``). It has no goal: set one with
+        `GridMDP.with_goal`.
+        """
         return build_navigation_mdp(self.office, self.outcome_model(factors))
+
+    def _table(self, factors: FactorEvidence | None) -> NavigationTable:
+        evidence = self._check_evidence(factors)
+        key = (self.version, self.learned_program(), tuple(sorted(evidence.items())))
+        with self._lock:
+            cached = self._tables.get(key)
+        if cached is None:
+            places = sorted(set(self.vocabulary.rooms))
+            cached = navigation_table(self.office, self.navigation_model(evidence), places)
+            with self._lock:
+                self._tables = {key: cached}
+        return cached
+
+    def navigation_success(self, start: str, goal: str, factors: FactorEvidence | None = None
+                           ) -> float:
+        """P^N(start, goal) between two regions ("shop" or a room) under the optimal policy.
+
+        Raises:
+            MapError: unknown region.
+        """
+        if start == "shop" and goal != "shop":
+            self.office.region(goal)
+            if goal in self.vocabulary.rooms:
+                return self._table(factors).to_room[goal]
+        if goal == "shop" and start != "shop" and start in self.vocabulary.rooms:
+            return self._table(factors).to_shop[start]
+        s, g = self.office.region(start).anchor, self.office.region(goal).anchor
+        return navigation_success(self.navigation_model(factors), s, g,
+                                  default_horizon(self.office))
+
+    def delivery_success(self, factors: FactorEvidence | None = None) -> np.ndarray:
+        """T^D[i, j] = P(fulfil request i | serve request j), shape (n, n), from P^N."""
+        return delivery_matrix(self.requests(), self._table(factors))
 
     def update(self, learned: LearnedKnowledge) -> int:
         """Merge a learning session's counts (store refresh rule) and write a new version.

@@ -31,11 +31,12 @@ from pathlib import Path
 from typing import Any
 
 from bus.errors import KnowledgeError
+from nav.outcomes import OUTCOMES as NAV_OUTCOMES
 
 SCHEMA = "krr.learned/1"
 POINTER_SCHEMA = "krr.knowledge-store/1"
-#: Outcome classes of a move, in the order of every count vector (nav.outcomes.Outcome values).
-OUTCOMES: tuple[str, ...] = ("intended", "veer_left", "veer_right", "stay")
+#: Outcome classes of a move, in the order of every count vector (nav.outcomes.OUTCOMES).
+OUTCOMES: tuple[str, ...] = tuple(o.value for o in NAV_OUTCOMES)
 KEEP = 3
 _SYMBOL = re.compile(r"^[a-z][A-Za-z0-9_]*$")
 

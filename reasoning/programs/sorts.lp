@@ -12,4 +12,4 @@ office(john, room1).
 
 % The robot's navigation actions and the outcome classes of one move (nav.outcomes).
 move(up; down; left; right).
-outcome(intended; veer_left; veer_right; stay).
+outcome(intended; veer_left; veer_right; stay; trapped).

@@ -24,11 +24,11 @@ def _learned(n: int = 10) -> LearnedKnowledge:
     return LearnedKnowledge(
         map_name="tiny_office",
         entries=(
-            OutcomeCounts(Context("elevator", MORNING, "up"), (n // 2, 1, 1, n - n // 2 - 2)),
-            OutcomeCounts(Context("open", (), "left"), (n, 0, 0, 0)),
-            OutcomeCounts(Context("ba1", (), "down"), (1, 0, 0, 1)),  # not known yet (M=5)
+            OutcomeCounts(Context("elevator", MORNING, "up"), (n // 2, 1, 1, n - n // 2 - 3, 1)),
+            OutcomeCounts(Context("open", (), "left"), (n, 0, 0, 0, 0)),
+            OutcomeCounts(Context("ba1", (), "down"), (1, 0, 0, 1, 0)),  # not known yet (M=5)
         ),
-        cells=(CellCounts(MORNING, (7, 1), "up", (3, 0, 1, 1)),),
+        cells=(CellCounts(MORNING, (7, 1), "up", (3, 0, 1, 1, 0)),),
         known_threshold=5,
         meta={"episodes": 4},
     )
@@ -54,7 +54,7 @@ def test_round_trip_and_versions(tmp_path: Path) -> None:
     assert loaded == saved
     assert text == pr_atoms(saved)
     assert store.save(_learned(20)).version == 2
-    assert store.load()[0].table()[Context("open", (), "left")] == (20, 0, 0, 0)
+    assert store.load()[0].table()[Context("open", (), "left")] == (20, 0, 0, 0, 0)
 
 
 def test_old_versions_are_pruned(tmp_path: Path) -> None:
@@ -130,12 +130,12 @@ def test_refresh_rule_newer_known_estimate_replaces_older() -> None:
     newer = LearnedKnowledge(
         map_name="tiny_office",
         entries=(
-            OutcomeCounts(Context("elevator", MORNING, "up"), (1, 2, 2, 5)),  # known: replaces
-            OutcomeCounts(Context("ba1", (), "down"), (2, 0, 0, 0)),  # not known: adds up
+            OutcomeCounts(Context("elevator", MORNING, "up"), (1, 2, 2, 4, 1)),  # known: replaces
+            OutcomeCounts(Context("ba1", (), "down"), (2, 0, 0, 0, 0)),  # not known: adds up
         ),
         known_threshold=5,
     )
     merged = old.merge(newer).table()
-    assert merged[Context("elevator", MORNING, "up")] == (1, 2, 2, 5)
-    assert merged[Context("ba1", (), "down")] == (3, 0, 0, 1)
-    assert merged[Context("open", (), "left")] == (100, 0, 0, 0)
+    assert merged[Context("elevator", MORNING, "up")] == (1, 2, 2, 4, 1)
+    assert merged[Context("ba1", (), "down")] == (3, 0, 0, 1, 0)
+    assert merged[Context("open", (), "left")] == (100, 0, 0, 0, 0)
