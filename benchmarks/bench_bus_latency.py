@@ -1,0 +1,189 @@
+"""Bus latency: a `Pose` published in one process until it is decoded by a subscriber in another.
+
+Three ways, same message and rate:
+
+* ``zenoh``      ZenohTransport -> ZenohTransport in a child process over loopback TCP (what the
+                 runtime and the simulator use: encode, zenoh, callback hand-off to the child's
+                 asyncio loop, decode). Target (issue 5): p99 < 2 ms.
+* ``zenoh-raw``  the floor: the same session's raw zenoh subscriber callback in the child,
+                 bytes only (no hand-off, no decode).
+* ``memory``     MemoryTransport in one process (encode, hub, decode), the in-process reference.
+
+The send time travels in ``Pose.stamp`` as CLOCK_MONOTONIC seconds (``time.perf_counter`` is
+system-wide on Linux, so both processes read the same clock).
+
+    .venv/bin/python benchmarks/bench_bus_latency.py [--n 2000] [--rate 500] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bus import codec
+from bus.config import ZenohConfig
+from bus.keys import Keys
+from bus.memory import MemoryHub, MemoryTransport
+from bus.messages import Pose
+from bus.zenoh_transport import ZenohTransport
+
+KEY = Keys().pose
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def pose(stamp: float, i: int) -> Pose:
+    return Pose(stamp=stamp, x=float(i % 30), y=2.0, theta=0.1, cell=(i % 30, 2),
+                covariance=(1e-4, 0.0, 0.0, 0.0, 1e-4, 0.0, 0.0, 0.0, 1e-3))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def stats(lat_s: list[float], warmup: int) -> dict[str, float]:
+    a = np.asarray(lat_s[warmup:]) * 1e3
+    return {
+        "n": int(a.size),
+        "p50_ms": float(np.percentile(a, 50)),
+        "p90_ms": float(np.percentile(a, 90)),
+        "p99_ms": float(np.percentile(a, 99)),
+        "max_ms": float(a.max()),
+        "mean_ms": float(a.mean()),
+    }
+
+
+# --- child: the subscriber in another process ------------------------------------------------
+
+
+async def child(port: int, n: int, raw: bool) -> None:
+    lat: list[float] = []
+    async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
+        if raw:
+            done = asyncio.Event()
+            loop = asyncio.get_running_loop()
+
+            def on_sample(sample: object) -> None:
+                now = time.perf_counter()
+                obj = json.loads(sample.payload.to_bytes())  # type: ignore[attr-defined]
+                lat.append(now - obj["stamp"])
+                if len(lat) == n:
+                    loop.call_soon_threadsafe(done.set)
+
+            zsub = bus.session.declare_subscriber(KEY, on_sample)
+            print("ready", flush=True)
+            await asyncio.wait_for(done.wait(), 120)
+            zsub.undeclare()
+        else:
+            sub = bus.subscribe(KEY, expected=Pose, maxsize=n + 10)
+            print("ready", flush=True)
+            for _ in range(n):
+                _, msg = await sub.recv(120)
+                lat.append(time.perf_counter() - msg.stamp)  # type: ignore[union-attr]
+    print(json.dumps(lat), flush=True)
+
+
+# --- parent: the publisher -------------------------------------------------------------------
+
+
+async def paced_publish(bus: ZenohTransport | MemoryTransport, n: int, rate: float) -> None:
+    period = 1.0 / rate
+    start = time.perf_counter()
+    for i in range(n):
+        target = start + i * period
+        delay = target - time.perf_counter()
+        if delay > 0:
+            await asyncio.sleep(delay)  # pacing, not synchronisation
+        await bus.publish(KEY, pose(time.perf_counter(), i))
+
+
+async def run_zenoh(n: int, rate: float, raw: bool) -> list[float]:
+    port = free_port()
+    async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        args = [sys.executable, __file__, "--child", str(port), "--n", str(n)]
+        proc = subprocess.Popen([*args, *(["--raw"] if raw else [])], stdout=subprocess.PIPE,
+                                text=True, env=env, cwd=ROOT)
+        try:
+            assert proc.stdout is not None
+            line = await asyncio.wait_for(asyncio.to_thread(proc.stdout.readline), 30)
+            if line.strip() != "ready":
+                raise RuntimeError(f"child failed to start: {line!r}")
+            if not await bus.wait_for_subscribers(KEY, 10):
+                raise RuntimeError("child subscriber never matched")
+            await paced_publish(bus, n, rate)
+            out = await asyncio.wait_for(asyncio.to_thread(proc.stdout.readline), 120)
+            lat: list[float] = json.loads(out)
+            return lat
+        finally:
+            proc.kill()
+            proc.wait()
+
+
+async def run_memory(n: int, rate: float) -> list[float]:
+    hub = MemoryHub()
+    lat: list[float] = []
+    async with MemoryTransport(hub) as pub, MemoryTransport(hub) as subt:
+        sub = subt.subscribe(KEY, expected=Pose, maxsize=n + 10)
+
+        async def consume() -> None:
+            for _ in range(n):
+                _, msg = await sub.recv(60)
+                lat.append(time.perf_counter() - msg.stamp)  # type: ignore[union-attr]
+
+        task = asyncio.create_task(consume())
+        await paced_publish(pub, n, rate)
+        await asyncio.wait_for(task, 60)
+    return lat
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--n", type=int, default=2000, help="messages per run (default 2000)")
+    p.add_argument("--rate", type=float, default=500.0, help="messages per second (default 500)")
+    p.add_argument("--warmup", type=int, default=100, help="first messages not counted")
+    p.add_argument("--json", action="store_true", help="one JSON object instead of a table")
+    p.add_argument("--child", type=int, metavar="PORT", help=argparse.SUPPRESS)
+    p.add_argument("--raw", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args()
+    if args.child is not None:
+        asyncio.run(child(args.child, args.n, args.raw))
+        return 0
+    size = len(codec.encode(pose(0.0, 0)))
+    results = {
+        "zenoh": stats(asyncio.run(run_zenoh(args.n, args.rate, raw=False)), args.warmup),
+        "zenoh-raw": stats(asyncio.run(run_zenoh(args.n, args.rate, raw=True)), args.warmup),
+        "memory": stats(asyncio.run(run_memory(args.n, args.rate)), args.warmup),
+    }
+    ok = results["zenoh"]["p99_ms"] < 2.0
+    load = os.getloadavg()[0]  # tails are OS scheduling on a shared machine: say how busy it was
+    if args.json:
+        print(json.dumps({"benchmark": "bus_latency", "payload_bytes": size, "rate_hz": args.rate,
+                          "cpus": os.cpu_count(), "load_1min": load, "results": results,
+                          "target_p99_ms": 2.0, "meets_target": ok}))
+        return 0
+    print(f"Pose ({size} B JSON) at {args.rate:g} Hz, {args.n} messages ({args.warmup} warm-up); "
+          f"{os.cpu_count()} CPUs, 1-min load {load:.1f}")
+    print(f"{'transport':<11} {'p50 ms':>8} {'p90 ms':>8} {'p99 ms':>8} {'max ms':>8}")
+    for name, r in results.items():
+        print(f"{name:<11} {r['p50_ms']:8.3f} {r['p90_ms']:8.3f} {r['p99_ms']:8.3f} "
+              f"{r['max_ms']:8.3f}")
+    z, raw, mem = results["zenoh"], results["zenoh-raw"], results["memory"]
+    print(f"zenoh p99 / target 2 ms: {z['p99_ms'] / 2.0:.2f} ({'meets' if ok else 'MISSES'} "
+          f"target); zenoh / zenoh-raw p50: {z['p50_ms'] / raw['p50_ms']:.1f}x; "
+          f"zenoh / memory p50: {z['p50_ms'] / mem['p50_ms']:.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
