@@ -12,9 +12,11 @@ point before that last rename leaves ``CURRENT.json`` naming the previous versio
 were never touched. Old versions beyond the last `KEEP` are pruned after the switch.
 
 Refresh rule (when the world changes, e.g. another blocking rate): `merge` lets the newer
-session's estimate of a context replace the older one as soon as the newer session knows that
-context (at least `known_threshold` samples); contexts the newer session did not come to know
-keep adding up. So knowledge is refreshed context by context, never frozen by old counts.
+session's estimate of a context replace the older one when the newer session knows that context
+(at least `known_threshold` samples) or has at least as many samples as the old estimate (a
+session that resumed from the stored counts always has); otherwise the counts add up. So
+knowledge is refreshed context by context, never frozen by old counts, and resumed counts are
+never counted twice. Per-cell counts of the newer session replace the older ones.
 """
 
 from __future__ import annotations
@@ -106,7 +108,8 @@ class LearnedKnowledge:
         """Combine with a newer session's counts by the refresh rule of the module docstring."""
         table = self.table()
         for e in newer.entries:
-            if e.total >= newer.known_threshold or e.context not in table:
+            if (e.total >= newer.known_threshold or e.context not in table
+                    or e.total >= sum(table[e.context])):
                 table[e.context] = e.counts
             else:
                 old = table[e.context]

@@ -131,11 +131,11 @@ def test_refresh_rule_newer_known_estimate_replaces_older() -> None:
         map_name="tiny_office",
         entries=(
             OutcomeCounts(Context("elevator", MORNING, "up"), (1, 2, 2, 4, 1)),  # known: replaces
-            OutcomeCounts(Context("ba1", (), "down"), (2, 0, 0, 0, 0)),  # not known: adds up
+            OutcomeCounts(Context("ba1", (), "down"), (1, 0, 0, 0, 0)),  # fewer: adds up
         ),
         known_threshold=5,
     )
     merged = old.merge(newer).table()
     assert merged[Context("elevator", MORNING, "up")] == (1, 2, 2, 4, 1)
-    assert merged[Context("ba1", (), "down")] == (3, 0, 0, 1, 0)
+    assert merged[Context("ba1", (), "down")] == (2, 0, 0, 1, 0)
     assert merged[Context("open", (), "left")] == (100, 0, 0, 0, 0)

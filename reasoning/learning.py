@@ -1,0 +1,263 @@
+"""Procedure 1: idle-time learning of navigation dynamics with R-Max, written back to the KB.
+
+While the robot has no task, a task selector Δ picks a navigation task (start, goal, and the
+exogenous factor values it practises under); the guidance functions say what the task's state
+is (`f_v`: the robot's cell is endogenous, the factors are exogenous) and which actions matter
+(`f_a`: the four grid moves). R-Max (`nav.rmax.RMaxAgent`, one agent per setting of the
+exogenous factors, because the dynamics differ between settings) works on the task against a
+`nav.protocols.NavEnvironment` until the task converges (no pair became known in its last
+`patience` episodes) or learning is interrupted (a `threading.Event`, a step or episode
+budget). Then, also when interrupted, the so-far-known counts are aggregated by the dependency
+structure of the knowledge base: per (area, values of the factors affecting the area, move),
+summed over cells (and over settings for areas no factor affects), and written to the knowledge
+base as pr-atoms plus counts (`KnowledgeBase.update`).
+
+Learning resumes: each agent starts from the per-cell counts stored with the knowledge.
+"""
+
+from __future__ import annotations
+
+import itertools
+import threading
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import partial
+
+import numpy as np
+
+from nav.outcomes import ACTIONS, N_OUTCOMES
+from nav.protocols import NavEnvironment
+from nav.rmax import RMaxAgent, RMaxConfig
+from reasoning.construction import default_horizon, geometry
+from reasoning.kb import KnowledgeBase
+from reasoning.store import CellCounts, Context, FactorKey, LearnedKnowledge, entries_from_counts
+from sim_world.grid_sim import GridSimulator
+from sim_world.office_map import OfficeMap
+
+EnvFactory = Callable[[Mapping[str, str], np.random.Generator, int], NavEnvironment]
+
+
+@dataclass(frozen=True, slots=True)
+class Task:
+    """A navigation task to practise: from one region to another under fixed factor values."""
+
+    start: str
+    goal: str
+    setting: FactorKey
+    """(factor, value) pairs the world has while practising (e.g. it is morning)."""
+
+    def __str__(self) -> str:
+        where = ", ".join(f"{k}={v}" for k, v in self.setting)
+        return f"{self.start}->{self.goal}" + (f" ({where})" if where else "")
+
+
+@dataclass(frozen=True, slots=True)
+class VariableSplit:
+    """f^V's answer: which variables the task's MDP models, which only affect outcomes."""
+
+    endogenous: tuple[str, ...]
+    exogenous: tuple[str, ...]
+
+
+def f_v(office: OfficeMap, task: Task) -> VariableSplit:
+    """Guidance f^V: the robot's cell is endogenous; every map factor is exogenous."""
+    return VariableSplit(("cell",), tuple(f.name for f in office.factors))
+
+
+def f_a(task: Task) -> tuple[str, ...]:
+    """Guidance f^A: the actions that change the robot's cell (the four grid moves)."""
+    return tuple(m.value for m in ACTIONS)
+
+
+def settings_of(office: OfficeMap) -> list[FactorKey]:
+    """Every combination of factor values (the settings to practise under)."""
+    names = [f.name for f in office.factors]
+    combos = itertools.product(*(f.values for f in office.factors))
+    return [tuple(sorted(zip(names, c, strict=True))) for c in combos] or [()]
+
+
+def default_tasks(office: OfficeMap, settings: Sequence[FactorKey]) -> list[Task]:
+    """Shop to every room and back, under every setting."""
+    tasks = []
+    for setting in settings:
+        for room in office.rooms:
+            tasks += [Task("shop", room, setting), Task(room, "shop", setting)]
+    return tasks
+
+
+@dataclass(frozen=True, slots=True)
+class LearnConfig:
+    """Budgets and parameters of one idle-learning session."""
+
+    episodes: int = 60
+    """Episode budget of the session."""
+    steps: int | None = None
+    """Step budget of the session (None: only the episode budget)."""
+    horizon: int | None = None
+    """Step limit per episode (None: 200 on 30x30, 300 on 50x50)."""
+    patience: int = 3
+    """A task has converged when none of its last `patience` episodes made a pair known."""
+    rmax: RMaxConfig = field(default_factory=RMaxConfig)
+    settings: tuple[FactorKey, ...] | None = None
+    """Factor settings to practise under (None: every combination of the map's factors)."""
+
+
+@dataclass(frozen=True, slots=True)
+class EpisodeLog:
+    """One practised episode."""
+
+    task: Task
+    success: bool
+    steps: int
+    newly_known: int
+
+
+@dataclass(frozen=True, slots=True)
+class LearnReport:
+    """What a session did and what the knowledge base now knows."""
+
+    episodes: tuple[EpisodeLog, ...]
+    steps: int
+    ended: str
+    """Why the session ended: "converged", "episodes" (episode budget), "steps" (step
+    budget) or "interrupted" (the stop event)."""
+    version: int
+    learned: LearnedKnowledge
+
+
+class IdleLearner:
+    """Procedure 1 over a knowledge base (see the module docstring)."""
+
+    def __init__(self, kb: KnowledgeBase, rng: np.random.Generator,
+                 config: LearnConfig | None = None, env_factory: EnvFactory | None = None,
+                 tasks: Sequence[Task] | None = None) -> None:
+        self.kb = kb
+        self.office = kb.office
+        self.rng = rng
+        self.config = config or LearnConfig()
+        self.horizon = self.config.horizon or default_horizon(self.office)
+        self.settings = list(self.config.settings or settings_of(self.office))
+        self.tasks = list(tasks) if tasks is not None else default_tasks(self.office,
+                                                                         self.settings)
+        if not self.tasks:
+            raise ValueError("no tasks to practise")
+        self._env_factory = env_factory or self._grid_env
+        self._agents: dict[FactorKey, RMaxAgent] = {}
+        self._envs: dict[FactorKey, NavEnvironment] = {}
+        self._episodes_of: dict[Task, int] = dict.fromkeys(self.tasks, 0)
+        self._quiet: dict[Task, int] = dict.fromkeys(self.tasks, 0)
+
+    def _grid_env(self, setting: Mapping[str, str], rng: np.random.Generator, horizon: int
+                  ) -> NavEnvironment:
+        return GridSimulator(self.office, setting, rng, max_steps=horizon,
+                             step_cost=self.config.rmax.step_cost, rmax=self.config.rmax.rmax)
+
+    # -- the task selector and the agents ------------------------------------------------
+
+    def select(self) -> Task | None:
+        """Δ: the least-practised task that has not converged (None when all have)."""
+        open_tasks = [t for t in self.tasks if self._quiet[t] < self.config.patience]
+        if not open_tasks:
+            return None
+        return min(open_tasks, key=lambda t: (self._episodes_of[t], self.tasks.index(t)))
+
+    def agent(self, setting: FactorKey, goal: tuple[int, int]) -> RMaxAgent:
+        """The R-Max agent of a setting (created from the stored counts), aimed at `goal`."""
+        agent = self._agents.get(setting)
+        if agent is None:
+            g = geometry(self.office)
+            prior = np.zeros((g.n_cells, len(ACTIONS), N_OUTCOMES), dtype=np.int32)
+            moves = [m.value for m in ACTIONS]
+            for c in self.kb.learned().cells:
+                if c.factors == setting and self.office.is_free(c.cell):
+                    prior[g.state(c.cell), moves.index(c.move)] = c.counts
+            agent = RMaxAgent(g, goal, self.config.rmax, prior_counts=prior)
+            self._agents[setting] = agent
+            self._envs[setting] = self._env_factory(dict(setting), self.rng, self.horizon)
+        elif agent.goal != goal:
+            agent.set_goal(goal)
+        return agent
+
+    # -- the loop --------------------------------------------------------------------------
+
+    def _stopped(self, stop: threading.Event | None, steps: int) -> bool:
+        return (stop is not None and stop.is_set()) or (
+            self.config.steps is not None and steps >= self.config.steps)
+
+    def run(self, stop: threading.Event | None = None,
+            on_episode: Callable[[EpisodeLog], None] | None = None) -> LearnReport:
+        """Practise until every task converged, a budget is spent or `stop` is set; write back.
+
+        The write-back happens in every case (also when interrupted mid-episode, which
+        truncates that episode), so what was learned so far is never lost.
+        """
+        logs: list[EpisodeLog] = []
+        steps = 0
+        ended = "episodes"
+        while len(logs) < self.config.episodes:
+            if self._stopped(stop, steps):
+                ended = "interrupted" if stop is not None and stop.is_set() else "steps"
+                break
+            task = self.select()
+            if task is None:
+                ended = "converged"
+                break
+            agent = self.agent(task.setting, self.office.region(task.goal).anchor)
+            known_before = int(agent.known.sum())
+            result = agent.run_episode(
+                self._envs[task.setting], self.office.region(task.start).anchor,
+                max_steps=self.horizon + 1,
+                should_stop=partial(self._should_stop, stop, steps, agent, agent.t))
+            steps += result.steps
+            newly = int(agent.known.sum()) - known_before
+            self._episodes_of[task] += 1
+            self._quiet[task] = 0 if newly > 0 else self._quiet[task] + 1
+            log = EpisodeLog(task, result.success, result.steps, newly)
+            logs.append(log)
+            if on_episode is not None:
+                on_episode(log)
+        else:
+            if self.select() is None:
+                ended = "converged"
+        if ended == "episodes" and self._stopped(stop, steps):
+            ended = "interrupted" if stop is not None and stop.is_set() else "steps"
+        learned = self.aggregate({"episodes": len(logs), "steps": steps, "ended": ended})
+        version = self.kb.update(learned)
+        return LearnReport(tuple(logs), steps, ended, version, self.kb.learned())
+
+    def _should_stop(self, stop: threading.Event | None, base: int, agent: RMaxAgent,
+                     t0: int) -> bool:
+        return self._stopped(stop, base + agent.t - t0)
+
+    def aggregate(self, meta: Mapping[str, object] | None = None) -> LearnedKnowledge:
+        """All counts known now, per context (dependency structure) and per cell.
+
+        The per-cell counts are the stored ones with this session's agents' counts in place of
+        the settings they practised (each agent started from the stored counts of its setting),
+        so the context totals are complete and `KnowledgeBase.update` can let them replace the
+        stored ones.
+        """
+        moves = [m.value for m in ACTIONS]
+        table: dict[tuple[FactorKey, tuple[int, int], str], tuple[int, ...]] = {
+            (c.factors, c.cell, c.move): c.counts for c in self.kb.learned().cells
+            if c.factors not in self._agents
+        }
+        g = geometry(self.office)
+        for setting, agent in self._agents.items():
+            counts = agent.counts[0]  # [S, A, O]
+            for s, a in zip(*np.nonzero(counts.sum(axis=-1)), strict=True):
+                table[(setting, g.cell(int(s)), moves[int(a)])] = tuple(
+                    int(c) for c in counts[s, a])
+        affecting = {a: sorted(f.name for f in self.office.factors if a in f.affects)
+                     for a in self.office.area_names}
+        rows: list[tuple[Context, tuple[int, ...]]] = []
+        for (setting, cell, move), counts in table.items():
+            if not self.office.is_free(cell):
+                continue
+            area = self.office.area_of(cell)
+            values = dict(setting)
+            key = tuple((f, values[f]) for f in affecting[area] if f in values)
+            rows.append((Context(area, key, move), counts))
+        cells = tuple(CellCounts(f, c, m, v) for (f, c, m), v in sorted(table.items()))
+        return LearnedKnowledge(self.office.name, entries_from_counts(rows), cells,
+                                self.config.rmax.m_known, meta=dict(meta or {}))
