@@ -41,6 +41,9 @@ A process that exits or is killed is noticed at once, because its TCP links clos
 
 MODES = ("peer", "client")
 
+RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
+"""How often a peer retries an endpoint it lost or never reached."""
+
 
 @dataclass(frozen=True, slots=True)
 class OpenAttempt:
@@ -131,6 +134,8 @@ class ZenohConfig:
             ("scouting/multicast/enabled", "false"),
             ("scouting/gossip/enabled", "true"),
             ("transport/link/tx/lease", str(self.lease_ms)),
+            # Re-join a restarted hub within about a second (zenoh's default backs off further).
+            ("connect/retry", json.dumps(RETRY)),
         )
         if self.mode == "client":
             connect = (self.hub, *self.connect) if self.listen is None else self.connect

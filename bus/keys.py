@@ -1,8 +1,9 @@
 """The key expressions of DESIGN.md's bus contract, per robot, and the message type of each key.
 
 Every key is ``krr/<robot>/<suffix>``; ``Keys("robot1").pose == "krr/robot1/pose"``. Two keys go
-beyond the DESIGN.md table and are documented there: ``nav/move`` (one `MoveResult` per executed
-grid move, what R-Max learns from) and ``request/error`` (the `ErrorReply` to a bad ``request``).
+beyond the DESIGN.md table, with its conventions (one producer each): ``nav/move`` (nav: one
+`MoveResult` per executed grid move, what R-Max learns from) and ``request/error`` (the runtime
+that validates ``request``: one `ErrorReply` per bad request).
 """
 
 from __future__ import annotations
