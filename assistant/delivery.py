@@ -10,9 +10,10 @@ at once, for experiments): the grid simulator with a learned policy (`assistant.
 or the pybullet world at run time.
 
 Overall reward of one delivery (what `bench table1` reports):
-``reward = -qa_cost + (success_reward if fulfilled else -failure_penalty) + sum(leg rewards)``,
-where each leg's reward is the navigation task's own (``+Rmax`` on arrival, ``-Rmax`` when
-trapped or cut off, a small cost per move).
+``reward = -qa_cost + (success_reward if fulfilled else -failure_penalty) + nav_reward`` with
+``nav_reward = (rmax if fulfilled else -rmax) - step_cost * (moves of every leg driven)``: the
+delivery's navigation task earns its bonus once, on arriving at the true room, or its penalty
+once, when a leg is trapped or cut off; the legs to a wrong room and back only cost moves.
 """
 
 from __future__ import annotations
@@ -101,13 +102,15 @@ def _legs_plan(request: tuple[str, str, str], served: tuple[str, str, str]
     return [(SHOP, served[1]), (served[1], SHOP), (SHOP, request[1])]
 
 
-def deliver(policy: DialogPolicy, person: SimulatedPerson, navigator: Navigator) -> DeliveryOutcome:
+def deliver(policy: DialogPolicy, person: SimulatedPerson, navigator: Navigator,
+            rmax: float = 100.0) -> DeliveryOutcome:
     """Run one delivery with a simulated person and a navigator.
 
     Args:
         policy: The dialog policy.
         person: Answers the robot's questions (knows the true request).
         navigator: Executes the navigation legs.
+        rmax: The navigation task's arrival bonus / failure penalty.
 
     Returns:
         The delivery's outcome.
@@ -131,8 +134,9 @@ def deliver(policy: DialogPolicy, person: SimulatedPerson, navigator: Navigator)
         if not leg.success:
             break
     fulfilled = all(leg.success for leg in legs) and len(legs) == len(_legs_plan(request, served))
+    nav_reward = (rmax if fulfilled else -rmax) - sum(leg.cost for leg in legs)
     reward = (-dm.qa_cost + (model.success_reward if fulfilled else -model.failure_penalty)
-              + sum(leg.reward for leg in legs))
+              + nav_reward)
     transcript.append((action.text, ""))
     return DeliveryOutcome(request, served, dm.qa_cost, dm.questions, action.truncated,
                            tuple(legs), fulfilled, reward, tuple(transcript))
@@ -156,6 +160,7 @@ def deliver_batch(
     navigator: BatchNavigator,
     rng: np.random.Generator,
     channel: PersonChannel | None = None,
+    rmax: float = 100.0,
 ) -> DeliveryBatch:
     """Run one delivery per true request in `truth`: dialogs in lock step, legs batched.
 
@@ -181,8 +186,9 @@ def deliver_batch(
             rows = np.flatnonzero(todo & (starts == s) & (goals == g))
             out = navigator.navigate_batch(s, g, rows.size)
             ok[rows] &= out.success
-            nav_reward[rows] += out.reward
+            nav_reward[rows] -= out.cost
             nav_steps[rows] += out.steps
     dialog_reward = np.where(ok, model.success_reward, -model.failure_penalty)
+    nav_reward += np.where(ok, rmax, -rmax)
     reward = -d.qa_cost + dialog_reward + nav_reward
     return DeliveryBatch(d, ok, nav_reward, nav_steps, reward)

@@ -15,7 +15,9 @@ from assistant.settings import CommonSettings, add_common_options
 from bus.errors import BadInputError
 
 #: Experiment name -> module (each defines NAME, SUMMARY, DEFAULT_TRIALS and run(ctx)).
-EXPERIMENTS: dict[str, str] = {}
+EXPERIMENTS: dict[str, str] = {
+    "table1": "assistant.experiments.table1",
+}
 
 
 def add_parser(sub: Any) -> None:

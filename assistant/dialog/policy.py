@@ -7,15 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from assistant.dialog.finite import HorizonPolicy, horizon_bound, pbvi_horizon
 from assistant.dialog.pomdp import ActionKind, DialogModel
-from assistant.dialog.solver import (
-    AlphaPolicy,
-    SolveResult,
-    density,
-    error_bound,
-    perseus,
-    sample_beliefs,
-)
+from assistant.dialog.solver import AlphaPolicy, SolveResult, density, sample_beliefs
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -92,30 +86,42 @@ def _explorer(model: DialogModel, eps: float = 0.3):  # type: ignore[no-untyped-
 
 @dataclass(frozen=True, slots=True)
 class DialogPolicy:
-    """A solved dialog model: action choice with forced serving after `max_turns` questions."""
+    """A solved dialog model: one value function per number of questions left.
+
+    After `max_turns` questions the robot must serve: it serves the most likely request
+    (truncation, as in the paper), otherwise the stage policy with ``max_turns - asked``
+    questions left decides.
+    """
 
     model: DialogModel
-    alpha: AlphaPolicy
+    plan: HorizonPolicy
     result: SolveResult
+
+    @property
+    def alpha(self) -> AlphaPolicy:
+        """The value function of the first decision (all questions still allowed)."""
+        return self.plan.stages[-1]
 
     def act(self, b: FloatArray, questions_asked: int) -> tuple[int, bool]:
         """(action index, truncated) for belief `b` after `questions_asked` questions."""
-        if questions_asked >= self.model.max_turns:
+        to_go = self.model.max_turns - int(questions_asked)
+        if to_go <= 0:
             return self.model.serve_index(int(np.argmax(b))), True
-        return self.alpha.action(b), False
+        return self.plan.action(b, to_go), False
 
     def act_batch(self, beliefs: FloatArray, questions_asked: IntArray
                   ) -> tuple[IntArray, npt.NDArray[np.bool_]]:
         """The same for many dialogs at once ([m, n], [m])."""
-        acts = self.alpha.actions_batch(beliefs)
-        forced = questions_asked >= self.model.max_turns
+        to_go = self.model.max_turns - np.asarray(questions_asked)
+        forced = to_go <= 0
+        acts = self.plan.actions_batch(beliefs, np.maximum(to_go, 1))
         serve0 = self.model.serve_index(0)
         acts = np.where(forced, serve0 + np.argmax(beliefs, axis=1), acts)
         return acts.astype(np.int64), forced
 
-    def value(self, b: FloatArray) -> float:
+    def value(self, b: FloatArray, questions_asked: int = 0) -> float:
         """The policy's value estimate at belief `b`."""
-        return self.alpha.value(b)
+        return self.plan.value(b, self.model.max_turns - int(questions_asked))
 
 
 def _policy_explorer(model: DialogModel, alpha: AlphaPolicy, eps: float = 0.2
@@ -140,24 +146,22 @@ def compute_policy(
     n_points: int = 300,
     refine_points: int = 300,
     starts: int = 200,
-    tol: float = 1e-2,
     probe_points: int = 100,
 ) -> DialogPolicy:
-    """Solve the dialog POMDP with Perseus on beliefs reachable from opening sentences.
+    """Solve the dialog POMDP with finite-horizon PBVI on beliefs reachable from openings.
 
-    Two rounds: Perseus on `n_points` beliefs from heuristic exploration, then on those plus
-    `refine_points` beliefs met along the first policy (PBVI-style belief expansion), warm
-    started from the first value function (a lower bound of the same POMDP, so Perseus'
-    monotonicity holds).
+    The horizon is the model's turn limit (`max_turns` questions). Two rounds: PBVI on
+    `n_points` beliefs from heuristic exploration, then on those plus `refine_points` beliefs
+    met along the first policy (PBVI's belief expansion).
 
     Args:
         model: The dialog model (one knowledge-base version; re-run when T^D changes).
-        rng: Source of every draw (belief sampling and Perseus' point order).
-        n_points: Size of the first belief set.
+        rng: Source of every draw (belief sampling).
+        n_points: Size of the first belief set (beyond the start beliefs).
         refine_points: Beliefs added along the first policy (0: one round only).
-        starts: Opening beliefs the trajectories start from (the prior itself is added).
-        tol: Convergence threshold on the value at the belief points.
-        probe_points: Fresh beliefs for the error-bound estimate.
+        starts: Opening beliefs the trajectories start from (the prior and the certain
+            beliefs are added).
+        probe_points: Fresh beliefs for the error-bound estimate (0 to skip).
 
     Returns:
         The policy.
@@ -165,20 +169,20 @@ def compute_policy(
     _, b0 = opening_beliefs(model, starts, rng)
     start = np.vstack([model.prior[None, :], b0, np.eye(model.n)])
     pomdp = model.pomdp
-    pts = sample_beliefs(pomdp, start, n_points + len(start), rng, depth=model.max_turns,
+    h = model.max_turns
+    pts = sample_beliefs(pomdp, start, n_points + len(start), rng, depth=h,
                          explore=_explorer(model))
-    alpha, stages, converged, residual = perseus(pomdp, pts, rng, tol=tol)
+    plan = pbvi_horizon(pomdp, pts, h)
     if refine_points > 0:
-        more = sample_beliefs(pomdp, start, refine_points + len(start), rng,
-                              depth=model.max_turns, explore=_policy_explorer(model, alpha))
+        more = sample_beliefs(pomdp, start, refine_points + len(start), rng, depth=h,
+                              explore=_policy_explorer(model, plan.stages[-1]))
         pts = np.unique(np.vstack([pts, more]), axis=0)
-        alpha, s2, converged, residual = perseus(pomdp, pts, rng, tol=tol, init=alpha)
-        stages += s2
+        plan = pbvi_horizon(pomdp, pts, h)
     eps_b = bound = float("nan")
     if probe_points > 0:
-        probe = sample_beliefs(pomdp, start, probe_points, rng, depth=model.max_turns,
-                               explore=_policy_explorer(model, alpha))
+        probe = sample_beliefs(pomdp, start, probe_points, rng, depth=h,
+                               explore=_policy_explorer(model, plan.stages[-1]))
         eps_b = density(pts, probe)
-        bound = error_bound(pomdp, eps_b)
-    result = SolveResult(alpha, stages, converged, residual, len(pts), eps_b, bound)
-    return DialogPolicy(model, alpha, result)
+        bound = horizon_bound(pomdp, eps_b, h)
+    result = SolveResult(plan.stages[-1], h, True, 0.0, len(pts), eps_b, bound)
+    return DialogPolicy(model, plan, result)

@@ -213,8 +213,9 @@ def build_model(
     confirm_cost: float = 1.5,
     success_reward: float = 80.0,
     failure_penalty: float = 80.0,
-    gamma: float = 0.99,
+    gamma: float = 1.0,
     max_turns: int = 20,
+    serve_extra: npt.ArrayLike | None = None,
 ) -> DialogModel:
     """Build the dialog POMDP from the knowledge base's pieces.
 
@@ -230,8 +231,12 @@ def build_model(
         confirm_cost: Cost of a confirming question.
         success_reward: Reward of a fulfilled serve.
         failure_penalty: Penalty of an unfulfilled serve (positive number).
-        gamma: Discount factor of the solver.
+        gamma: Discount factor (1: the dialog is a finite-horizon, undiscounted problem).
         max_turns: Questions after which the most likely request is served (truncation).
+        serve_extra: Optional [n, n] reward added to serving j when i is true (e.g. the
+            expected navigation reward of the delivery, so the policy optimises the same
+            overall reward an experiment reports); default none: the paper's
+            ``80 T^D - 80 (1 - T^D)`` alone.
 
     Returns:
         The model; raises BadInputError on inconsistent shapes or values.
@@ -252,6 +257,9 @@ def build_model(
         raise BadInputError(f"dialog model: gamma must be in (0, 1], not {gamma}")
     if max_turns < 1:
         raise BadInputError(f"dialog model: max_turns must be at least 1, not {max_turns}")
+    extra = np.zeros((n, n)) if serve_extra is None else np.asarray(serve_extra, dtype=np.float64)
+    if extra.shape != (n, n) or not np.isfinite(extra).all():
+        raise BadInputError(f"dialog model: serve_extra must be a finite {n}x{n} matrix")
     params = params or ObservationParams()
     if vocabulary is not None:
         values = tuple(tuple(vocabulary.values(s)) for s in SLOTS)
@@ -303,7 +311,7 @@ def build_model(
             obs[a, :, unknown] = 1.0
             mask[a, unknown] = True
             reward[a] = success_reward * td[:, spec.request] - failure_penalty * (
-                1 - td[:, spec.request])
+                1 - td[:, spec.request]) + extra[:, spec.request]
     pomdp = _generic(obs, mask, reward, td, n, n_act, gamma, actions)
     return DialogModel(
         requests=reqs, values=values, value_index=vidx, prior=pr / pr.sum(), td=td,

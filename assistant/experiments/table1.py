@@ -1,0 +1,138 @@
+"""`bench table1`: static policy vs KRR-RL in delivery tasks at blocking rates 0.1, 0.5, 0.7.
+
+Static: the robot's navigation model was learned under br = 0.3 and never updated, so both its
+dialog policy (through T^D) and its navigation policies come from that model. KRR-RL: the model
+is learned under the actual br. Both run the same deliveries (same true requests, same seed
+per setting) in the true grid simulator at the actual br, with the same simulated people.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from assistant.delivery import DeliveryBatch, deliver_batch
+from assistant.dialog.policy import DialogPolicy, compute_policy, sample_requests
+from assistant.dialog.pomdp import ObservationParams, build_model
+from assistant.experiments import dialog_world as dw
+from assistant.experiments.common import BenchContext, BenchResult, progress
+
+NAME = "table1"
+SUMMARY = "static policy (learned at br=0.3) vs KRR-RL: reward, fulfilled, QA cost, p-value"
+DEFAULT_TRIALS = 10_000
+
+BLOCKING_RATES: tuple[float, ...] = (0.1, 0.5, 0.7)
+STATIC_BR = 0.3
+SIM_PARAMS = ObservationParams(value_accuracy=0.5, value_unknown=0.1, confirm_accuracy=0.8,
+                               confirm_unknown=0.05)
+"""Simulated recognition (people and the robot's model): chosen so that the static policy's QA
+cost lands near the paper's 20.9 (see the notes)."""
+
+PAPER: list[dict[str, Any]] = [
+    {"br": 0.1, "policy": "static", "reward": 182.07, "fulfilled": 0.851, "qa_cost": 20.86},
+    {"br": 0.1, "policy": "krr-rl", "reward": 206.21, "fulfilled": 0.932, "qa_cost": 18.73,
+     "p_value": 0.028},
+    {"br": 0.5, "policy": "static", "reward": 30.54, "fulfilled": 0.853, "qa_cost": 20.84},
+    {"br": 0.5, "policy": "krr-rl", "reward": 58.44, "fulfilled": 0.927, "qa_cost": 18.98,
+     "p_value": 0.035},
+    {"br": 0.7, "policy": "static", "reward": -40.33, "fulfilled": 0.847, "qa_cost": 20.94},
+    {"br": 0.7, "policy": "krr-rl", "reward": -14.50, "fulfilled": 0.905, "qa_cost": 20.56,
+     "p_value": 0.049},
+]
+
+COLUMNS = ("br", "policy", "reward", "fulfilled", "qa_cost", "p_value", "identified",
+           "nav_reward", "questions")
+
+
+@dataclass(frozen=True, slots=True)
+class Robot:
+    """One robot configuration: its navigation knowledge and the dialog policy built on it."""
+
+    knowledge: dw.NavKnowledge
+    policy: DialogPolicy
+
+
+def knowledge_for(ctx: BenchContext, br: float) -> dw.NavKnowledge:
+    """The navigation model learned under blocking rate `br` (see `dialog_world`)."""
+    office = dw.office_of(ctx)
+    return dw.learned_knowledge(office, br, ctx.settings.seed)
+
+
+def robot_for(ctx: BenchContext, knowledge: dw.NavKnowledge, rng: np.random.Generator,
+              params: ObservationParams = SIM_PARAMS) -> Robot:
+    """Build the dialog model on `knowledge`'s T^D and solve it."""
+    kb = dw.kb_of(ctx)
+    reqs = kb.requests()
+    model = build_model(reqs, kb.request_prior(), knowledge.delivery_success(reqs), params,
+                        vocabulary=kb.vocabulary,
+                        serve_extra=knowledge.serve_navigation_reward(reqs))
+    return Robot(knowledge, compute_policy(model, rng))
+
+
+def _row(br: float, name: str, b: DeliveryBatch) -> dict[str, Any]:
+    return {
+        "br": br, "policy": name, "reward": float(b.reward.mean()),
+        "fulfilled": float(b.fulfilled.mean()), "qa_cost": float(b.dialog.qa_cost.mean()),
+        "identified": float(b.dialog.correct.mean()), "nav_reward": float(b.nav_reward.mean()),
+        "questions": float(b.dialog.questions.mean()),
+    }
+
+
+def run(ctx: BenchContext) -> BenchResult:
+    """Run the experiment (10,000 deliveries per policy and blocking rate by default)."""
+    seed = ctx.settings.seed
+    office = dw.office_of(ctx)
+    static = robot_for(ctx, knowledge_for(ctx, STATIC_BR), np.random.default_rng([seed, 3]))
+    rows: list[dict[str, Any]] = []
+    sources = {static.knowledge.source}
+    for k, br in enumerate(progress(ctx, BLOCKING_RATES, "table1 br", len(BLOCKING_RATES))):
+        krr = robot_for(ctx, knowledge_for(ctx, br), np.random.default_rng([seed, 10 + k]))
+        sources.add(krr.knowledge.source)
+        world = office.with_blocking_rate(br)
+        truth = sample_requests(static.policy.model, ctx.trials,
+                                np.random.default_rng([seed, 20 + k]))
+        batches = {}
+        for name, robot in (("static", static), ("krr-rl", krr)):
+            rng = np.random.default_rng([seed, 30 + k])  # same draws for both policies
+            nav = dw.GridNavigator(world, robot.knowledge, rng)
+            batches[name] = deliver_batch(robot.policy, truth, nav, rng)
+        test = stats.ttest_ind(batches["krr-rl"].reward, batches["static"].reward,
+                               equal_var=False)
+        rows.append(_row(br, "static", batches["static"]))
+        rows.append({**_row(br, "krr-rl", batches["krr-rl"]), "p_value": float(test.pvalue)})
+    return BenchResult(rows=rows, paper=PAPER, columns=COLUMNS, notes=_notes(sources),
+                       extra={"sim_params": _params_dict(SIM_PARAMS),
+                              "navigation_source": sorted(sources)})
+
+
+def _params_dict(p: ObservationParams) -> dict[str, float]:
+    return {"value_accuracy": p.value_accuracy, "value_unknown": p.value_unknown,
+            "confirm_accuracy": p.confirm_accuracy, "confirm_unknown": p.confirm_unknown}
+
+
+def _notes(sources: set[str]) -> list[str]:
+    p = SIM_PARAMS
+    return [
+        "**Overall reward** of one delivery = −(QA cost) + (+80 if fulfilled else −80) + "
+        "navigation reward, where navigation reward = (+100 if fulfilled else −100) − 1 × (moves "
+        "of every leg driven): the navigation task's R_max = 100 bonus once on arriving at the "
+        "true room, or its penalty once when a leg is trapped or cut off at 200 moves. A "
+        "correct serve drives one leg (shop→room); a wrong one drives shop→served room, back to "
+        "the shop and (after the second dialog, assumed correct and free, as in the paper) "
+        "shop→true room. The dialog POMDP's serve reward is the paper's 80·T^D − 80·(1 − T^D) "
+        "plus the expected navigation reward of that serve under the robot's model "
+        "(100·(2·T^D − 1) − E[moves]), so the policy optimises the reward reported here. "
+        "**fulfilled** = every leg arrived (dialog and navigation both succeeded); "
+        "**identified** = the first dialog served the true request; **qa_cost** = Σ question "
+        "costs (2.0 general, 1.5 confirming; the opening request is free). p_value: Welch's "
+        "t-test on the reward, KRR-RL vs static, same true requests.",
+        f"Simulated recognition (people's channel = the robot's observation model): general "
+        f"answers right {p.value_accuracy:.0%} of the time when heard (unknown "
+        f"{p.value_unknown:.0%}), yes/no right {p.confirm_accuracy:.0%} (unknown "
+        f"{p.confirm_unknown:.0%}); chosen so that the static policy's QA cost lands near the "
+        "paper's 20.9.",
+        "Navigation knowledge: " + "; ".join(sorted(sources)) + ".",
+    ]
