@@ -9,6 +9,9 @@ Three ways, same message and rate:
                  bytes only (no hand-off, no decode).
 * ``memory``     MemoryTransport in one process (encode, hub, decode), the in-process reference.
 
+It also times liveliness: how long after a child holding a token is SIGKILLed (the simulator
+dying) the parent's `watch_liveliness` reports it gone (issue 6 wants under a second).
+
 The send time travels in ``Pose.stamp`` as CLOCK_MONOTONIC seconds (``time.perf_counter`` is
 system-wide on Linux, so both processes read the same clock).
 
@@ -93,7 +96,40 @@ async def child(port: int, n: int, raw: bool) -> None:
     print(json.dumps(lat), flush=True)
 
 
+async def token_child(port: int) -> None:
+    async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
+        await bus.declare_token(Keys().alive("sim"))
+        print("ready", flush=True)
+        await asyncio.sleep(120)
+
+
 # --- parent: the publisher -------------------------------------------------------------------
+
+
+async def run_liveliness(trials: int) -> list[float]:
+    """Seconds from SIGKILL of a token holder to the watcher's "gone" event, per trial."""
+    port = free_port()
+    out: list[float] = []
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
+        watch = bus.watch_liveliness(Keys().alive_all)
+        for _ in range(trials):
+            proc = subprocess.Popen([sys.executable, __file__, "--token-child", str(port)],
+                                    stdout=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+            try:
+                event = await watch.recv(30)
+                if not event.alive:
+                    raise RuntimeError(f"unexpected event {event}")
+                start = time.perf_counter()
+                proc.kill()
+                event = await watch.recv(30)
+                out.append(time.perf_counter() - start)
+                if event.alive:
+                    raise RuntimeError(f"unexpected event {event}")
+            finally:
+                proc.kill()
+                proc.wait()
+    return out
 
 
 async def paced_publish(bus: ZenohTransport | MemoryTransport, n: int, rate: float) -> None:
@@ -155,7 +191,12 @@ def main() -> int:
     p.add_argument("--json", action="store_true", help="one JSON object instead of a table")
     p.add_argument("--child", type=int, metavar="PORT", help=argparse.SUPPRESS)
     p.add_argument("--raw", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--token-child", type=int, metavar="PORT", help=argparse.SUPPRESS)
+    p.add_argument("--kills", type=int, default=5, help="liveliness trials (default 5)")
     args = p.parse_args()
+    if args.token_child is not None:
+        asyncio.run(token_child(args.token_child))
+        return 0
     if args.child is not None:
         asyncio.run(child(args.child, args.n, args.raw))
         return 0
@@ -165,11 +206,15 @@ def main() -> int:
         "zenoh-raw": stats(asyncio.run(run_zenoh(args.n, args.rate, raw=True)), args.warmup),
         "memory": stats(asyncio.run(run_memory(args.n, args.rate)), args.warmup),
     }
+    gone = np.asarray(asyncio.run(run_liveliness(args.kills))) * 1e3
+    liveliness = {"trials": int(gone.size), "median_ms": float(np.median(gone)),
+                  "max_ms": float(gone.max())}
     ok = results["zenoh"]["p99_ms"] < 2.0
     load = os.getloadavg()[0]  # tails are OS scheduling on a shared machine: say how busy it was
     if args.json:
         print(json.dumps({"benchmark": "bus_latency", "payload_bytes": size, "rate_hz": args.rate,
                           "cpus": os.cpu_count(), "load_1min": load, "results": results,
+                          "killed_process_noticed": liveliness,
                           "target_p99_ms": 2.0, "meets_target": ok}))
         return 0
     print(f"Pose ({size} B JSON) at {args.rate:g} Hz, {args.n} messages ({args.warmup} warm-up); "
@@ -182,6 +227,9 @@ def main() -> int:
     print(f"zenoh p99 / target 2 ms: {z['p99_ms'] / 2.0:.2f} ({'meets' if ok else 'MISSES'} "
           f"target); zenoh / zenoh-raw p50: {z['p50_ms'] / raw['p50_ms']:.1f}x; "
           f"zenoh / memory p50: {z['p50_ms'] / mem['p50_ms']:.1f}x")
+    print(f"liveliness: a SIGKILLed token holder is reported gone after "
+          f"{liveliness['median_ms']:.1f} ms median, {liveliness['max_ms']:.1f} ms max "
+          f"({liveliness['trials']} kills; target < 1000 ms)")
     return 0
 
 
