@@ -1,0 +1,107 @@
+"""`krr-assistant run`: the main job — simulator, navigation, dialog and speech on one bus."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import sys
+from pathlib import Path
+from typing import Any
+
+from assistant.settings import CommonSettings, add_common_options
+from bus.errors import BadInputError
+
+EPILOG = """\
+examples:
+  krr-assistant run                          type requests; the robot asks, serves and drives
+  krr-assistant run --script requests.txt    scripted lines (requests and answers), no person
+  krr-assistant run --audio DIR --truth item=coke,room=room2,person=bob
+                                             a headless recorded-audio delivery
+  krr-assistant run --gui                    watch the robot in the pybullet window
+  krr-assistant monitor                      (in another terminal) belief, pose and task live
+"""
+
+
+def add_parser(sub: Any) -> None:
+    """Register `run` on the top-level sub-parsers."""
+    p = sub.add_parser(
+        "run", help="the main job: talk, reason, learn and deliver in the simulated office",
+        description="Start the pybullet office (a child process), localisation and navigation, "
+        "the dialog manager and speech, joined over zenoh on loopback. Type a delivery request "
+        "(\"a coke for bob to office two\"), answer the robot's questions, and watch it drive. "
+        "While idle it practises navigation (R-Max) and updates its knowledge base.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--script", metavar="FILE", help="read input lines from FILE, not stdin")
+    src.add_argument("--audio", metavar="DIR", help="headless run on WAV recordings in DIR")
+    src.add_argument("--mic", action="store_true", help="speak into the microphone")
+    p.add_argument("--truth", metavar="item=I,room=R,person=P",
+                   help="the simulated person's request in --audio runs (default: from the prior)")
+    p.add_argument("--deliveries", type=int, default=1, metavar="N",
+                   help="--audio runs: deliveries the simulated person asks for (default: 1)")
+    p.add_argument("--asr", choices=("auto", "pocketsphinx", "vosk", "text"), default="auto")
+    p.add_argument("--vosk-model", metavar="DIR", help="a vosk model folder (or VOSK_MODEL_PATH)")
+    p.add_argument("--tts", choices=("pyttsx3", "none"), default="pyttsx3")
+    p.add_argument("--out", metavar="DIR", default="out/run",
+                   help="where headless runs write the robot's questions as WAV files")
+    p.add_argument("--robot", default="robot1", help="robot id on the bus (default: robot1)")
+    p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh JSON5 config file")
+    p.add_argument("--bus-port", type=int, default=7447, metavar="PORT",
+                   help="loopback port of the bus hub (default: 7447)")
+    p.add_argument("--no-sim", action="store_true",
+                   help="do not start a simulator; use the one already on the bus")
+    p.add_argument("--gui", action="store_true", help="open the pybullet window")
+    p.add_argument("--realtime", action="store_true", help="simulate at wall-clock speed")
+    p.add_argument("--br", type=float, help="walkers' blocking rate (default: the map's)")
+    p.add_argument("--no-learn", action="store_true", help="no idle-time learning")
+    p.add_argument("--learn-budget", type=int, default=0, metavar="EPISODES",
+                   help="stop idle learning after this many episodes (default: no limit)")
+    add_common_options(p)
+    p.set_defaults(func=run)
+
+
+def parse_truth(text: str | None) -> tuple[str, str, str] | None:
+    """``item=coke,room=room2,person=bob`` -> ("coke", "room2", "bob")."""
+    if text is None:
+        return None
+    fields: dict[str, str] = {}
+    for part in text.split(","):
+        key, sep, value = part.partition("=")
+        if not sep or key.strip() not in ("item", "room", "person") or not value.strip():
+            raise BadInputError(f"--truth: expected item=I,room=R,person=P, got {text!r}")
+        fields[key.strip()] = value.strip()
+    if len(fields) != 3:
+        raise BadInputError(f"--truth: give item, room and person, got {text!r}")
+    return (fields["item"], fields["room"], fields["person"])
+
+
+def settings_from_args(args: argparse.Namespace) -> Any:
+    """Build the frozen run settings from the command line."""
+    from assistant.runtime.settings import RunSettings
+
+    if args.br is not None and not 0.0 <= args.br <= 1.0:
+        raise BadInputError(f"--br must be in [0, 1], not {args.br}")
+    mode = "script" if args.script else "audio" if args.audio else "mic" if args.mic else "text"
+    return RunSettings(
+        common=CommonSettings.from_args(args), input=mode,
+        script=Path(args.script) if args.script else None,
+        audio_dir=Path(args.audio) if args.audio else None,
+        truth=parse_truth(args.truth), deliveries=int(args.deliveries), asr=args.asr,
+        vosk_model=Path(args.vosk_model) if args.vosk_model else None, tts=args.tts,
+        out_dir=Path(args.out), robot=args.robot,
+        zenoh_config=Path(args.zenoh_config) if args.zenoh_config else None,
+        bus_port=int(args.bus_port),
+        spawn_sim=not args.no_sim, gui=bool(args.gui), realtime=bool(args.realtime), br=args.br,
+        learn=not args.no_learn, learn_budget=int(args.learn_budget))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the runtime until the input ends or Ctrl-C."""
+    from assistant.runtime.main import run_runtime
+
+    settings = settings_from_args(args)
+    try:
+        return asyncio.run(run_runtime(settings, sys.stdin))
+    except KeyboardInterrupt:
+        print("krr-assistant run: stopped", file=sys.stderr)
+        return 130

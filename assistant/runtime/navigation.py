@@ -1,0 +1,132 @@
+"""Navigation legs of a delivery, driven over the bus: `NavGoal` out, `NavResult` back.
+
+The navigation stack (EKF, executor, navigator) serves ``nav/goal`` on the bus; this client is
+what a delivery awaits. It also watches the simulator's liveliness: when the simulator dies
+mid-leg the leg ends as ``interrupted`` at once (within the bus's liveliness delay, well under
+a second for a process that exits), and `resume` waits for a simulator to come back so the
+delivery can drive the leg again.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import itertools
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from bus.keys import Keys
+from bus.messages import NavGoal, NavResult, NavStatus
+from bus.protocols import LivelinessWatch, Subscription, Transport
+
+
+@dataclass(frozen=True, slots=True)
+class LegResult:
+    """One navigation leg as the delivery sees it (expected failures are data)."""
+
+    goal: str
+    success: bool
+    steps: int
+    cost: float
+    status: NavStatus
+    message: str = ""
+
+    @property
+    def interrupted(self) -> bool:
+        """The leg ended because the simulator (or localisation) went away."""
+        return self.status is NavStatus.INTERRUPTED
+
+
+class SimWatch:
+    """Tracks whether the simulator's liveliness token is alive."""
+
+    def __init__(self) -> None:
+        self.alive = asyncio.Event()
+        self.dead = asyncio.Event()
+        self.dead.set()
+
+    def set(self, alive: bool) -> None:
+        """Record an appear (True) or disappear (False) event."""
+        if alive:
+            self.dead.clear()
+            self.alive.set()
+        else:
+            self.alive.clear()
+            self.dead.set()
+
+    async def run(self, watch: LivelinessWatch) -> None:
+        """Follow a liveliness watch until it closes."""
+        async for event in watch:
+            self.set(event.alive)
+
+
+class BusNavigation:
+    """Sends navigation goals and awaits their results by task id."""
+
+    def __init__(self, bus: Transport, keys: Keys, sim: SimWatch, max_steps: int = 400) -> None:
+        self.bus = bus
+        self.keys = keys
+        self.sim = sim
+        self.max_steps = max_steps
+        self._results: Subscription | None = None
+        self._waiting: dict[str, asyncio.Future[NavResult]] = {}
+        self._ids = itertools.count(1)
+        self._reader: asyncio.Task[None] | None = None
+
+    async def start(self) -> None:
+        """Subscribe to ``nav/result`` (call once, before the first leg)."""
+        self._results = self.bus.subscribe(self.keys.nav_result, expected=NavResult)
+        self._reader = asyncio.create_task(self._read(), name="nav-results")
+
+    async def close(self) -> None:
+        """Stop reading results; pending legs end as cancelled."""
+        if self._reader is not None:
+            self._reader.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._reader
+        if self._results is not None:
+            await self._results.close()
+
+    async def _read(self) -> None:
+        assert self._results is not None
+        async for _key, msg in self._results:
+            if isinstance(msg, NavResult):
+                fut = self._waiting.pop(msg.task_id, None)
+                if fut is not None and not fut.done():
+                    fut.set_result(msg)
+
+    async def navigate(self, task_id: str, goal: str, stamp: float = 0.0,
+                       factors: Mapping[str, str] | None = None,
+                       timeout_s: float = 600.0) -> LegResult:
+        """Drive to the region `goal`; returns when the stack reports or the simulator dies."""
+        if not self.sim.alive.is_set():
+            return LegResult(goal, False, 0, 0.0, NavStatus.INTERRUPTED, "simulator not running")
+        leg_id = f"{task_id}/leg{next(self._ids)}"
+        fut: asyncio.Future[NavResult] = asyncio.get_running_loop().create_future()
+        self._waiting[leg_id] = fut
+        await self.bus.publish(self.keys.nav_goal, NavGoal(
+            stamp=stamp, task_id=leg_id, goal=goal, factors=dict(factors or {}),
+            max_steps=self.max_steps))
+        died = asyncio.create_task(self.sim.dead.wait(), name="sim-died")
+        try:
+            done, _ = await asyncio.wait({fut, died}, timeout=timeout_s,
+                                         return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            died.cancel()
+            self._waiting.pop(leg_id, None)
+        if fut in done:
+            r = fut.result()
+            return LegResult(goal, r.success, r.steps, r.cost, r.status, r.message)
+        fut.cancel()
+        if died in done:
+            return LegResult(goal, False, 0, 0.0, NavStatus.INTERRUPTED,
+                             "the simulator stopped during the leg")
+        return LegResult(goal, False, 0, 0.0, NavStatus.FAILED, f"no result in {timeout_s:.0f} s")
+
+    async def resume(self, timeout_s: float | None = None) -> bool:
+        """Wait until a simulator is alive again; False on timeout."""
+        try:
+            await asyncio.wait_for(self.sim.alive.wait(), timeout_s)
+        except TimeoutError:
+            return False
+        return True

@@ -1,0 +1,71 @@
+"""What the runtime puts on the bus: belief, dialog turns, task lifecycle, knowledge updates."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from assistant.dialog.actions import DialogAction
+from assistant.dialog.belief import BeliefSummary
+from bus.keys import Keys
+from bus.messages import (
+    Belief,
+    DialogTurn,
+    KnowledgeUpdate,
+    LearnedRate,
+    RequestProbability,
+    RequestTriple,
+    TaskEvent,
+)
+from bus.protocols import Transport
+from speech.protocols import Recognition
+
+
+def triple(request: tuple[str, str, str] | None) -> RequestTriple | None:
+    """A request tuple as the bus's `RequestTriple`."""
+    if request is None:
+        return None
+    return RequestTriple(item=request[0], room=request[1], person=request[2])
+
+
+class RuntimePublisher:
+    """Typed publishing for the runtime's keys; the stamp comes from one injected clock."""
+
+    def __init__(self, bus: Transport, keys: Keys, clock: Callable[[], float]) -> None:
+        self.bus = bus
+        self.keys = keys
+        self.clock = clock
+
+    async def task(self, task_id: str, state: str, request: tuple[str, str, str] | None = None,
+                   progress: float = 0.0, outcome: str | None = None, message: str = "") -> None:
+        """A delivery lifecycle change on ``task``."""
+        await self.bus.publish(self.keys.task, TaskEvent(
+            stamp=self.clock(), task_id=task_id, state=state, request=triple(request),
+            progress=progress, outcome=outcome, message=message))
+
+    async def turn(self, task_id: str, turn: int, rec: Recognition, action: DialogAction,
+                   next_action: DialogAction) -> None:
+        """One dialog turn on ``dialog``: what was heard and what the robot does next."""
+        await self.bus.publish(self.keys.dialog, DialogTurn(
+            stamp=self.clock(), task_id=task_id, turn=turn, heard=rec.text,
+            confidence=float(rec.observation.confidence),
+            observation=rec.observation.kind.value, action=next_action.kind.value,
+            utterance=next_action.text, slots=dict(rec.observation.slots)))
+
+    async def belief(self, task_id: str, s: BeliefSummary) -> None:
+        """The belief after a turn on ``belief``."""
+        await self.bus.publish(self.keys.belief, Belief(
+            stamp=self.clock(), task_id=task_id, turn=s.turn,
+            marginals={k: dict(v) for k, v in s.marginals.items()},
+            top=tuple(RequestProbability(request=RequestTriple(item=r[0], room=r[1],
+                                                               person=r[2]),
+                                         probability=float(p)) for r, p in s.top),
+            entropy=float(s.entropy)))
+
+    async def knowledge(self, version: int, rates: list[tuple[str, float, int, dict[str, str]]],
+                        episodes: int, transitions: int, message: str) -> None:
+        """A knowledge-base update on ``knowledge``."""
+        await self.bus.publish(self.keys.knowledge, KnowledgeUpdate(
+            stamp=self.clock(), version=version,
+            rates=tuple(LearnedRate(area=a, success_rate=float(p), trials=int(n), factors=f)
+                        for a, p, n, f in rates),
+            episodes=episodes, transitions=transitions, message=message))
