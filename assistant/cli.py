@@ -17,9 +17,12 @@ from bus.errors import KrrError
 
 #: Sub-command modules in the order `--help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
+    "assistant.commands.run",
     "assistant.commands.bench",
     "assistant.commands.chat",
+    "assistant.commands.learn",
     "assistant.commands.monitor",
+    "assistant.commands.sim",
 )
 
 EPILOG = """\
