@@ -116,6 +116,11 @@ async def _main(
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, stop.set)
     async with await ZenohTransport.open(config) as bus:
+        role = {"hub": f"listening on {config.hub}", "member": f"joined via {config.hub}"}.get(
+            bus.role, config.describe())
+        if config.connect and config.file is None:
+            role = f"connected to {', '.join(config.connect)}"
+        print(f"monitor: {expr} ({role}); Ctrl-C to stop", file=sys.stderr, flush=True)
         await watch(bus, expr, live_expr, monitor, stop, duration)
 
 
