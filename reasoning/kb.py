@@ -86,6 +86,15 @@ def _section(text: str, drop: Sequence[str]) -> str:
     return "\n".join(out) + "\n"
 
 
+def _rules_out(pr_line: str, excluded: Sequence[str]) -> bool:
+    """Whether a generated pr-atom line names a context whose factor values are excluded."""
+    head = pr_line.partition("move_outcome(")[2]
+    if not head:
+        return False
+    key = head.split(",")[2] + ","  # area, move, factor key, outcome
+    return any(part + "," in excluded for part in key[:-1].split("__"))
+
+
 class KnowledgeBase:
     """Human knowledge plus learned knowledge about one office, answering queries with plingo."""
 
@@ -164,10 +173,9 @@ class KnowledgeBase:
     def request_prior(self) -> np.ndarray:
         """P over `requests()`, from plingo: the joint prior (marginals may look uniform)."""
         reqs = self.requests()
-        answer = plingo_adapter.query(self.request_program(), [r.atom() for r in reqs],
-                                      origin="request prior")
-        prior = np.array([answer.probabilities[plingo_adapter.canonical(r.atom())]
-                          for r in reqs])
+        answer = plingo_adapter.query(self.request_program(), origin="request prior",
+                                      marginals=[("req", 3)])
+        prior = np.array([answer.probabilities.get(r.atom(), 0.0) for r in reqs])
         return prior / prior.sum()  # remove plingo's 1e-5 weight rounding
 
     # -- exogenous factors ---------------------------------------------------------------
@@ -198,9 +206,13 @@ class KnowledgeBase:
     def factor_program(self, factors: Sequence[str], evidence: Mapping[str, tuple[str, ...]]
                        ) -> str:
         """Sorts, map facts restricted to `factors`, their random attributes and evidence."""
+        return "".join(self._factor_parts(factors, evidence))
+
+    def _factor_parts(self, factors: Sequence[str], evidence: Mapping[str, tuple[str, ...]]
+                      ) -> tuple[str, str]:
         others = [f"factor({f.name})." for f in self.office.factors if f.name not in factors]
-        return (_section(self._rigid, others) + program_text("factors.lp")
-                + self._evidence_text({k: v for k, v in evidence.items() if k in factors}))
+        return (_section(self._rigid, others) + program_text("factors.lp"),
+                self._evidence_text({k: v for k, v in evidence.items() if k in factors}))
 
     def factor_distribution(self, factor: str, evidence: Sequence[str] | None = None
                             ) -> dict[str, float]:
@@ -213,7 +225,7 @@ class KnowledgeBase:
         ev = self._check_evidence({factor: tuple(evidence) if evidence else values or ()})
         assert values is not None  # _check_evidence rejected unknown factors
         atoms = [f"curr_factor({factor},{v})" for v in values]
-        answer = plingo_adapter.query(self.factor_program([factor], ev), atoms,
+        answer = plingo_adapter.query(self._factor_parts([factor], ev), atoms,
                                       origin=f"factor {factor}")
         probs = np.array([answer.probabilities[a] for a in atoms])
         probs = probs / probs.sum()
@@ -231,14 +243,25 @@ class KnowledgeBase:
         with self._lock:
             return self._learned_lp
 
-    def navigation_program(self, evidence: Mapping[str, tuple[str, ...]]) -> str:
-        """One program answering every (area, move) outcome distribution under the evidence.
+    def navigation_parts(self, evidence: Mapping[str, tuple[str, ...]]) -> tuple[str, str, str]:
+        """The navigation program in three parts: knowledge, learned pr-atoms, evidence.
 
-        Factors that affect no area are left out (they cannot change any answer).
+        Factors that affect no area are left out (they cannot change any answer), and so are the
+        pr-atoms of contexts the evidence rules out (they could never apply).
         """
         relevant = [f.name for f in self.office.factors if f.affects]
-        return (self.factor_program(relevant, evidence) + program_text("navigation.lp")
-                + self.learned_program())
+        knowledge, ev = self._factor_parts(relevant, evidence)
+        excluded = [f"{v}," for f in self.office.factors for v in f.values
+                    if f.name in evidence and v not in evidence[f.name]]
+        learned = self.learned_program()
+        if excluded:
+            learned = "".join(ln + "\n" for ln in learned.splitlines()
+                              if not _rules_out(ln, excluded))
+        return knowledge + program_text("navigation.lp"), learned, ev
+
+    def navigation_program(self, evidence: Mapping[str, tuple[str, ...]]) -> str:
+        """One program answering every (area, move) outcome distribution under the evidence."""
+        return "".join(self.navigation_parts(evidence))
 
     def outcome_model(self, factors: FactorEvidence | None = None) -> OutcomeModel:
         """Procedure 2, reasoning step: P(outcome | area, move, evidence on factors).
@@ -253,13 +276,13 @@ class KnowledgeBase:
         moves = ("up", "down", "left", "right")
         atoms = [f"next({a},{m},{o})" for a in areas for m in moves for o in OUTCOMES]
         relevant = [f for f in self.office.factors if f.affects]
-        atoms_f = [f"curr_factor({f.name},{v})" for f in relevant for v in f.values]
-        answer = plingo_adapter.query(self.navigation_program(evidence), atoms + atoms_f,
-                                      origin="navigation model")
-        p = np.array([answer.probabilities[a] for a in atoms]).reshape(
+        answer = plingo_adapter.query(self.navigation_parts(evidence), origin="navigation model",
+                                      marginals=[("next", 3), ("curr_factor", 2)])
+        got = answer.probabilities
+        p = np.array([got.get(a, 0.0) for a in atoms]).reshape(
             len(areas), len(moves), len(OUTCOMES))
         p = p / p.sum(axis=2, keepdims=True)
-        factor_probs = {f.name: {v: answer.probabilities[f"curr_factor({f.name},{v})"]
+        factor_probs = {f.name: {v: got.get(f"curr_factor({f.name},{v})", 0.0)
                                  for v in f.values} for f in relevant}
         return OutcomeModel(areas, moves, p, tuple(sorted(evidence.items())), factor_probs,
                             1, answer.worlds)

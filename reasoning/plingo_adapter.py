@@ -5,19 +5,18 @@ directory in its constructor that it never removes. We therefore drive plingo's 
 blocks in-process, exactly as `PlingoApp.main` does for `--frontend=plog` (the P-log
 transformer, the P-log meta encoding, enumeration of every possible world with its weak-constraint
 cost, plingo's `ProbabilityModule` for the normalised world probabilities), but collect the query
-probabilities as data instead of printing them, and never instantiate `PlingoApp`, so no
-temporary directory is created at all. Each call runs in its own private temporary directory
-(where the program text is written for clingo's parser), removed when the call ends.
+probabilities as data instead of printing them. We never instantiate `PlingoApp` and parse
+programs from strings, so no temporary file or directory is created at all (a test checks).
 
 Answers are cached by (program text, queries): plingo enumerates every world, so the same
-question asked twice costs nothing the second time. Syntax errors and programs without any
+question asked twice costs nothing the second time. A program may come in parts; plingo's
+P-log translation of each part is cached by its text, so the unchanging knowledge is parsed and
+translated once while evidence varies. Syntax errors and programs without any
 possible world raise `bus.errors.KnowledgeError` with one line naming the origin.
 """
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 import threading
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -27,7 +26,7 @@ from typing import Any, cast
 
 import clingo
 from clingo.application import Flag
-from clingo.ast import AST, ProgramBuilder, parse_files
+from clingo.ast import AST, ProgramBuilder, parse_string
 from clingo.script import enable_python
 from plingo.opt import MinObs
 from plingo.plingo_app import THEORY
@@ -42,7 +41,8 @@ from bus.errors import KnowledgeError
 POWER_OF_TEN = 5
 
 _LOCK = threading.Lock()
-_CACHE: dict[tuple[str, tuple[str, ...]], QueryAnswer] = {}
+_CACHE: dict[tuple[tuple[str, ...], bool], QueryAnswer] = {}
+_AST: dict[str, tuple[AST, ...]] = {}
 _CACHE_LIMIT = 512
 
 
@@ -92,31 +92,44 @@ def _first_problem(messages: _Messages, origin: str, exc: BaseException) -> Know
     return KnowledgeError(f"P-log program rejected: {detail}")
 
 
-def query(program: str, queries: Iterable[str] = (), origin: str = "<knowledge base>"
-          ) -> QueryAnswer:
+Program = str | Sequence[str]
+
+
+def query(program: Program, queries: Iterable[str] = (), origin: str = "<knowledge base>",
+          marginals: Sequence[tuple[str, int]] = ()) -> QueryAnswer:
     """Probabilities of query atoms under the P-log program (plingo's plog front end).
 
     Query atoms come from the `queries` argument and from ``&query(...)`` rules in the program
     (non-ground ones are grounded, e.g. ``&query(req(I,R,P)) :- item(I), room(R), person(P).``).
+    `marginals` asks for every atom of some predicates at once (``[("req", 3)]``), read from the
+    shown atoms of each world: much cheaper than hundreds of query atoms.
 
     Args:
-        program: P-log program text in plingo's syntax (`&random`, `&pr`, `&obs`, `&do`).
+        program: P-log program text in plingo's syntax (`&random`, `&pr`, `&obs`, `&do`), or a
+            sequence of parts; each part's translation by plingo's P-log transformer is cached,
+            so a large unchanging part (the knowledge) is parsed once, whatever the evidence.
         queries: ground atoms to ask for.
         origin: a name for error messages (a file name, or what the program is for).
+        marginals: (name, arity) of predicates whose every atom's probability is wanted.
 
     Returns:
-        The probability of every query atom and the number of worlds enumerated.
+        The probability of every query atom (and of every atom of `marginals` true in some
+        world) and the number of worlds enumerated.
 
     Raises:
         KnowledgeError: bad syntax, or no possible world (inconsistent evidence).
     """
+    parts = (program,) if isinstance(program, str) else tuple(program)
     wanted = tuple(canonical(q) for q in queries)
-    key = (program, wanted)
+    tail = "".join(f"&query({q}).\n" for q in wanted)
+    tail += "".join(f"#show {name}/{arity}.\n" for name, arity in marginals)
+    parts = (*parts, tail)
+    key = (parts, bool(marginals))
     with _LOCK:
         cached = _CACHE.get(key)
     if cached is not None:
         return cached
-    answer = _solve(program, wanted, origin)
+    answer = _solve(parts, wanted, origin, bool(marginals))
     with _LOCK:
         if len(_CACHE) >= _CACHE_LIMIT:
             _CACHE.clear()
@@ -124,31 +137,59 @@ def query(program: str, queries: Iterable[str] = (), origin: str = "<knowledge b
     return answer
 
 
-def cache_clear() -> None:
-    """Forget every cached answer (benchmarks use it to time cold calls)."""
+def cache_clear(translations: bool = True) -> None:
+    """Forget every cached answer (and translation): benchmarks use it to time cold calls."""
     with _LOCK:
         _CACHE.clear()
+        if translations:
+            _AST.clear()
 
 
-def _solve(program: str, wanted: tuple[str, ...], origin: str) -> QueryAnswer:
-    workdir = Path(tempfile.mkdtemp(prefix="krr-plingo-"))
-    path = workdir / "program.lp"
-    messages = _Messages(path, origin)
+class _Collect:
+    """A stand-in for clingo's ProgramBuilder that keeps the translated statements."""
+
+    def __init__(self) -> None:
+        self.statements: list[AST] = []
+
+    def add(self, statement: AST) -> None:
+        self.statements.append(statement)
+
+
+def _translate(text: str, origin: str) -> tuple[AST, ...]:
+    """Parse one part and translate it with plingo's P-log transformer (cached by text)."""
+    with _LOCK:
+        cached = _AST.get(text)
+    if cached is not None:
+        return cached
+    messages = _Messages(Path("<string>"), origin)
+    transformer = PlingoTransformer(["plog", Flag(False), Flag(False), POWER_OF_TEN])
+    out = _Collect()
+    try:
+        parse_string(text, lambda stm: out.add(cast(AST, transformer.visit(stm, builder=out))),
+                     logger=messages, message_limit=5)
+    except (RuntimeError, ValueError, AttributeError, SyntaxError) as exc:
+        raise _first_problem(messages, origin, exc) from None
+    result = tuple(out.statements)
+    with _LOCK:
+        if len(_AST) >= _CACHE_LIMIT:
+            _AST.clear()
+        _AST[text] = result
+    return result
+
+
+def _solve(parts: tuple[str, ...], wanted: tuple[str, ...], origin: str, show: bool
+           ) -> QueryAnswer:
+    statements = [stm for part in parts for stm in _translate(part, origin)]
+    messages = _Messages(Path("<string>"), origin)
     ctl = clingo.Control(["--warn=none"], logger=messages, message_limit=5)
     try:
-        text = program + "\n" + "".join(f"&query({q}).\n" for q in wanted)
-        path.write_text(text, encoding="utf-8")
         enable_python()  # plingo's P-log meta encoding computes log-weights in a #script
         ctl.add("base", [], THEORY)
         ctl.add("base", [], get_meta_encoding())
         ctl.add("base", [], f"#const _plingo_factor={POWER_OF_TEN}.")
-        transformer = PlingoTransformer(["plog", Flag(False), Flag(False), POWER_OF_TEN])
         with ProgramBuilder(ctl) as builder:
-            parse_files(
-                [str(path)],
-                lambda stm: builder.add(cast(AST, transformer.visit(stm, builder=builder))),
-                logger=messages, message_limit=5,
-            )
+            for stm in statements:
+                builder.add(stm)
         observer = MinObs(False)
         ctl.register_observer(observer)
         ctl.ground([("base", [])])
@@ -156,14 +197,16 @@ def _solve(program: str, wanted: tuple[str, ...], origin: str) -> QueryAnswer:
         ctl.configuration.solve.opt_mode = f"enum,{2**63 - 1},{2**63 - 1}"  # type: ignore[union-attr]
         ctl.configuration.solve.models = 0  # type: ignore[union-attr]
         costs: list[list[int]] = []
+        shown: list[list[str]] = []
         with ctl.solve(yield_=True) as handle:  # type: ignore[union-attr]
             for model in handle:
                 costs.append(list(model.cost))
-                found = check_model_for_query(found, model)
+                if found:
+                    found = check_model_for_query(found, model)
+                if show:
+                    shown.append([str(sym) for sym in model.symbols(shown=True)])
     except (RuntimeError, ValueError, AttributeError, SyntaxError) as exc:
         raise _first_problem(messages, origin, exc) from None
-    finally:
-        shutil.rmtree(workdir, ignore_errors=True)
     if not costs:
         raise KnowledgeError(f"{origin}: no possible world (the evidence is inconsistent)")
     if not observer.priorities:
@@ -173,6 +216,9 @@ def _solve(program: str, wanted: tuple[str, ...], origin: str) -> QueryAnswer:
                                    ["plog", Flag(False), POWER_OF_TEN])  # type: ignore[list-item]
         probs = list(module.model_probs)
     result = {str(sym): float(sum(probs[i] for i in idx)) for sym, idx in found}
+    for i, atoms in enumerate(shown):
+        for atom in atoms:
+            result[atom] = result.get(atom, 0.0) + probs[i]
     for q in wanted:
         result.setdefault(q, 0.0)
     return QueryAnswer(MappingProxyType(result), len(costs))
@@ -188,18 +234,15 @@ def facts(program: str, predicates: Sequence[tuple[str, int]], origin: str = "<k
     Raises:
         KnowledgeError: bad syntax, or the plain part has no answer.
     """
-    workdir = Path(tempfile.mkdtemp(prefix="krr-clingo-"))
-    path = workdir / "program.lp"
-    messages = _Messages(path, origin)
+    messages = _Messages(Path("<string>"), origin)
     ctl = clingo.Control(["--warn=none", "--models=1"], logger=messages, message_limit=5)
     found: dict[tuple[str, int], list[tuple[str, ...]]] = {p: [] for p in predicates}
     try:
-        path.write_text(program, encoding="utf-8")
         with ProgramBuilder(ctl) as builder:
             def keep(stm: AST) -> None:
                 if "&" not in str(stm):  # drop P-log theory rules; keep rigid knowledge
                     builder.add(stm)
-            parse_files([str(path)], keep, logger=messages, message_limit=5)
+            parse_string(program, keep, logger=messages, message_limit=5)
         ctl.ground([("base", [])])
         answered = False
         with ctl.solve(yield_=True) as handle:  # type: ignore[union-attr]
@@ -212,8 +255,6 @@ def facts(program: str, predicates: Sequence[tuple[str, int]], origin: str = "<k
                 break
     except (RuntimeError, ValueError) as exc:
         raise _first_problem(messages, origin, exc) from None
-    finally:
-        shutil.rmtree(workdir, ignore_errors=True)
     if not answered:
         raise KnowledgeError(f"{origin}: the rigid knowledge is inconsistent (no answer set)")
     for sig in found:
@@ -229,6 +270,6 @@ def check_syntax(program: str, origin: str) -> None:
     """
     messages = _Messages(Path("<string>"), origin)
     try:
-        clingo.ast.parse_string(program, lambda stm: None, logger=messages, message_limit=5)
+        parse_string(program, lambda stm: None, logger=messages, message_limit=5)
     except RuntimeError as exc:
         raise _first_problem(messages, origin, exc) from None
