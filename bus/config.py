@@ -162,9 +162,10 @@ class ZenohConfig:
         """One line for logs and errors."""
         if self.file is not None:
             return f"zenoh config {self.file}"
-        return f"zenoh {self.mode}, hub {self.hub}" + (
-            f", connect {', '.join(self.connect)}" if self.connect else ""
-        )
+        connect = f", connect {', '.join(self.connect)}" if self.connect else ""
+        if self.listen is not None:
+            return f"zenoh {self.mode}{connect}"
+        return f"zenoh {self.mode}, hub {self.hub}{connect}"
 
 
 def _connect_inserts(endpoints: Sequence[str]) -> tuple[tuple[str, str], ...]:
