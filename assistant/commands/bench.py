@@ -17,6 +17,7 @@ from bus.errors import BadInputError
 #: Experiment name -> module (each defines NAME, SUMMARY, DEFAULT_TRIALS and run(ctx)).
 EXPERIMENTS: dict[str, str] = {
     "table1": "assistant.experiments.table1",
+    "table2": "assistant.experiments.table2",
 }
 
 

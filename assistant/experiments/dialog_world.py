@@ -12,6 +12,7 @@ policies in the true grid simulator, many episodes at once.
 from __future__ import annotations
 
 import functools
+import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,13 +49,17 @@ class NavKnowledge:
     """Expected moves of each task (until arrival, trap or the horizon)."""
     rmax: float = 100.0
     step_cost: float = 1.0
+    td: FloatArray | None = None
+    """T^D as the knowledge base computed it (Procedure 2), when it came from one."""
 
     def p(self, start: str, goal: str) -> float:
         """P^N(start, goal)."""
         return float(self.success[(start, goal)])
 
     def delivery_success(self, requests: Sequence[Any]) -> FloatArray:
-        """T^D over `requests` from this model's P^N."""
+        """T^D over `requests`: the knowledge base's, else built from this model's P^N."""
+        if self.td is not None and self.td.shape == (len(requests), len(requests)):
+            return self.td
         return delivery_success_matrix(requests, self.p, SHOP)
 
     def serve_navigation_reward(self, requests: Sequence[Any]) -> FloatArray:
@@ -136,11 +141,14 @@ def from_simulator(office: OfficeMap, br: float, horizon: int = HORIZON) -> NavK
 
 
 def from_kb(kb: Any, office: OfficeMap, source: str, horizon: int = HORIZON) -> NavKnowledge:
-    """The knowledge base's Procedure-2 navigation model (learned pr-atoms)."""
+    """The knowledge base's Procedure-2 navigation model (learned pr-atoms) and its T^D."""
     base = kb.navigation_model()
     goals = {g for _, g in _tasks(office)}
     mdps = {g: base.with_goal(office.region(g).anchor) for g in goals}
-    return from_mdp(office, mdps, source, horizon)
+    k = from_mdp(office, mdps, source, horizon)
+    td = np.asarray(kb.delivery_success(), dtype=np.float64)
+    return NavKnowledge(k.source, k.geometry, k.success, k.policies, k.steps, k.rmax,
+                        k.step_cost, td)
 
 
 class GridNavigator:
@@ -219,12 +227,31 @@ def kb_of(ctx: Any) -> Any:
                tuple(str(p) for p in ctx.settings.kb_paths))
 
 
+#: Episode budget of one idle-learning session per blocking rate (R-Max converges before).
+LEARN_EPISODES = 2000
+
+
 @functools.lru_cache(maxsize=16)
-def learned_knowledge(office: OfficeMap, br: float, seed: int) -> NavKnowledge:
+def learned_knowledge(office: OfficeMap, br: float, seed: int,
+                      kb_paths: tuple[str, ...] = ()) -> NavKnowledge:
     """The robot's navigation model after learning in a world with blocking rate `br`.
 
-    Uses the simulator's outcome table at `br` (the model R-Max converges to) until the
-    R-Max -> knowledge base -> Procedure 2 pipeline is wired in here.
+    The real pipeline: REASONING's Procedure 1 (`reasoning.learning.IdleLearner`, R-Max in
+    NAV's grid simulator at `br`) writes the learned pr-atoms into a fresh knowledge base, and
+    Procedure 2 (`navigation_model`, `delivery_success`) reads them back. Falls back to the
+    simulator's outcome table at `br` (the model R-Max converges to) only if that pipeline is
+    not importable.
     """
-    del seed  # the converged model does not depend on the learning run's seed
-    return from_simulator(office, br)
+    try:
+        from reasoning.kb import KnowledgeBase
+        from reasoning.learning import IdleLearner, LearnConfig
+    except ImportError:  # pragma: no cover - the pipeline is part of the project
+        return from_simulator(office, br)
+    world = office.with_blocking_rate(br)
+    with tempfile.TemporaryDirectory(prefix="krr-dialog-learn-") as tmp:
+        kb = KnowledgeBase.load(world, [Path(p) for p in kb_paths], Path(tmp))
+        report = IdleLearner(kb, np.random.default_rng([seed, round(br * 1000)]),
+                             LearnConfig(episodes=LEARN_EPISODES)).run()
+        source = (f"R-Max in the grid simulator at br={br:g} ({len(report.episodes)} episodes, "
+                  f"{report.ended}) -> P-log knowledge base -> Procedure 2")
+        return from_kb(kb, world, source)

@@ -58,7 +58,8 @@ class Robot:
 def knowledge_for(ctx: BenchContext, br: float) -> dw.NavKnowledge:
     """The navigation model learned under blocking rate `br` (see `dialog_world`)."""
     office = dw.office_of(ctx)
-    return dw.learned_knowledge(office, br, ctx.settings.seed)
+    return dw.learned_knowledge(office, br, ctx.settings.seed,
+                                tuple(str(p) for p in ctx.settings.kb_paths))
 
 
 def robot_for(ctx: BenchContext, knowledge: dw.NavKnowledge, rng: np.random.Generator,
