@@ -12,8 +12,10 @@ Three ways, same message and rate:
 It also times liveliness: how long after a child holding a token is SIGKILLed (the simulator
 dying) the parent's `watch_liveliness` reports it gone (issue 6 wants under a second).
 
-The send time travels in ``Pose.stamp`` as CLOCK_MONOTONIC seconds (``time.perf_counter`` is
-system-wide on Linux, so both processes read the same clock).
+CPU per message (whole process, zenoh's threads included) is printed beside the latencies: it
+does not depend on how busy the machine is, while the tails (p99, max) on a shared machine are
+mostly the OS scheduling other work. The send time travels in ``Pose.stamp`` as CLOCK_MONOTONIC
+seconds (``time.perf_counter`` is system-wide on Linux, so both processes read the same clock).
 
     .venv/bin/python benchmarks/bench_bus_latency.py [--n 2000] [--rate 500] [--json]
 """
@@ -71,6 +73,7 @@ def stats(lat_s: list[float], warmup: int) -> dict[str, float]:
 
 async def child(port: int, n: int, raw: bool) -> None:
     lat: list[float] = []
+    cpu0 = 0.0
     async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
         if raw:
             done = asyncio.Event()
@@ -85,15 +88,18 @@ async def child(port: int, n: int, raw: bool) -> None:
 
             zsub = bus.session.declare_subscriber(KEY, on_sample)
             print("ready", flush=True)
+            cpu0 = time.process_time()
             await asyncio.wait_for(done.wait(), 120)
             zsub.undeclare()
         else:
             sub = bus.subscribe(KEY, expected=Pose, maxsize=n + 10)
             print("ready", flush=True)
+            cpu0 = time.process_time()
             for _ in range(n):
                 _, msg = await sub.recv(120)
                 lat.append(time.perf_counter() - msg.stamp)  # type: ignore[union-attr]
-    print(json.dumps(lat), flush=True)
+        cpu = time.process_time() - cpu0
+    print(json.dumps({"lat": lat, "cpu_s": cpu}), flush=True)
 
 
 async def token_child(port: int) -> None:
@@ -143,7 +149,8 @@ async def paced_publish(bus: ZenohTransport | MemoryTransport, n: int, rate: flo
         await bus.publish(KEY, pose(time.perf_counter(), i))
 
 
-async def run_zenoh(n: int, rate: float, raw: bool) -> list[float]:
+async def run_zenoh(n: int, rate: float, raw: bool) -> tuple[list[float], float, float]:
+    """Latencies (s), publisher CPU and subscriber CPU (s, whole process incl. zenoh threads)."""
     port = free_port()
     async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -157,10 +164,11 @@ async def run_zenoh(n: int, rate: float, raw: bool) -> list[float]:
                 raise RuntimeError(f"child failed to start: {line!r}")
             if not await bus.wait_for_subscribers(KEY, 10):
                 raise RuntimeError("child subscriber never matched")
+            cpu0 = time.process_time()
             await paced_publish(bus, n, rate)
-            out = await asyncio.wait_for(asyncio.to_thread(proc.stdout.readline), 120)
-            lat: list[float] = json.loads(out)
-            return lat
+            pub_cpu = time.process_time() - cpu0
+            out = json.loads(await asyncio.wait_for(asyncio.to_thread(proc.stdout.readline), 120))
+            return out["lat"], pub_cpu, out["cpu_s"]
         finally:
             proc.kill()
             proc.wait()
@@ -201,11 +209,12 @@ def main() -> int:
         asyncio.run(child(args.child, args.n, args.raw))
         return 0
     size = len(codec.encode(pose(0.0, 0)))
-    results = {
-        "zenoh": stats(asyncio.run(run_zenoh(args.n, args.rate, raw=False)), args.warmup),
-        "zenoh-raw": stats(asyncio.run(run_zenoh(args.n, args.rate, raw=True)), args.warmup),
-        "memory": stats(asyncio.run(run_memory(args.n, args.rate)), args.warmup),
-    }
+    results: dict[str, dict[str, float]] = {}
+    for name, raw in (("zenoh", False), ("zenoh-raw", True)):
+        lat, pub_cpu, sub_cpu = asyncio.run(run_zenoh(args.n, args.rate, raw=raw))
+        results[name] = {**stats(lat, args.warmup), "pub_cpu_us": pub_cpu / args.n * 1e6,
+                         "sub_cpu_us": sub_cpu / args.n * 1e6}
+    results["memory"] = stats(asyncio.run(run_memory(args.n, args.rate)), args.warmup)
     gone = np.asarray(asyncio.run(run_liveliness(args.kills))) * 1e3
     liveliness = {"trials": int(gone.size), "median_ms": float(np.median(gone)),
                   "max_ms": float(gone.max())}
@@ -219,10 +228,13 @@ def main() -> int:
         return 0
     print(f"Pose ({size} B JSON) at {args.rate:g} Hz, {args.n} messages ({args.warmup} warm-up); "
           f"{os.cpu_count()} CPUs, 1-min load {load:.1f}")
-    print(f"{'transport':<11} {'p50 ms':>8} {'p90 ms':>8} {'p99 ms':>8} {'max ms':>8}")
+    print(f"{'transport':<11} {'p50 ms':>8} {'p90 ms':>8} {'p99 ms':>8} {'max ms':>8} "
+          f"{'pub CPU us':>10} {'sub CPU us':>10}")
     for name, r in results.items():
+        cpu = (f"{r['pub_cpu_us']:10.1f} {r['sub_cpu_us']:10.1f}" if "pub_cpu_us" in r
+               else f"{'-':>10} {'-':>10}")
         print(f"{name:<11} {r['p50_ms']:8.3f} {r['p90_ms']:8.3f} {r['p99_ms']:8.3f} "
-              f"{r['max_ms']:8.3f}")
+              f"{r['max_ms']:8.3f} {cpu}")
     z, raw, mem = results["zenoh"], results["zenoh-raw"], results["memory"]
     print(f"zenoh p99 / target 2 ms: {z['p99_ms'] / 2.0:.2f} ({'meets' if ok else 'MISSES'} "
           f"target); zenoh / zenoh-raw p50: {z['p50_ms'] / raw['p50_ms']:.1f}x; "
