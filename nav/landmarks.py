@@ -111,11 +111,11 @@ class MatcherSettings:
     """Beams whose end point is farther than this from any wall are outliers (walkers)."""
     huber: float = 0.04
     """Residual beyond which a beam's weight falls off as 1/|r| (metres)."""
-    iterations: int = 4
+    iterations: int = 3
     """Gauss-Newton iterations (the prediction is close, so few suffice)."""
-    stride: int = 1
-    """Use every `stride`-th beam (2 halves the cost)."""
-    min_inliers: int = 30
+    stride: int = 2
+    """Use every `stride`-th beam (180 of 360 beams: half the cost, ample for a 5 cm target)."""
+    min_inliers: int = 20
     """Fewer inliers than this and the scan yields no measurement."""
     damping: float = 1e-4
     """Levenberg damping on the normal equations; also bounds the covariance in flat directions."""

@@ -7,15 +7,34 @@ planar ``(x, y, yaw)`` floats and ray results numpy arrays.
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
-import pybullet as pb
 from numpy.typing import NDArray
 
 from bus.errors import BackendUnavailableError
 
 FloatArray = NDArray[np.float64]
+
+
+def _import_pybullet_quietly() -> None:
+    """Import pybullet with its "pybullet build time" banner (C code, on stderr) silenced."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        import pybullet  # noqa: F401
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
+_import_pybullet_quietly()
+import pybullet as pb  # noqa: E402  (imported just above, without the banner)
 
 
 class BulletSession:

@@ -26,8 +26,6 @@ URDF_PATH = Path(__file__).with_name("assets") / "diffbot.urdf"
 
 WHEEL_JOINTS = (0, 1)
 """Joint indices of the left and right wheel in the URDF."""
-CASTER_LINKS = (2, 3)
-"""Link indices of the two casters."""
 BASE_Z = 0.1
 """Height of the base centre above the ground when resting on its wheels, metres."""
 
@@ -91,15 +89,20 @@ def odometry_increment(spec: RobotSpec, d_left: float, d_right: float) -> tuple[
 
 
 def odometry_covariance(spec: RobotSpec, d_left: float, d_right: float) -> tuple[float, ...]:
-    """Covariance of the increment implied by the per-wheel noise model (row-major 3x3)."""
+    """Covariance of the increment implied by the per-wheel noise model (row-major 3x3).
+
+    Small-angle Jacobian of ``(dx, dy, dtheta)`` with respect to the wheel travels: ``dx`` is
+    their mean, ``dtheta`` their difference over the wheel separation; a tiny lateral term keeps
+    the matrix full rank.
+    """
     var_l = spec.odom_noise**2 * abs(d_left) + 1e-12
     var_r = spec.odom_noise**2 * abs(d_right) + 1e-12
     b = spec.wheel_separation
-    # Small-angle Jacobian of (dx, dy, dtheta) with respect to (d_left, d_right).
-    jac = np.array([[0.5, 0.5], [0.0, 0.0], [-1.0 / b, 1.0 / b]])
-    cov = jac @ np.diag([var_l, var_r]) @ jac.T
-    cov[1, 1] += 0.25 * (var_l + var_r) * 1e-2  # tiny lateral term keeps the matrix full rank
-    return tuple(float(c) for c in cov.ravel())
+    xx = 0.25 * (var_l + var_r)
+    xt = 0.5 * (var_r - var_l) / b
+    tt = (var_l + var_r) / (b * b)
+    yy = 0.01 * xx
+    return (xx, 0.0, xt, 0.0, yy, 0.0, xt, 0.0, tt)
 
 
 class WheelOdometry:
@@ -188,9 +191,8 @@ class Robot:
         self.body = session.load_urdf(URDF_PATH, x, y, BASE_Z, theta)
         for link in WHEEL_JOINTS:
             session.set_friction(self.body, link, lateral=spec.wheel_friction)
-        for link in CASTER_LINKS:
-            session.set_friction(self.body, link, lateral=0.0)
-        session.set_friction(self.body, -1, lateral=0.3)
+        # The base link carries the two caster balls: frictionless, so all traction is the wheels'.
+        session.set_friction(self.body, -1, lateral=0.0)
         self.odometry = WheelOdometry(spec, rng)
         self.lidar = Lidar(spec, rng)
         self._target = (0.0, 0.0)

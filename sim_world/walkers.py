@@ -59,25 +59,23 @@ def _perimeter_loop(cells: frozenset[Cell], cell_size: float) -> FloatArray:
     return (np.array(pts, dtype=float) + 0.5) * cell_size
 
 
-class _Loop:
-    """A closed polyline parameterised by arc length."""
+LOOP_STEP = 0.01
+"""Spacing of the precomputed points along a patrol loop, metres."""
 
-    def __init__(self, pts: FloatArray) -> None:
-        closed = np.vstack([pts, pts[:1]])
-        seg = np.diff(closed, axis=0)
-        self.pts = closed
-        self.seg = seg
-        self.lengths = np.hypot(seg[:, 0], seg[:, 1])
-        self.cum = np.concatenate([[0.0], np.cumsum(self.lengths)])
-        self.total = float(self.cum[-1])
 
-    def at(self, s: FloatArray) -> FloatArray:
-        if self.total <= 0.0:
-            return np.repeat(self.pts[:1], len(s), axis=0)
-        s = np.mod(s, self.total)
-        i = np.clip(np.searchsorted(self.cum, s, side="right") - 1, 0, len(self.lengths) - 1)
-        frac = (s - self.cum[i]) / np.maximum(self.lengths[i], 1e-12)
-        return np.asarray(self.pts[i] + self.seg[i] * frac[:, None], dtype=float)
+def _loop_table(pts: FloatArray) -> FloatArray:
+    """Points every `LOOP_STEP` metres along the closed polyline through `pts` (at least one)."""
+    closed = np.vstack([pts, pts[:1]])
+    seg = np.diff(closed, axis=0)
+    lengths = np.hypot(seg[:, 0], seg[:, 1])
+    total = float(lengths.sum())
+    if total <= 0.0:
+        return np.asarray(pts[:1], dtype=float)
+    s = np.arange(0.0, total, LOOP_STEP)
+    cum = np.concatenate([[0.0], np.cumsum(lengths)])
+    i = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(lengths) - 1)
+    frac = (s - cum[i]) / np.maximum(lengths[i], 1e-12)
+    return np.asarray(closed[i] + seg[i] * frac[:, None], dtype=float)
 
 
 class WalkerField:
@@ -95,19 +93,24 @@ class WalkerField:
         self.settings = settings or WalkerSettings()
         self._rng = rng
         areas: list[str] = []
-        loops: list[_Loop] = []
+        tables: list[FloatArray] = []
         owner: list[int] = []
         self.rates: dict[str, float] = {}
         for ba in office.blocking_areas:
             self.rates[ba.name] = ba.blocking_rate
-            loops.append(_Loop(_perimeter_loop(ba.cells, office.cell_size)))
+            tables.append(_loop_table(_perimeter_loop(ba.cells, office.cell_size)))
             for _ in range(ba.walkers):
                 areas.append(ba.name)
-                owner.append(len(loops) - 1)
+                owner.append(len(tables) - 1)
         self.areas: tuple[str, ...] = tuple(areas)
         """Blocking-area name of each walker."""
-        self._loops = loops
         self._owner = np.array(owner, dtype=np.int64)
+        # All loops in one table: walker i walks entries offset[i] .. offset[i] + size[i] - 1.
+        starts = np.cumsum([0] + [len(t) for t in tables])[:-1]
+        self._table = np.vstack(tables) if tables else np.zeros((1, 2))
+        self._offset = starts[self._owner] if owner else np.zeros(0, dtype=np.int64)
+        self._size = np.array([len(tables[k]) for k in owner], dtype=np.int64)
+        self._n_loops = len(tables)
         n = len(areas)
         self.positions = np.zeros((n, 2))
         """Current (x, y) of each walker, metres."""
@@ -125,11 +128,11 @@ class WalkerField:
         """New patrol phases, no block in force (walkers are moved, never recreated)."""
         self._blocker = None
         self._pending = None
-        for k in range(len(self._loops)):
+        for k in range(self._n_loops):
             idx = np.flatnonzero(self._owner == k)
             if idx.size:
-                total = self._loops[k].total
-                start = self._rng.uniform(0.0, max(total, 1e-9))
+                total = float(self._size[idx[0]]) * LOOP_STEP
+                start = self._rng.uniform(0.0, total)
                 self._phase[idx] = start + total * np.arange(idx.size) / idx.size
         self.visible[:] = True
         self._last_t = 0.0
@@ -188,11 +191,8 @@ class WalkerField:
         if n == 0:
             return
         proposed_phase = self._phase + st.speed * dt
-        proposed = np.zeros((n, 2))
-        for k, loop in enumerate(self._loops):
-            idx = np.flatnonzero(self._owner == k)
-            if idx.size:
-                proposed[idx] = loop.at(proposed_phase[idx])
+        step = np.floor(proposed_phase / LOOP_STEP).astype(np.int64) % self._size
+        proposed = self._table[self._offset + step]
         if robot_xy is None:
             self._phase = proposed_phase
             self.positions = proposed

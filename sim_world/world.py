@@ -189,7 +189,7 @@ class OfficeWorld:
             lidar = self.robot.lidar
             scan = Scan(stamp=t, angle_min=lidar.angle_min, angle_increment=lidar.angle_increment,
                         range_max=st.robot.lidar_range_max, range_min=st.robot.lidar_range_min,
-                        ranges=tuple(ranges.tolist()))
+                        ranges=tuple(np.round(ranges, 3).tolist()))
         if self._period % (st.control_hz // st.truth_hz) == 0:
             truth = Truth(stamp=t, x=x, y=y, theta=theta)
             clock = Clock(stamp=t, step=self.steps)

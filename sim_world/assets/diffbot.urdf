@@ -2,8 +2,8 @@
 <!-- krr-assistant differential-drive robot: a cylinder base (radius 0.2 m), two driven wheels
      (radius 0.05 m, 0.34 m apart) and two frictionless ball casters, front and back. The wheels
      collide as spheres (one clean contact point each, so turning in place is well behaved); they
-     are drawn as cylinders. Link indices: 0 left wheel, 1 right wheel, 2 front caster,
-     3 back caster. -->
+     are drawn as cylinders. The casters are part of the base link (extra collision spheres), so
+     the multibody has only three links to simulate. Link indices: 0 left wheel, 1 right wheel. -->
 <robot name="krr_diffbot">
   <material name="body"><color rgba="0.15 0.35 0.8 1"/></material>
   <material name="wheel"><color rgba="0.1 0.1 0.1 1"/></material>
@@ -15,6 +15,12 @@
     <visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.05" length="0.05"/></geometry>
       <material name="lidar"/></visual>
     <collision><geometry><cylinder radius="0.2" length="0.15"/></geometry></collision>
+    <visual><origin xyz="0.15 0 -0.075"/><geometry><sphere radius="0.025"/></geometry>
+      <material name="wheel"/></visual>
+    <collision><origin xyz="0.15 0 -0.075"/><geometry><sphere radius="0.025"/></geometry></collision>
+    <visual><origin xyz="-0.15 0 -0.075"/><geometry><sphere radius="0.025"/></geometry>
+      <material name="wheel"/></visual>
+    <collision><origin xyz="-0.15 0 -0.075"/><geometry><sphere radius="0.025"/></geometry></collision>
   </link>
   <link name="left_wheel">
     <inertial><mass value="0.5"/><inertia ixx="0.0005" ixy="0" ixz="0" iyy="0.0006" iyz="0" izz="0.0005"/></inertial>
@@ -28,16 +34,6 @@
       <material name="wheel"/></visual>
     <collision><geometry><sphere radius="0.05"/></geometry></collision>
   </link>
-  <link name="caster_front">
-    <inertial><mass value="0.1"/><inertia ixx="0.00003" ixy="0" ixz="0" iyy="0.00003" iyz="0" izz="0.00003"/></inertial>
-    <visual><geometry><sphere radius="0.025"/></geometry><material name="wheel"/></visual>
-    <collision><geometry><sphere radius="0.025"/></geometry></collision>
-  </link>
-  <link name="caster_back">
-    <inertial><mass value="0.1"/><inertia ixx="0.00003" ixy="0" ixz="0" iyy="0.00003" iyz="0" izz="0.00003"/></inertial>
-    <visual><geometry><sphere radius="0.025"/></geometry><material name="wheel"/></visual>
-    <collision><geometry><sphere radius="0.025"/></geometry></collision>
-  </link>
   <joint name="left_wheel_joint" type="continuous">
     <parent link="base"/><child link="left_wheel"/>
     <origin xyz="0 0.17 -0.05"/><axis xyz="0 1 0"/>
@@ -45,11 +41,5 @@
   <joint name="right_wheel_joint" type="continuous">
     <parent link="base"/><child link="right_wheel"/>
     <origin xyz="0 -0.17 -0.05"/><axis xyz="0 1 0"/>
-  </joint>
-  <joint name="caster_front_joint" type="fixed">
-    <parent link="base"/><child link="caster_front"/><origin xyz="0.15 0 -0.075"/>
-  </joint>
-  <joint name="caster_back_joint" type="fixed">
-    <parent link="base"/><child link="caster_back"/><origin xyz="-0.15 0 -0.075"/>
   </joint>
 </robot>

@@ -67,10 +67,9 @@ async def _tour(goals: list[str]) -> tuple[list[NavResult], list[float], list[fl
 
 
 def test_shop_to_every_room_over_memory_bus() -> None:
-    office = load_map()
-    goals: list[str] = []
-    for room in office.rooms:
-        goals += [room, "shop"]
+    # One tour from the shop through every room and back (the round trips shop -> room -> shop
+    # for each room run over real zenoh in test_sim_tour_zenoh.py, marked slow).
+    goals = ["room4", "room5", "room3", "room2", "room1", "shop"]
     results, pos_err, head_err = asyncio.run(asyncio.wait_for(_tour(goals), 120.0))
     assert [r.status for r in results] == [NavStatus.SUCCEEDED] * len(goals)
     assert all(r.success for r in results)

@@ -1,0 +1,151 @@
+"""`krr-assistant sim`: the pybullet office on the bus (its own process), optionally a demo tour.
+
+Builds the world from the map (``--map``, default office; ``--br`` sets every blocking area's
+rate), joins the zenoh bus (loopback hub scheme by default, ``--zenoh-config``/``--connect`` to
+change it) and runs `sim_world.sim_node.run_sim_node` until Ctrl-C, which stops it within a
+control period and closes the session. ``--demo`` also runs the navigation stack in this
+process and drives a tour (the shop, then each room and back, over and over), so ``sim --demo``
+plus ``monitor`` show a robot moving through the office on a machine without a display.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import math
+import signal
+import sys
+from typing import Any
+
+import numpy as np
+
+from assistant.settings import CommonSettings, add_common_options
+from bus.config import ZenohConfig
+from bus.errors import BadInputError
+from bus.keys import Keys
+from bus.messages import NavGoal, NavResult
+from bus.protocols import Transport
+from bus.zenoh_transport import ZenohTransport
+from nav.navigator import NavStack, run_nav_node
+from sim_world.office_map import OfficeMap, load_map
+from sim_world.sim_node import SimNodeSettings, SimStats, run_sim_node
+from sim_world.world import OfficeWorld
+
+
+def add_parser(sub: Any) -> None:
+    """Register `sim` on the top-level sub-parsers."""
+    p = sub.add_parser(
+        "sim",
+        help="the pybullet office alone, publishing on the bus (--demo drives a tour)",
+        description="Run the pybullet office (walls from the map, the robot with its lidar and "
+        "odometry, walkers in the blocking areas) and publish sim/clock, sim/scan, sim/odom, "
+        "sim/truth and sim/walkers; drive the robot with cmd_vel. Headless unless --gui. "
+        "Ctrl-C stops it.",
+    )
+    p.add_argument("--gui", action="store_true", help="open the pybullet window (scan drawn)")
+    p.add_argument("--realtime", action="store_true",
+                   help="keep to the wall clock (default: as fast as possible, lock-stepped "
+                        "with the controller)")
+    p.add_argument("--br", type=float, metavar="P", help="blocking rate of every blocking area")
+    p.add_argument("--robot", metavar="ID", default="robot1", help="robot id (default: robot1)")
+    p.add_argument("--zenoh-config", metavar="FILE", help="zenoh JSON5 config (overrides all)")
+    p.add_argument("--connect", metavar="ENDPOINT", action="append", default=[],
+                   help="zenoh endpoint to connect to (repeatable)")
+    p.add_argument("--demo", action="store_true",
+                   help="also run navigation here and drive a tour: shop -> each room -> shop")
+    p.add_argument("--sim-time", type=float, metavar="S",
+                   help="stop after S simulated seconds (default: run until Ctrl-C)")
+    add_common_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the simulator until Ctrl-C or --sim-time."""
+    settings = CommonSettings.from_args(args)
+    if args.br is not None and not 0.0 <= args.br <= 1.0:
+        raise BadInputError(f"--br must be in [0, 1], not {args.br}")
+    if args.sim_time is not None and not (args.sim_time > 0 and math.isfinite(args.sim_time)):
+        raise BadInputError(f"--sim-time must be a positive number of seconds, not "
+                            f"{args.sim_time}")
+    keys = Keys(args.robot)
+    office = load_map(settings.map_path)
+    if args.br is not None:
+        office = office.with_blocking_rate(args.br)
+    config = ZenohConfig.from_options(args.zenoh_config, args.connect)
+    node = SimNodeSettings(realtime=bool(args.realtime), max_sim_time=args.sim_time)
+    world = OfficeWorld(office, np.random.default_rng(settings.seed), gui=bool(args.gui))
+    try:
+        stats = asyncio.run(_main(world, office, keys, config, node, bool(args.demo), args,
+                                  settings.json))
+    finally:
+        world.close()
+    line = (f"sim: stopped after {stats.sim_time:.1f} simulated s in {stats.wall_time:.1f} s "
+            f"(x{stats.real_time_factor:.1f} real time)")
+    if settings.json:
+        print(json.dumps({"event": "stopped", "sim_time": stats.sim_time,
+                          "wall_time": stats.wall_time, "periods": stats.periods}))
+    else:
+        print(line, file=sys.stderr)
+    return 0
+
+
+async def _main(world: OfficeWorld, office: OfficeMap, keys: Keys, config: ZenohConfig,
+                node: SimNodeSettings, demo: bool, args: argparse.Namespace,
+                as_json: bool) -> SimStats:
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, stop.set)
+
+    def started() -> None:
+        mode = ("GUI" if args.gui else "headless") + (", real time" if node.realtime
+                                                      else ", as fast as possible")
+        if as_json:
+            print(json.dumps({"event": "started", "map": office.name, "robot": keys.robot,
+                              "bus": config.describe(), "demo": demo, "gui": bool(args.gui),
+                              "realtime": node.realtime}), flush=True)
+        else:
+            print(f"sim: map {office.name} ({office.width}x{office.height}, "
+                  f"{office.cell_size:g} m cells) as {keys.robot} on {config.describe()}; "
+                  f"{mode}{'; demo tour' if demo else ''} (Ctrl-C stops)", flush=True)
+
+    async with await ZenohTransport.open(config) as bus:
+        tasks: list[asyncio.Task[Any]] = []
+        if demo:
+            tasks += _start_demo(bus, office, keys, stop)
+        try:
+            stats = await run_sim_node(bus, keys, world, node, stop, on_start=started)
+        finally:
+            stop.set()
+            for task in tasks:
+                task.cancel()
+            for task in tasks:
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
+    return stats
+
+
+def _start_demo(bus: Transport, office: OfficeMap, keys: Keys, stop: asyncio.Event
+                ) -> list[asyncio.Task[Any]]:
+    regions = {n: office.region(n).anchor for n in ["shop", *office.rooms]}
+    stack = NavStack(office.free, office.cell_size, office.shop.anchor, regions)
+    nav = asyncio.create_task(run_nav_node(bus, keys, stack, stop), name="demo-nav")
+
+    async def tour() -> None:
+        results = bus.subscribe(keys.nav_result, expected=NavResult)
+        await bus.wait_for_subscribers(keys.nav_goal, 5.0)
+        n = 0
+        while not stop.is_set():
+            for room in office.rooms:
+                for goal in (room, "shop"):
+                    n += 1
+                    await bus.publish(keys.nav_goal, NavGoal(stamp=0.0, task_id=f"demo{n}",
+                                                             goal=goal))
+                    async for _key, msg in results:
+                        if isinstance(msg, NavResult) and msg.task_id == f"demo{n}":
+                            break
+
+    return [nav, asyncio.create_task(tour(), name="demo-tour")]
