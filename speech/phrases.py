@@ -109,7 +109,7 @@ def item_phrase(item: str) -> str:
 
 
 def request_sentence(item: str | None, room: str | None, person: str | None,
-                     template: int = 0) -> str:
+                     template: int = 0, noun: int = 0) -> str:
     """One request sentence naming the given slots ("a coke for bob to office two").
 
     Args:
@@ -117,13 +117,14 @@ def request_sentence(item: str | None, room: str | None, person: str | None,
         room: Room symbol or None.
         person: Person symbol or None.
         template: Which of the sentence forms to use (taken modulo their number).
+        noun: Which spoken form of the room to use ("room two", "office two"), modulo.
 
     Returns:
         A normalised sentence that `parse` maps back to the same slots.
     """
     i = item_phrase(item) if item else ""
     forms = spoken_forms("room", room) if room else ()
-    r = forms[template % len(forms)] if forms else ""
+    r = forms[noun % len(forms)] if forms else ""
     p = say("person", person) if person else ""
     to_r = f"to {r}" if r else ""
     for_p = f"for {p}" if p else ""

@@ -1,0 +1,257 @@
+"""pocketsphinx recogniser (the only pocketsphinx importer): a JSGF grammar per question.
+
+Decoding uses the wheel's bundled US-English model with one JSGF search per question shape
+(request, ask-slot, confirm per slot). Lattice best-path rescoring is off: with FSG searches it
+often returns a path that does not end in a final state.
+
+Out-of-grammar rejection and confidence: the utterance is decoded twice in step, once with the
+question's grammar and once with a free context-independent phone loop (narrow beam). A grammar
+path that does not reach a final state is rejected. Otherwise the per-frame log-likelihood
+ratio ``r = (score_grammar - score_phone_loop) / frames`` (in pocketsphinx's log base 1.0001) is
+compared with `reject_threshold`: speech the grammar cannot explain scores far below the phone
+loop. ``confidence = sigmoid((r - reject_threshold) / confidence_scale)``; r below the threshold
+(confidence < 0.5) gives UNKNOWN.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import pocketsphinx
+
+from bus.errors import BackendUnavailableError, ConfigError, KrrError
+from speech.audio import MAX_UTTERANCE_S, TARGET_RATE, duration_s, ensure_audio
+from speech.grammar import Grammar, all_words, build_grammar
+from speech.interpret import interpret
+from speech.phrases import PhraseIndex
+from speech.protocols import (
+    Audio,
+    Expectation,
+    Observation,
+    PromptKind,
+    Recognition,
+    Vocabulary,
+)
+
+_LOG_BASE = 1.0001
+#: Default rejection threshold on the grammar-vs-phone-loop ratio per frame (measured on
+#: espeak-ng speech: see benchmarks/bench_speech.py and the report in the repository).
+DEFAULT_REJECT_THRESHOLD = -5.0
+
+
+def _raw_score(hyp: object) -> float:
+    # The binding returns logmath.exp(score); take it back to log base 1.0001.
+    score = float(getattr(hyp, "score", 0.0))
+    return math.log(max(score, 1e-300)) / math.log(_LOG_BASE)
+
+
+def _search_name(expect: Expectation) -> str:
+    if expect.kind is PromptKind.REQUEST:
+        return "request"
+    return f"{expect.kind.value}_{expect.slot}"
+
+
+@dataclass(frozen=True, slots=True)
+class PocketsphinxSettings:
+    """Tuning of the pocketsphinx recogniser."""
+
+    reject_threshold: float = DEFAULT_REJECT_THRESHOLD
+    """Per-frame log-likelihood ratio below which speech counts as out of grammar."""
+    confidence_scale: float = 2.0
+    """Spread of the sigmoid that maps the ratio to a confidence."""
+    phone_beam: float = 1e-20
+    """Beam of the phone-loop decoder (narrow: it only needs a reference score)."""
+    model_dir: Path | None = None
+    """Acoustic model folder (None: the wheel's bundled en-us model)."""
+    dictionary: Path | None = None
+    """Pronunciation dictionary (None: the bundled cmudict-en-us.dict)."""
+
+
+class PocketsphinxStream:
+    """One utterance being decoded incrementally (feed chunks as they arrive, then finish)."""
+
+    def __init__(self, owner: PocketsphinxRecognizer, expect: Expectation) -> None:
+        """Start an utterance on both decoders (the owner's lock is held until `finish`)."""
+        self._owner = owner
+        self._expect = expect
+        self._samples = 0
+        self._started = time.perf_counter()
+        self._busy = 0.0
+        owner._lock.acquire()
+        try:
+            owner._grammar_decoder.activate_search(owner._ensure_search(expect))
+            owner._grammar_decoder.start_utt()
+            owner._phone_decoder.start_utt()
+        except BaseException:
+            owner._lock.release()
+            raise
+        self._open = True
+
+    def feed(self, samples: bytes, whole: bool = False) -> None:
+        """Decode a chunk of 16 kHz mono int16 bytes (`whole`: it is the entire utterance)."""
+        if not self._open or not samples:
+            return
+        t0 = time.perf_counter()
+        self._owner._grammar_decoder.process_raw(samples, False, whole)
+        self._owner._phone_decoder.process_raw(samples, False, whole)
+        self._samples += len(samples) // 2
+        self._busy += time.perf_counter() - t0
+
+    def finish(self) -> Recognition:
+        """End the utterance and return its recognition (UNKNOWN when rejected)."""
+        if not self._open:
+            raise RuntimeError("stream already finished")
+        owner = self._owner
+        t0 = time.perf_counter()
+        try:
+            g, p = owner._grammar_decoder, owner._phone_decoder
+            g.end_utt()
+            p.end_utt()
+            frames = max(1, int(g.n_frames()))
+            hyp, phone = g.hyp(), p.hyp()
+            text = hyp.hypstr if hyp is not None else ""
+            fsg = g.get_fsg(_search_name(self._expect))
+            accepted = bool(text) and fsg is not None and bool(fsg.accept(text))
+            ratio = (
+                (_raw_score(hyp) - _raw_score(phone)) / frames
+                if accepted and phone is not None
+                else -math.inf
+            )
+        finally:
+            self._open = False
+            owner._lock.release()
+        s = owner.settings
+        z = (ratio - s.reject_threshold) / s.confidence_scale
+        z = max(-50.0, min(50.0, z))
+        confidence = 0.0 if ratio == -math.inf else 1.0 / (1.0 + math.exp(-z))
+        if accepted and ratio >= s.reject_threshold:
+            observation = interpret(text, self._expect, owner.index, confidence)
+        else:
+            observation = Observation.unknown()
+        end = time.perf_counter()
+        self._busy += end - t0
+        return Recognition(
+            observation, text, owner.name,
+            audio_s=self._samples / TARGET_RATE,
+            decode_s=self._busy,
+            latency_s=end - t0,
+        )
+
+
+class PocketsphinxRecognizer:
+    """Grammar-constrained recognition with pocketsphinx (see the module docstring)."""
+
+    name = "pocketsphinx"
+
+    def __init__(self, vocabulary: Vocabulary, settings: PocketsphinxSettings | None = None,
+                 extra_words: Mapping[str, str] | None = None) -> None:
+        """Load the model, add extra pronunciations and check every grammar word.
+
+        Args:
+            vocabulary: The knowledge base's items, rooms and persons.
+            settings: Tuning (None: defaults).
+            extra_words: word -> ARPAbet phones for words the dictionary lacks
+                (e.g. ``{"dana": "D EY N AH"}``).
+
+        Raises:
+            BackendUnavailableError: The model cannot be loaded.
+            ConfigError: A grammar word is not in the dictionary (the message names it).
+        """
+        self.settings = settings or PocketsphinxSettings()
+        self.vocabulary = vocabulary
+        self.index = PhraseIndex.build(vocabulary)
+        self._lock = threading.Lock()
+        self._grammars: dict[str, Grammar] = {}
+        base: dict[str, object] = {"lm": None, "loglevel": "FATAL", "bestpath": False}
+        if self.settings.model_dir is not None:
+            base["hmm"] = str(self.settings.model_dir)
+        if self.settings.dictionary is not None:
+            base["dict"] = str(self.settings.dictionary)
+        try:
+            self._grammar_decoder = pocketsphinx.Decoder(**base)
+            beam = self.settings.phone_beam
+            self._phone_decoder = pocketsphinx.Decoder(**base, beam=beam, pbeam=beam)
+            model = self.settings.model_dir or Path(pocketsphinx.get_model_path()) / "en-us"
+            phone_lm = Path(pocketsphinx.get_model_path()) / "en-us" / "en-us-phone.lm.bin"
+            if self.settings.model_dir is not None:
+                phone_lm = Path(model).parent / "en-us-phone.lm.bin"
+            self._phone_decoder.add_allphone_file("phones", str(phone_lm))
+            self._phone_decoder.activate_search("phones")
+        except (RuntimeError, ValueError, OSError) as exc:
+            raise BackendUnavailableError(
+                f"pocketsphinx: cannot load its model ({exc}); use --asr text"
+            ) from None
+        for word, phones in (extra_words or {}).items():
+            try:
+                self._grammar_decoder.add_word(word, phones, True)
+            except RuntimeError:
+                raise ConfigError(
+                    f"pocketsphinx: cannot add word {word!r} with phones {phones!r}"
+                ) from None
+        missing = sorted(w for w in all_words(vocabulary)
+                         if self._grammar_decoder.lookup_word(w) is None)
+        if missing:
+            raise ConfigError(
+                "pocketsphinx: grammar word(s) not in the pronunciation dictionary: "
+                + ", ".join(repr(w) for w in missing)
+                + " (rename the symbol in the knowledge base or pass a pronunciation)"
+            )
+        for expect in _shapes(vocabulary):
+            self._ensure_search(expect)
+
+    def _ensure_search(self, expect: Expectation) -> str:
+        name = _search_name(expect)
+        if name not in self._grammars:
+            grammar = build_grammar(expect, self.vocabulary)
+            try:
+                self._grammar_decoder.add_jsgf_string(name, grammar.jsgf)
+            except (ValueError, RuntimeError) as exc:
+                raise ConfigError(f"pocketsphinx: bad grammar for {name}: {exc}") from None
+            self._grammars[name] = grammar
+        return name
+
+    def grammar(self, expect: Expectation) -> Grammar:
+        """The grammar used for an expectation."""
+        return self._grammars[self._ensure_search(expect)]
+
+    def stream(self, expect: Expectation) -> PocketsphinxStream:
+        """Start decoding one utterance incrementally (used by the audio front end)."""
+        return PocketsphinxStream(self, expect)
+
+    def recognize(self, utterance: Audio | str, expect: Expectation) -> Recognition:
+        """Decode one whole utterance; bad input or a bad expectation gives UNKNOWN with error."""
+        start = time.perf_counter()
+        try:
+            if isinstance(utterance, str):
+                raise TypeError("the pocketsphinx recogniser takes audio, not text")
+            audio = ensure_audio(utterance)
+            if expect.kind is not PromptKind.REQUEST and expect.slot not in ("item", "room",
+                                                                            "person"):
+                raise ValueError(f"expectation {expect.kind.value} has no known slot")
+        except (TypeError, ValueError, KrrError) as exc:  # bad input is data for this turn
+            return Recognition(Observation.unknown(), "", self.name,
+                               decode_s=time.perf_counter() - start, error=_one_line(exc))
+        samples = audio.samples[: int(MAX_UTTERANCE_S * TARGET_RATE)]
+        stream = self.stream(expect)
+        stream.feed(samples.tobytes(), whole=True)
+        rec = stream.finish()
+        return Recognition(rec.observation, rec.text, rec.backend,
+                           audio_s=duration_s(Audio(samples, TARGET_RATE)),
+                           decode_s=rec.decode_s, latency_s=rec.latency_s, error=rec.error)
+
+
+def _shapes(vocabulary: Vocabulary) -> list[Expectation]:
+    out = [Expectation(PromptKind.REQUEST)]
+    for slot in ("item", "room", "person"):
+        out.append(Expectation(PromptKind.ASK_SLOT, slot=slot))
+        out.append(Expectation(PromptKind.CONFIRM, slot=slot))
+    return out
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
