@@ -31,7 +31,8 @@ def vosk_model_path(explicit: Path | str | None = None) -> Path | None:
     for base in (Path.home() / ".cache" / "vosk", Path("/usr/share/vosk"),
                  Path.home() / "AppData" / "Local" / "vosk"):
         if base.is_dir():
-            models = sorted(p for p in base.iterdir() if p.is_dir() and p.name.startswith("vosk-model"))
+            models = sorted(p for p in base.iterdir()
+                            if p.is_dir() and p.name.startswith("vosk-model"))
             if models:
                 return models[0]
     return None
