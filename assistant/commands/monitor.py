@@ -15,6 +15,7 @@ import asyncio
 import contextlib
 import json
 import math
+import os
 import signal
 import sys
 import time
@@ -25,6 +26,7 @@ from assistant.settings import CommonSettings, add_common_options
 from bus import codec
 from bus.config import ZenohConfig
 from bus.errors import BadInputError
+from bus.keyexpr import check_expr
 from bus.keys import ALL_ROBOTS, Keys, robot_of
 from bus.messages import (
     Belief,
@@ -90,16 +92,15 @@ def run(args: argparse.Namespace) -> int:
         raise BadInputError(f"--duration must be a positive number of seconds, not {args.duration}")
     if args.throttle < 0:
         raise BadInputError(f"--throttle must not be negative, not {args.throttle}")
-    expr = args.key or (Keys(args.robot).everything if args.robot else ALL_ROBOTS)
+    expr = check_expr(args.key or (Keys(args.robot).everything if args.robot else ALL_ROBOTS))
     live_expr = Keys(args.robot).alive_all if args.robot else "krr/*/alive/*"
     config = ZenohConfig.from_options(args.zenoh_config, args.connect)
     monitor = Monitor(
         out=sys.stdout, as_json=settings.json, throttle=args.throttle, count=args.count
     )
-    with contextlib.suppress(BrokenPipeError):
-        asyncio.run(
-            _main(config, expr, None if args.no_liveliness else live_expr, monitor, args.duration)
-        )
+    asyncio.run(
+        _main(config, expr, None if args.no_liveliness else live_expr, monitor, args.duration)
+    )
     return 0
 
 
@@ -138,7 +139,8 @@ async def watch(
 
     async def pump_messages() -> None:
         async for item in sub:
-            if monitor.received(item):
+            monitor.received(item)
+            if monitor.done:
                 stop.set()
                 return
 
@@ -146,6 +148,9 @@ async def watch(
         if live is not None:
             async for event in live:
                 monitor.liveliness(event)
+                if monitor.done:
+                    stop.set()
+                    return
 
     async with asyncio.TaskGroup() as tg:
         tasks = [
@@ -178,14 +183,21 @@ class Monitor:
         self.throttle = throttle
         self.count = count
         self.printed = 0
+        self.output_closed = False
+        """True once the reader went away (e.g. ``monitor | head``)."""
         self._clock = clock
         self._last: dict[str, float] = {}
 
+    @property
+    def done(self) -> bool:
+        """True once ``count`` messages were printed or nobody reads the output any more."""
+        return self.output_closed or (self.count is not None and self.printed >= self.count)
+
     def received(self, item: Received) -> bool:
-        """Print one item (unless thinned); True once ``count`` messages have been printed."""
+        """Print one item (unless thinned); returns `done`."""
         key, msg = item
         if not isinstance(msg, BadPayload) and self._thinned(key, msg):
-            return False
+            return self.done
         if self.as_json:
             if isinstance(msg, BadPayload):
                 obj: dict[str, Any] = {"key": key, "error": msg.error,
@@ -196,7 +208,7 @@ class Monitor:
         else:
             self._emit(format_line(key, msg))
         self.printed += 1
-        return self.count is not None and self.printed >= self.count
+        return self.done
 
     def liveliness(self, event: LivelinessEvent) -> None:
         """Print that a component appeared or went away."""
@@ -217,8 +229,22 @@ class Monitor:
         return False
 
     def _emit(self, line: str) -> None:
-        self.out.write(line + "\n")
-        self.out.flush()
+        if self.output_closed:
+            return
+        try:
+            self.out.write(line + "\n")
+            self.out.flush()
+        except BrokenPipeError:
+            self.output_closed = True
+            _silence(self.out)
+
+
+def _silence(out: TextIO) -> None:
+    """Point a closed pipe at /dev/null so the interpreter's final flush stays quiet."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, out.fileno())
+        os.close(devnull)
 
 
 # --- prose ---------------------------------------------------------------------------------

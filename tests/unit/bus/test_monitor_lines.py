@@ -128,3 +128,13 @@ def test_stop_event_ends_watch() -> None:
             await asyncio.wait_for(task, 2.0)
 
     asyncio.run(scenario())
+
+
+def test_closed_output_stops_the_monitor() -> None:
+    class Closed(io.StringIO):
+        def write(self, s: str) -> int:
+            raise BrokenPipeError
+
+    mon = Monitor(Closed(), as_json=False, throttle=0.0)
+    assert mon.received((K.belief, BELIEF)) is True
+    assert mon.done and mon.output_closed
