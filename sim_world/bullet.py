@@ -82,6 +82,10 @@ class BulletSession:
         """True until `close`."""
         return bool(self._cid >= 0)
 
+    def body_count(self) -> int:
+        """Bodies in the world (a reset must not change it: bodies are moved, never reloaded)."""
+        return int(pb.getNumBodies(physicsClientId=self._cid))
+
     def __enter__(self) -> BulletSession:
         return self
 
