@@ -75,8 +75,9 @@ def _request_phrases(vocabulary: Vocabulary) -> list[str]:
             out.append(request_sentence(item, room, person, template))
             if room is not None:  # the other room noun ("office two" and "room two")
                 out.append(request_sentence(item, room, person, template, noun=1))
-        if item is not None and room is None and person is None:
-            out.append(spoken_forms("item", item)[0])
+    # A bare value is a (partial) request too: "coke", "office two", "bob".
+    for slot in SLOTS:
+        out.extend(_slot_forms(vocabulary, slot))
     return list(dict.fromkeys(out))
 
 

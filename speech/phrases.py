@@ -41,8 +41,8 @@ ARTICLES: tuple[str, ...] = ("a", "an", "some", "the")
 ROOM_NOUNS: tuple[str, ...] = ("room", "office")
 
 _ROOM_RE = re.compile(r"^(room|office)_?(\d+)$")
-_SPLIT_RE = re.compile(r"(?<=[a-z])(?=\d)|(?<=\d)(?=[a-z])")
-_NON_WORD_RE = re.compile(r"[^a-z0-9']+")
+_SPLIT_RE = re.compile(r"(?<=[^\W\d_])(?=\d)|(?<=\d)(?=[^\W\d_])")
+_NON_WORD_RE = re.compile(r"[^\w']+")
 
 
 def number_words(n: int) -> str:
@@ -70,7 +70,7 @@ def normalise(text: str) -> str:
         word = raw.strip("'")
         if not word:
             continue
-        words.append(number_words(int(word)) if word.isdigit() else word)
+        words.append(number_words(int(word)) if word.isascii() and word.isdigit() else word)
     return " ".join(words)
 
 
