@@ -154,8 +154,8 @@ class ZenohTransport:
         pub = self._publishers.get(key)
         if pub is None:
             if len(self._publishers) >= MAX_PUBLISHERS:
-                _, old = self._publishers.popitem()
-                old.undeclare()
+                oldest = next(iter(self._publishers))
+                self._publishers.pop(oldest).undeclare()
             # express: send at once instead of batching (latency over throughput; rates are low).
             # BLOCK: when the link's send queue is full, wait instead of dropping. zenoh's
             # default (DROP after 1 ms) loses the third of three quick puts on a busy machine.
