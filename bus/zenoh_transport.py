@@ -159,8 +159,12 @@ class ZenohTransport:
             # express: send at once instead of batching (latency over throughput; rates are low).
             # BLOCK: when the link's send queue is full, wait instead of dropping. zenoh's
             # default (DROP after 1 ms) loses the third of three quick puts on a busy machine.
+            # The encoding tells outside zenoh tools (bridges, z_sub) that payloads are JSON.
             pub = self.session.declare_publisher(
-                key, express=True, congestion_control=zenoh.CongestionControl.BLOCK
+                key,
+                encoding=zenoh.Encoding.APPLICATION_JSON,
+                express=True,
+                congestion_control=zenoh.CongestionControl.BLOCK,
             )
             self._publishers[key] = pub
         return pub
