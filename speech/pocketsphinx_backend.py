@@ -37,6 +37,7 @@ from speech.protocols import (
     Recognition,
     Vocabulary,
 )
+from speech.vad import find_utterance
 
 _LOG_BASE = 1.0001
 #: Default rejection threshold on the grammar-vs-phone-loop ratio per frame (measured on
@@ -237,6 +238,10 @@ class PocketsphinxRecognizer:
             return Recognition(Observation.unknown(), "", self.name,
                                decode_s=time.perf_counter() - start, error=_one_line(exc))
         samples = audio.samples[: int(MAX_UTTERANCE_S * TARGET_RATE)]
+        if find_utterance(samples, TARGET_RATE) is None:  # silence: the grammar would invent words
+            return Recognition(Observation.unknown(), "", self.name,
+                               audio_s=len(samples) / TARGET_RATE,
+                               decode_s=time.perf_counter() - start)
         stream = self.stream(expect)
         stream.feed(samples.tobytes(), whole=True)
         rec = stream.finish()

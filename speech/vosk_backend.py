@@ -36,6 +36,7 @@ from speech.protocols import (
     Recognition,
     Vocabulary,
 )
+from speech.vad import find_utterance
 
 vosk.SetLogLevel(-1)
 _UNK = "[unk]"
@@ -240,12 +241,17 @@ class VoskRecognizer:
             if isinstance(utterance, str):
                 raise TypeError("the vosk recogniser takes audio, not text")
             audio = ensure_audio(utterance)
+            samples = audio.samples[: int(MAX_UTTERANCE_S * TARGET_RATE)]
+            if find_utterance(samples, TARGET_RATE) is None:  # silence
+                return Recognition(Observation.unknown(), "", self.name,
+                                   audio_s=len(samples) / TARGET_RATE,
+                                   decode_s=time.perf_counter() - start)
             stream = self.stream(expect)
         except (TypeError, ValueError, KrrError) as exc:
             return Recognition(Observation.unknown(), "", self.name,
                                decode_s=time.perf_counter() - start,
                                error=" ".join(str(exc).split()))
-        stream.feed(audio.samples[: int(MAX_UTTERANCE_S * TARGET_RATE)].tobytes())
+        stream.feed(samples.tobytes())
         return stream.finish()
 
 
