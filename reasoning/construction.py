@@ -140,7 +140,7 @@ def delivery_matrix(requests: Sequence[Request], table: NavigationTable) -> np.n
     wrong = (to_room * to_shop)[None, :] * to_room[:, None]  # [i, j]: serve j, then redo i
     td = wrong.copy()
     np.fill_diagonal(td, to_room)
-    return td
+    return np.asarray(td)
 
 
 def model_counts(office: OfficeMap) -> dict[str, int]:

@@ -176,7 +176,7 @@ class KnowledgeBase:
         answer = plingo_adapter.query(self.request_program(), origin="request prior",
                                       marginals=[("req", 3)])
         prior = np.array([answer.probabilities.get(r.atom(), 0.0) for r in reqs])
-        return prior / prior.sum()  # remove plingo's 1e-5 weight rounding
+        return np.asarray(prior / prior.sum())  # remove plingo's 1e-5 weight rounding
 
     # -- exogenous factors ---------------------------------------------------------------
 
@@ -221,9 +221,8 @@ class KnowledgeBase:
         Raises:
             BadInputError: unknown factor or value.
         """
-        values = next((f.values for f in self.office.factors if f.name == factor), None)
-        ev = self._check_evidence({factor: tuple(evidence) if evidence else values or ()})
-        assert values is not None  # _check_evidence rejected unknown factors
+        values = next((f.values for f in self.office.factors if f.name == factor), ())
+        ev = self._check_evidence({factor: tuple(evidence) if evidence else values})
         atoms = [f"curr_factor({factor},{v})" for v in values]
         answer = plingo_adapter.query(self._factor_parts([factor], ev), atoms,
                                       origin=f"factor {factor}")
@@ -332,7 +331,15 @@ class KnowledgeBase:
                                   default_horizon(self.office))
 
     def delivery_success(self, factors: FactorEvidence | None = None) -> np.ndarray:
-        """T^D[i, j] = P(fulfil request i | serve request j), shape (n, n), from P^N."""
+        """T^D[i, j] = P(fulfil request i | serve request j), shape (n, n), from P^N.
+
+        Raises:
+            KnowledgeError: nothing has been learned yet (no P^N to compute T^D from; callers
+                may fall back to an assumed navigation success).
+        """
+        if not self.learned().known():
+            raise KnowledgeError("no navigation knowledge learned yet (run `krr-assistant learn`"
+                                 " with this --state-dir)")
         return delivery_matrix(self.requests(), self._table(factors))
 
     def update(self, learned: LearnedKnowledge) -> int:

@@ -198,7 +198,7 @@ def _solve(parts: tuple[str, ...], wanted: tuple[str, ...], origin: str, show: b
         ctl.configuration.solve.models = 0  # type: ignore[union-attr]
         costs: list[list[int]] = []
         shown: list[list[str]] = []
-        with ctl.solve(yield_=True) as handle:  # type: ignore[union-attr]
+        with ctl.solve(yield_=True) as handle:
             for model in handle:
                 costs.append(list(model.cost))
                 if found:
@@ -213,7 +213,7 @@ def _solve(parts: tuple[str, ...], wanted: tuple[str, ...], origin: str, show: b
         probs = [1.0 / len(costs)] * len(costs)  # no random attribute: worlds are equally likely
     else:
         module = ProbabilityModule(costs, observer.priorities,
-                                   ["plog", Flag(False), POWER_OF_TEN])  # type: ignore[list-item]
+                                   ["plog", Flag(False), POWER_OF_TEN])
         probs = list(module.model_probs)
     result = {str(sym): float(sum(probs[i] for i in idx)) for sym, idx in found}
     for i, atoms in enumerate(shown):
@@ -245,7 +245,7 @@ def facts(program: str, predicates: Sequence[tuple[str, int]], origin: str = "<k
             parse_string(program, keep, logger=messages, message_limit=5)
         ctl.ground([("base", [])])
         answered = False
-        with ctl.solve(yield_=True) as handle:  # type: ignore[union-attr]
+        with ctl.solve(yield_=True) as handle:
             for model in handle:
                 answered = True
                 for sym in model.symbols(atoms=True):
