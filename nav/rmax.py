@@ -138,8 +138,8 @@ class RMaxAgent:
         self._last = np.zeros((self.n, s, N_ACTIONS), dtype=np.int64)
         self._v = np.full((self.n, s), self.config.v_opt, dtype=np.float32)
         self._rows = np.arange(self.n)
-        self._dirty = True
-        self._converged = False
+        self._dirty = np.ones(self.n, dtype=bool)
+        self._converged = np.zeros(self.n, dtype=bool)
         self._clock = 0
         self.t = 0
         """Agent steps taken so far (the clock of the staleness rule)."""
@@ -232,16 +232,16 @@ class RMaxAgent:
 
     # -- acting and learning --------------------------------------------------------------------
 
-    def plan(self) -> None:
-        """Recompute every agent's values now (value iteration of its R-Max model)."""
+    def plan(self, rows: np.ndarray | None = None) -> None:
+        """Recompute agents' values now (value iteration of their R-Max models; default all)."""
         cfg = self.config
-        if cfg.refresh.max_age is not None:
-            self._forget_stale()
-        v, sweeps = sweep_values(self._p, self._r, self._known, self._v, self._nbr, self._goal,
-                                 cfg.gamma, cfg.v_opt, cfg.max_sweeps, cfg.tol)
-        self._v = v
-        self._dirty = False
-        self._converged = sweeps < cfg.max_sweeps
+        rows = self._rows if rows is None else np.asarray(rows)
+        v, conv, sweeps = sweep_values(self._p, self._r, self._known, self._v, self._nbr,
+                                       self._goal, cfg.gamma, cfg.v_opt, cfg.max_sweeps,
+                                       cfg.tol, rows)
+        self._v[rows] = v
+        self._dirty[rows] = False
+        self._converged[rows] = conv
         self._clock = 0
         self.replans += 1
         self.sweeps += sweeps
@@ -249,12 +249,17 @@ class RMaxAgent:
     def act(self, states: np.ndarray) -> np.ndarray:
         """Actions (int [n]) of the agents in `states` (int [n] state indices).
 
-        Replans first when `E` steps have passed and some model changed (or the last plan hit
-        the sweep cap); then backs up the value of each agent's state and takes the greedy
-        action (first maximum).
+        Every `E` steps, replans the agents whose model changed (or whose last plan hit the
+        sweep cap); then backs up the value of each agent's state and takes the greedy action
+        (first maximum).
         """
-        if (self._dirty or not self._converged) and self._clock >= self.config.replan_every:
-            self.plan()
+        if self._clock >= self.config.replan_every:
+            if self.config.refresh.max_age is not None:
+                self._forget_stale()
+            due = np.nonzero(self._dirty | ~self._converged)[0]
+            if len(due):
+                self.plan(due)
+            self._clock = 0
         st = np.asarray(states, dtype=np.int64)
         q = q_at(self._p, self._r, self._known, self._v, self._nbr, self._rows, st,
                  self.config.gamma, self.config.v_opt)
@@ -285,7 +290,7 @@ class RMaxAgent:
             if done.any():
                 self._known[a_[done], n_[done], s_[done]] = True
                 self._refresh(n_[done], s_[done], a_[done])
-                self._dirty = True
+                self._dirty[n_[done]] = True
         if was_known.any() and self.config.refresh.drift_threshold is not None:
             self._drift(idx[was_known], s[was_known], a[was_known], o[was_known])
 
@@ -368,7 +373,7 @@ class RMaxAgent:
 
     def _reset_values(self) -> None:
         self._v[...] = self.config.v_opt
-        self._dirty = True
+        self._dirty[...] = True
         self._clock = self.config.replan_every
 
     def _refresh(self, n: np.ndarray, s: np.ndarray, a: np.ndarray) -> None:
@@ -397,7 +402,7 @@ class RMaxAgent:
             cn, cs, ca = n[changed], s[changed], a[changed]
             self._counts[cn, cs, ca] = self._recent[cn, cs, ca]
             self._refresh(cn, cs, ca)
-            self._dirty = True
+            self._dirty[cn] = True
         self._recent[n, s, a] = 0
 
     def _forget_stale(self) -> None:
@@ -413,4 +418,4 @@ class RMaxAgent:
         self._recent[n, s, a] = 0
         self._p[:, a, n, s] = 0.0
         self._r[a, n, s] = 0.0
-        self._dirty = True
+        self._dirty[n] = True

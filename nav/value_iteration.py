@@ -44,41 +44,56 @@ def q_at(p: np.ndarray, r: np.ndarray, known: np.ndarray, v: np.ndarray, nbr: np
 
 def sweep_values(p: np.ndarray, r: np.ndarray, known: np.ndarray, v: np.ndarray,
                  nbr: np.ndarray, goal: int, gamma: float, opt: float, max_sweeps: int,
-                 tol: float) -> tuple[np.ndarray, int]:
-    """Synchronous value iteration of the R-Max model of every agent, warm-started at `v`.
+                 tol: float, rows: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, int]:
+    """Synchronous value iteration of the R-Max models of agents `rows`, warm-started at `v`.
 
     Args:
         p: float32 [J+1, A, n, S] neighbour-slot probabilities (0 for unknown pairs).
         r: float32 [A, n, S] expected immediate rewards of known pairs.
         known: bool [A, n, S].
-        v: float32 [n, S] values to start from (an upper bound keeps every sweep one).
+        v: float32 [n, S] values to start from.
         nbr: int [S, J] neighbour states.
         goal: the terminal goal state (value 0).
         gamma: discount.
         opt: value of an unknown pair.
         max_sweeps: cap on sweeps.
         tol: stop when no value changes by more than this in a sweep.
+        rows: the agents to plan for (default: all).
 
     Returns:
-        (values [n, S], number of sweeps done).
+        (values [len(rows), S], converged bool [len(rows)], number of sweeps done).
     """
-    v = v.copy()
+    rows = np.arange(v.shape[0]) if rows is None else np.asarray(rows)
+    v = v[rows]
+    unknown = ~known[:, rows]
+    # A state with an unknown action in every agent has the value `opt` in all of them (an
+    # unknown pair's Q is the maximum), so only states fully known somewhere are swept.
+    live = np.nonzero((~unknown).all(axis=0).any(axis=0))[0]
+    stuck = np.ones(v.shape[1], dtype=bool)
+    stuck[live] = False
+    v[:, stuck] = opt
     v[:, goal] = 0.0
-    unknown = ~known
+    live = live[live != goal]
+    converged = np.ones(len(rows), dtype=bool)
+    if len(live) == 0 or len(rows) == 0:
+        return v, converged, 0
+    sel = np.ix_(rows, live)
+    p_l, r_l, u_l = p[:, :, sel[0], sel[1]], r[:, sel[0], sel[1]], unknown[:, :, live]
+    nbr_t = np.ascontiguousarray(nbr[live].T)
     g = np.float32(gamma)
-    nbr_t = np.ascontiguousarray(nbr.T)
     sweeps = 0
+    delta = np.zeros(len(rows), dtype=np.float32)
     for sweeps in range(1, max_sweeps + 1):  # noqa: B007 (the count is returned)
         vj = [g * v[:, nbr_t[j]] for j in range(J_SLOTS)]
-        best = _q_action(p, r, unknown, vj, 0, opt)
+        best = _q_action(p_l, r_l, u_l, vj, 0, opt)
         for a in range(1, N_ACTIONS):
-            np.maximum(best, _q_action(p, r, unknown, vj, a, opt), out=best)
-        best[:, goal] = 0.0
-        delta = float(np.abs(best - v).max()) if best.size else 0.0
-        v = best
-        if delta <= tol:
+            np.maximum(best, _q_action(p_l, r_l, u_l, vj, a, opt), out=best)
+        delta = np.abs(best - v[:, live]).max(axis=1)
+        v[:, live] = best
+        if float(delta.max()) <= tol:
             break
-    return v, sweeps
+    return v, delta <= tol, sweeps
 
 
 def greedy_policy(p: np.ndarray, r: np.ndarray, known: np.ndarray, v: np.ndarray,

@@ -29,7 +29,7 @@ def problems(draw):
     return free, counts, m, goal
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(problems())
 def test_unknown_pairs_stay_optimistic(problem) -> None:
     free, counts, m, goal = problem

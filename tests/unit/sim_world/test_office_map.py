@@ -57,12 +57,14 @@ def _reachable_without(m, goal, banned: set[str]) -> bool:
 def test_route_structure(size: str) -> None:
     m = load_map(default_map_path(size))
     bas = {ba.name for ba in m.blocking_areas}
-    # room5 cannot be reached without crossing a blocking area; room1 and room4 can
-    assert not _reachable_without(m, m.rooms["room5"].anchor, bas)
-    assert _reachable_without(m, m.rooms["room1"].anchor, bas)
-    assert _reachable_without(m, m.rooms["room4"].anchor, bas)
-    # every route to room2 crosses a blocking area, the route to room1 does not
-    assert not _reachable_without(m, m.rooms["room2"].anchor, bas)
+    # every delivery crosses a blocking area (ba4 outside the shop's door), as in the paper
+    for room in m.rooms.values():
+        assert not _reachable_without(m, room.anchor, bas)
+    # room1 needs only ba4; room2 needs more (ba1, or ba2 on the long way round)
+    assert _reachable_without(m, m.rooms["room1"].anchor, bas - {"ba4"})
+    assert not _reachable_without(m, m.rooms["room2"].anchor, {"ba1", "ba2"})
+    # room5 needs ba3 on top of ba4
+    assert not _reachable_without(m, m.rooms["room5"].anchor, {"ba3"})
 
 
 def test_default_and_geometry_helpers() -> None:
