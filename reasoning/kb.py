@@ -333,13 +333,9 @@ class KnowledgeBase:
     def delivery_success(self, factors: FactorEvidence | None = None) -> np.ndarray:
         """T^D[i, j] = P(fulfil request i | serve request j), shape (n, n), from P^N.
 
-        Raises:
-            KnowledgeError: nothing has been learned yet (no P^N to compute T^D from; callers
-                may fall back to an assumed navigation success).
+        Before anything is learned every context has P-log's default (uniform outcomes, a
+        fifth of them traps), so P^N and T^D are near 0: check `learned().known()` first.
         """
-        if not self.learned().known():
-            raise KnowledgeError("no navigation knowledge learned yet (run `krr-assistant learn`"
-                                 " with this --state-dir)")
         return delivery_matrix(self.requests(), self._table(factors))
 
     def update(self, learned: LearnedKnowledge) -> int:

@@ -5,7 +5,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bus.errors import KnowledgeError
 from nav.mdp import GridMDP
 from nav.outcomes import ACTIONS, GridGeometry
 from reasoning.construction import build_navigation_mdp, cell_area_index, model_counts
@@ -70,8 +69,8 @@ def test_unlearned_context_gets_plog_default(office: OfficeMap) -> None:
     kb = KnowledgeBase.load(office)
     model = kb.outcome_model(None)
     assert np.allclose(model.probs, 1 / len(OUTCOMES), atol=1e-4)
-    with pytest.raises(KnowledgeError, match="no navigation knowledge learned yet"):
-        kb.delivery_success()
+    assert not kb.learned().known()
+    assert kb.delivery_success().max() < 0.01
 
 
 def test_task_mdp_equals_per_cell_construction(kb: KnowledgeBase, office: OfficeMap) -> None:
