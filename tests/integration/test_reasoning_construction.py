@@ -70,7 +70,7 @@ def test_unlearned_context_gets_plog_default(office: OfficeMap) -> None:
     model = kb.outcome_model(None)
     assert np.allclose(model.probs, 1 / len(OUTCOMES), atol=1e-4)
     assert not kb.learned().known()
-    assert kb.delivery_success().max() < 0.01
+    assert kb.delivery_success().max() < 0.1  # room1 is 3 moves away: 0.06
 
 
 def test_task_mdp_equals_per_cell_construction(kb: KnowledgeBase, office: OfficeMap) -> None:
