@@ -90,3 +90,25 @@ def test_facts_skip_plog_rules() -> None:
     found = pa.facts(RAIN + "office(bob, room2).", [("bool", 1), ("office", 2)])
     assert found[("bool", 1)] == [("f",), ("t",)]
     assert found[("office", 2)] == [("bob", "room2")]
+
+
+def test_in_process_answers_match_the_plingo_command(tmp_path: Path) -> None:
+    """The adapter reproduces what plingo's own command line prints for the same program."""
+    import re
+    import subprocess
+    import sys
+
+    plingo = Path(sys.executable).parent / "plingo"
+    if not plingo.exists():
+        pytest.skip("plingo console script not installed next to the interpreter")
+    program = RAIN + "&obs { wet(t) }.\n&query(rain(t)).\n&query(wet(t)).\n"
+    path = tmp_path / "rain.lp"
+    path.write_text(program)
+    out = subprocess.run([str(plingo), "--frontend=plog", str(path)], capture_output=True,
+                         text=True, timeout=60).stdout
+    printed = {m.group(1): float(m.group(2)) for m in re.finditer(r"^(\S+\)): ([0-9.]+)$", out,
+                                                                     re.M)}
+    ours = pa.query(program).probabilities
+    assert set(printed) == {"rain(t)", "wet(t)"}
+    for atom, p in printed.items():
+        assert ours[atom] == pytest.approx(p, abs=1e-5)
