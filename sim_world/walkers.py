@@ -4,11 +4,14 @@ The map's semantics (`sim_world.office_map`): a move *from* a cell of blocking a
 with probability ``br``. The physical world realises exactly that, per move, with people:
 
 * Each walker patrols a loop around its area's cells at walking pace.
-* When the robot sets off from rest in a cell of area A (a new move begins), the area draws,
-  once, whether its walkers get in the way (probability ``br``, from the seeded Generator).
-* If they do, the moment the robot starts driving forward (it has turned to face its target), a
-  walker of A steps into the cell ahead of it and stays there until the robot sets off again. The
-  robot's lidar sees a person in the corridor ahead, the move is blocked.
+* A move attempt begins when the robot reaches the centre of a new cell (moves end on cell
+  centres) or sets off from rest again after its last attempt. If the robot is then in a cell of
+  area A, the area draws, once per attempt, whether its walkers get in the way (probability
+  ``br``, from the seeded Generator).
+* If they do, the moment the robot drives forward from that cell's centre with its heading on
+  a grid axis (it has turned to face its target), a walker of A steps into the cell ahead and
+  stays there until the next attempt begins. The robot's lidar sees a person in the corridor
+  ahead: the move is blocked.
 * Walkers that are not blocking keep `clear_radius` away from the robot: one whose patrol would
   take it closer waits where it is, or (already too close) steps out of sight, as people step
   into doorways when a robot passes. So unwanted blocks do not happen and the rate stays br.
@@ -121,13 +124,18 @@ class WalkerField:
         self._block_xy = np.zeros(2)
         self._pending: tuple[str, Cell] | None = None
         self.draws: dict[str, list[int]] = {name: [0, 0] for name in self.rates}
-        """Per area: [moves drawn, moves blocked] since the start (for tests and logs)."""
+        """Per area: [moves attempted, moves blocked] since the start (for tests and logs)."""
+        self._attempt_cell: Cell | None = None
+        self._area: str | None = None
+        self._used = False
         self.reset()
 
     def reset(self) -> None:
         """New patrol phases, no block in force (walkers are moved, never recreated)."""
         self._blocker = None
         self._pending = None
+        self._attempt_cell: Cell | None = None
+        self._used = False
         for k in range(self._n_loops):
             idx = np.flatnonzero(self._owner == k)
             if idx.size:
@@ -143,30 +151,58 @@ class WalkerField:
         """Areas whose walker stands in the robot's way now."""
         return () if self._blocker is None else (self.areas[self._blocker],)
 
-    def robot_sets_off(self, cell: Cell) -> None:
-        """A new move begins from rest in `cell`: release any block and draw for this move."""
+    def attempt(self, cell: Cell) -> None:
+        """A move attempt begins from `cell`: release any block and draw for this attempt."""
         self._blocker = None
         self._pending = None
+        self._attempt_cell = cell
         x, y = cell
         if not (0 <= x < self.office.width and 0 <= y < self.office.height):
             return
         area = self.office.area_of(cell)
+        self._area = area if area in self.rates else None
         if area in self.rates:
             blocked = bool(self._rng.random() < self.rates[area])
-            self.draws[area][0] += 1
-            self.draws[area][1] += int(blocked)
             if blocked:
                 self._pending = (area, cell)
 
+    @property
+    def attempt_cell(self) -> Cell | None:
+        """The cell the current attempt started from (None before the first)."""
+        return self._attempt_cell
+
+    @property
+    def attempt_used(self) -> bool:
+        """True once the robot drove forward in the current attempt."""
+        return self._used
+
+    def robot_sets_off(self, cell: Cell) -> None:
+        """The robot sets off from rest in `cell`: a new attempt unless this one is still unused."""
+        if cell != self._attempt_cell or self._used:
+            self.attempt(cell)
+            self._used = False
+
+    def robot_arrives(self, cell: Cell) -> None:
+        """The robot reached the centre of `cell`: a new attempt if it is a new cell."""
+        if cell != self._attempt_cell:
+            self.attempt(cell)
+            self._used = False
+
     def robot_drives(self, heading: float) -> None:
-        """The robot starts driving forward with this heading: a drawn block steps in now."""
+        """The robot drives forward from the attempt's cell centre: a drawn block steps in now."""
+        if self._used or self._attempt_cell is None:
+            return
+        quarter = round(heading / (math.pi / 2.0))
+        if abs(heading - quarter * math.pi / 2.0) > math.radians(15.0):
+            return
+        self._used = True
+        if self._area is not None:
+            self.draws[self._area][0] += 1
+            self.draws[self._area][1] += int(self._pending is not None)
         if self._pending is None:
             return
         area, (cx, cy) = self._pending
         self._pending = None
-        quarter = round(heading / (math.pi / 2.0))
-        if abs(heading - quarter * math.pi / 2.0) > math.radians(30.0):
-            return
         dx, dy = ((1, 0), (0, 1), (-1, 0), (0, -1))[quarter % 4]
         target = (cx + dx, cy + dy)
         if not self.office.is_free(target):

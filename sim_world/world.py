@@ -13,6 +13,7 @@ period's messages (`Odom` every period, `Scan` at 10 Hz, `Truth`/`Clock` at 10 H
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +24,14 @@ from sim_world.bullet import BulletSession
 from sim_world.office_map import Cell, OfficeMap
 from sim_world.robot import Robot, RobotSpec
 from sim_world.walkers import HIDDEN_Z, WalkerField, WalkerSettings
+
+ARRIVE_RADIUS = 0.08
+"""Distance from a cell centre within which the robot counts as arrived there (metres)."""
+DRIVE_OFF_RADIUS = 0.15
+"""A forward drive that starts within this distance of the attempt's cell centre is the
+attempt's move (metres)."""
+DRIVE_OFF_PAST = 0.01
+"""How far past the centre, along its heading, the robot must be to have driven off (metres)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -157,17 +166,29 @@ class OfficeWorld:
     def command(self, v: float, omega: float) -> None:
         """Set the drive command (m/s, rad/s) for the following periods.
 
-        Also tells the walkers when a move begins (the robot sets off from rest) and when it
-        starts driving forward (see `sim_world.walkers`).
+        Also tells the walkers when the robot sets off from rest (see `sim_world.walkers`).
         """
         prev = self._cmd
         self._cmd = (float(v), float(omega))
         if prev == (0.0, 0.0) and self._cmd != (0.0, 0.0):
             x, y, _ = self.robot.truth()
             self.walkers.robot_sets_off(self.office.cell_at(x, y))
-        if self._cmd[0] > 0.0 and prev[0] <= 0.0:
-            self.walkers.robot_drives(self.robot.truth()[2])
         self.robot.drive(*self._cmd)
+
+    def _watch_moves(self, x: float, y: float, theta: float) -> None:
+        """Tell the walkers where moves begin (cell centres) and when the robot drives off."""
+        cell = self.office.cell_at(x, y)
+        cx, cy = self.office.cell_center(cell)
+        near = math.hypot(x - cx, y - cy)
+        if near < ARRIVE_RADIUS:
+            self.walkers.robot_arrives(cell)
+        if self._cmd[0] > 0.0 and cell == self.walkers.attempt_cell and near < DRIVE_OFF_RADIUS:
+            # Driving off means moving forward *past* the centre: the approach that ends a move
+            # comes from behind it and must not count as the next move.
+            quarter = round(theta / (math.pi / 2.0)) % 4
+            ax, ay = ((1, 0), (0, 1), (-1, 0), (0, -1))[quarter]
+            if (x - cx) * ax + (y - cy) * ay > DRIVE_OFF_PAST:
+                self.walkers.robot_drives(theta)
 
     def advance(self) -> Frame:
         """Run one control period and return what the sensors saw."""
@@ -178,6 +199,7 @@ class OfficeWorld:
         self._period += 1
         t = self.time
         x, y, theta = self.robot.truth()
+        self._watch_moves(x, y, theta)
         if self._period % 2 == 0 or self.walkers.blocked_areas:
             self.walkers.update(t, (x, y))  # people move slowly: 10 Hz is plenty
             self._place_walkers()
