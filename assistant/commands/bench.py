@@ -18,6 +18,10 @@ from bus.errors import BadInputError
 EXPERIMENTS: dict[str, str] = {
     "table1": "assistant.experiments.table1",
     "table2": "assistant.experiments.table2",
+    "cdf": "assistant.experiments.cdf",
+    "trial": "assistant.experiments.trial",
+    "adaptive": "assistant.experiments.adaptive",
+    "navigation": "assistant.experiments.navigation",
 }
 
 

@@ -143,9 +143,9 @@ def compute_policy(
     model: DialogModel,
     rng: np.random.Generator,
     *,
-    n_points: int = 300,
-    refine_points: int = 300,
-    starts: int = 200,
+    n_points: int = 250,
+    refine_points: int = 250,
+    starts: int = 150,
     probe_points: int = 100,
 ) -> DialogPolicy:
     """Solve the dialog POMDP with finite-horizon PBVI on beliefs reachable from openings.

@@ -44,7 +44,8 @@ def toy_model() -> DialogModel:
 
 @pytest.fixture(scope="session")
 def toy_policy(toy_model: DialogModel) -> DialogPolicy:
-    return compute_policy(toy_model, np.random.default_rng(0), n_points=300)
+    return compute_policy(toy_model, np.random.default_rng(0), n_points=150, refine_points=150,
+                          probe_points=0)
 
 
 @pytest.fixture()

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
+from assistant.dialog.finite import horizon_bound, pbvi_horizon
 from assistant.dialog.policy import compute_policy, opening_beliefs
 from assistant.dialog.pomdp import ActionKind, ObservationParams, build_model
 from assistant.dialog.simulate import run_dialogs
-from assistant.dialog.solver import Pomdp, solve
+from assistant.dialog.solver import Pomdp, sample_beliefs, solve
 
 LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
 HEAR_LEFT, HEAR_RIGHT, NONE = 0, 1, 2
@@ -65,7 +66,8 @@ def test_dialog_where_the_prior_decides_the_person_never_asks_about_the_person()
     prior = np.array([0.999 if p == "bob" else 0.001 for _, _, p in reqs])
     td = np.where(np.eye(len(reqs), dtype=bool), 0.8, 0.8**3)
     model = build_model(reqs, prior, td, ObservationParams(value_accuracy=0.6))
-    policy = compute_policy(model, np.random.default_rng(0), n_points=300)
+    policy = compute_policy(model, np.random.default_rng(0), n_points=150, refine_points=150,
+                            probe_points=0)
     person_actions = {a for a, s in enumerate(model.actions)
                       if s.kind is not ActionKind.SERVE and s.slot == "person"}
 
@@ -98,3 +100,31 @@ def _actions_used(policy, model, rng):
             o = int(channel.sample(np.array([s]), np.array([a]), rng)[0])
             b = update(b, a, o, model)
     return used
+
+
+# -- finite-horizon PBVI (the dialog's solver) on the same tiger ----------------------------
+
+
+def _points(pomdp):
+    grid = np.array([_belief(d) for d in range(-8, 9)])
+    more = sample_beliefs(pomdp, np.array([[0.5, 0.5]]), 100, np.random.default_rng(0))
+    return np.vstack([grid, more])
+
+
+def test_last_decision_opens_long_horizon_listens():
+    pomdp = tiger()
+    plan = pbvi_horizon(pomdp, _points(pomdp), horizon=20)
+    # one decision left at d = 1 (b = 0.85): opening now (-6.5) beats listening and then
+    # being forced to open (-1 + 0.95 * -6.5 = -7.2)
+    assert plan.action(_belief(1), 1) == OPEN_RIGHT
+    # many decisions left: listen until |d| = 3, as in the infinite-horizon answer
+    for d in (-2, -1, 0, 1, 2):
+        assert plan.action(_belief(d), 20) == LISTEN
+    assert plan.action(_belief(3), 20) == OPEN_RIGHT
+    assert plan.action(_belief(-3), 20) == OPEN_LEFT
+    assert abs(plan.value(np.array([0.5, 0.5]), 20) - 3.770) < 0.05
+    # V_0 holds only the ending actions
+    assert set(plan.stages[0].actions.tolist()) == {OPEN_LEFT, OPEN_RIGHT}
+    batch = plan.actions_batch(np.array([_belief(1), _belief(1)]), np.array([1, 20]))
+    assert batch.tolist() == [OPEN_RIGHT, LISTEN]
+    assert horizon_bound(pomdp, 0.1, 20) > 0
