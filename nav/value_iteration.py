@@ -108,8 +108,11 @@ def greedy_policy(p: np.ndarray, r: np.ndarray, known: np.ndarray, v: np.ndarray
 
 def _q_action(p: np.ndarray, r: np.ndarray, unknown: np.ndarray, vj: list[np.ndarray], a: int,
               opt: float) -> np.ndarray:
-    q = r[a].copy()
-    for j in range(J_SLOTS):
-        q += p[j, a] * vj[j]
+    q = np.multiply(p[0, a], vj[0])
+    tmp = np.empty_like(q)
+    for j in range(1, J_SLOTS):
+        np.multiply(p[j, a], vj[j], out=tmp)
+        q += tmp
+    q += r[a]
     np.putmask(q, unknown[a], opt)
     return np.asarray(q)

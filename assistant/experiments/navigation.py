@@ -42,10 +42,10 @@ SMOOTH = 10
 FINAL_WINDOW = 10
 CONVERGED_SHARE = 0.9
 
-CONFIG = RMaxConfig(m_known=3, replan_every=50, max_sweeps=10, gamma=0.99, tol=1e-2,
+CONFIG = RMaxConfig(m_known=3, replan_every=50, max_sweeps=5, gamma=0.99, tol=1e-2,
                     refresh=Refresh(drift_threshold=None))
 """Plain R-Max (the world does not change here): M = 3, policy recomputed every E = 50 steps
-with at most 10 warm-started sweeps per plan (continued at the next plan until converged)."""
+with at most 5 warm-started sweeps per plan (continued at the next plan until converged)."""
 
 PAPER: list[dict[str, Any]] = [
     {"grid": "30x30", "extraction": True, "episodes_to_converge": None,
@@ -109,10 +109,10 @@ def grids(ctx: BenchContext) -> list[Grid]:
         office = load_map(ctx.settings.map_path)
         big = max(office.width, office.height) > 30
         return [Grid(f"{office.width}x{office.height}", office, 300 if big else 200,
-                     150 if big else 100, 250 if big else 150)]
+                     150 if big else 100, 300 if big else 150)]
     return [
         Grid("30x30", load_map(default_map_path("small")), 200, 100, 150),
-        Grid("50x50", load_map(default_map_path("large")), 300, 150, 250),
+        Grid("50x50", load_map(default_map_path("large")), 300, 150, 300),
     ]
 
 
