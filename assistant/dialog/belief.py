@@ -72,7 +72,7 @@ def update(b: FloatArray, action: int, obs: Observation | int, model: DialogMode
     total = post.sum()
     if not np.isfinite(total) or total <= 0.0:
         return np.array(b, dtype=np.float64, copy=True)
-    return post / total
+    return np.asarray(post / total, dtype=np.float64)
 
 
 def update_batch(beliefs: FloatArray, lik: FloatArray) -> FloatArray:

@@ -55,7 +55,7 @@ def delivery_success_matrix(requests: Sequence[Any], success: SuccessFn,
     round_trip = np.array([out_p[g] * back_p[g] for g in rooms])
     td = round_trip[None, :] * to[:, None]
     np.fill_diagonal(td, to)
-    return np.clip(td, 0.0, 1.0)
+    return np.asarray(np.clip(td, 0.0, 1.0), dtype=np.float64)
 
 
 def model_from_kb(

@@ -41,7 +41,8 @@ class PersonChannel:
         probs = self.obs_prob[actions, truth]                     # [m, O]
         cum = np.cumsum(probs, axis=1)
         u = rng.random((len(truth), 1)) * cum[:, -1:]
-        return np.minimum(np.sum(cum <= u, axis=1), probs.shape[1] - 1).astype(np.int64)
+        return np.asarray(np.minimum(np.sum(cum <= u, axis=1), probs.shape[1] - 1),
+                          dtype=np.int64)
 
 
 class SimulatedPerson:

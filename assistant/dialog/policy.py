@@ -9,7 +9,13 @@ import numpy.typing as npt
 
 from assistant.dialog.finite import HorizonPolicy, horizon_bound, pbvi_horizon
 from assistant.dialog.pomdp import ActionKind, DialogModel
-from assistant.dialog.solver import AlphaPolicy, SolveResult, density, sample_beliefs
+from assistant.dialog.solver import (
+    AlphaPolicy,
+    ExplorePolicy,
+    SolveResult,
+    density,
+    sample_beliefs,
+)
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -57,7 +63,7 @@ def opening_beliefs(model: DialogModel, m: int, rng: np.random.Generator
     return truth, b / b.sum(axis=1, keepdims=True)
 
 
-def _explorer(model: DialogModel, eps: float = 0.3):  # type: ignore[no-untyped-def]
+def _explorer(model: DialogModel, eps: float = 0.3) -> ExplorePolicy:
     """Exploration for belief sampling: mostly ask/confirm the likeliest value of a slot."""
     n_slots = len(model.slots)
     confirm_base = np.array([n_slots + model.slot_offset(s) for s in model.slots])
@@ -125,7 +131,7 @@ class DialogPolicy:
 
 
 def _policy_explorer(model: DialogModel, alpha: AlphaPolicy, eps: float = 0.2
-                     ):  # type: ignore[no-untyped-def]
+                     ) -> ExplorePolicy:
     """Exploration along the current policy (the heuristic where it would serve or at random)."""
     heuristic = _explorer(model, eps=1.0 if eps >= 1.0 else 0.3)
     serve0 = model.serve_index(0)

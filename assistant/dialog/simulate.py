@@ -34,7 +34,7 @@ class DialogBatch:
     @property
     def correct(self) -> npt.NDArray[np.bool_]:
         """The served request is the true one."""
-        return self.served == self.truth
+        return np.asarray(self.served == self.truth, dtype=np.bool_)
 
 
 def run_dialogs(

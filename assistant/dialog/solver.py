@@ -75,7 +75,8 @@ class AlphaPolicy:
 
     def actions_batch(self, beliefs: FloatArray) -> IntArray:
         """Actions for many beliefs at once ([m, n] -> [m])."""
-        return self.actions[np.argmax(beliefs @ self.alphas.T, axis=1)]
+        return np.asarray(self.actions[np.argmax(beliefs @ self.alphas.T, axis=1)],
+                          dtype=np.int64)
 
 
 @dataclass(frozen=True, slots=True)
@@ -216,7 +217,8 @@ def _blind_vectors(pomdp: Pomdp, prep: _Backup) -> tuple[FloatArray, IntArray]:
     return np.array(vecs), np.array(acts, dtype=np.int64)
 
 
-def _pair_values(beliefs: FloatArray, alphas: FloatArray, prep: _Backup) -> FloatArray:
+def _pair_values(beliefs: FloatArray, alphas: FloatArray, prep: _Backup
+                 ) -> npt.NDArray[np.float32]:
     """B . g_{a,o,k} per representative pair, belief and vector, [R, m, K] (factored groups).
 
     Computed in float32: the values only choose the best vector per pair (the vectors
@@ -393,14 +395,14 @@ def sample_beliefs(
                                rng.choice(np.arange(len(starts), len(pts)),
                                           size=max(0, n_points - len(starts)), replace=False)])
         pts = pts[np.unique(keep)]
-    return pts
+    return np.asarray(pts, dtype=np.float64)
 
 
 def _sample_rows(prob: FloatArray, rng: np.random.Generator) -> IntArray:
     """One categorical draw per row of a probability matrix."""
     cum = np.cumsum(prob, axis=1)
     u = rng.random(len(prob))[:, None] * cum[:, -1:]
-    return np.minimum(np.sum(cum <= u, axis=1), prob.shape[1] - 1).astype(np.int64)
+    return np.asarray(np.minimum(np.sum(cum <= u, axis=1), prob.shape[1] - 1), dtype=np.int64)
 
 
 def density(points: FloatArray, probe: FloatArray) -> float:

@@ -117,11 +117,12 @@ def expected_moves(mdp: GridMDP, policy: npt.NDArray[np.int64], start: tuple[int
     total = 0.0
     flat = nxt.ravel()
     for _ in range(int(horizon)):
-        running = dist.sum()
+        running = float(dist.sum())
         if running < 1e-12:
             break
         total += running
-        dist = np.bincount(flat, weights=(dist[:, None] * p).ravel(), minlength=mdp.n_states)
+        dist = np.bincount(flat, weights=(dist[:, None] * p).ravel(),
+                           minlength=mdp.n_states).astype(np.float64)
         dist[sg] = 0.0
         dist[g.fail] = 0.0
     return float(total)

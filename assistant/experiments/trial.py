@@ -55,7 +55,7 @@ def run(ctx: BenchContext) -> BenchResult:
         beliefs.append({k: dict(v) for k, v in s.marginals.items()})
         rows.append({"turn": s.turn, "robot": action_text, "heard": heard,
                      "next": action.text, "entropy": s.entropy,
-                     **{slot: max(s.marginals[slot], key=s.marginals[slot].get)
+                     **{slot: max(s.marginals[slot].items(), key=lambda kv: kv[1])[0]
                         for slot in SLOTS}})
         lines += [f"robot: {action_text}", f"heard: {heard}",
                   _belief_text(f"turn {s.turn}", beliefs[-1])]
