@@ -1,0 +1,156 @@
+"""pyttsx3 synthesiser (the only pyttsx3 importer), espeak-ng driver, wrapped against its bugs.
+
+pyttsx3 2.99's espeak driver keeps state between calls: after `save_to_file` a later `say`
+writes to the old file (or an empty one); `say` twice before `runAndWait` speaks only the last
+text; an empty `runAndWait` repeats the previous text; two threads get "run loop already
+started"; and it prints "Audio saved to ..." on stdout. This wrapper makes none of that
+reachable:
+
+* every call runs on one private worker thread (no run loop is ever entered twice);
+* every call builds a fresh engine and driver (the previous one is destroyed and collected
+  first, since a late garbage-collected driver would unhook the new one's callback), queues
+  exactly one utterance with `save_to_file` and runs it;
+* empty text writes an empty WAV without touching the engine;
+* speaking is synthesis to a file plus playback by `speech.synthesis.Player`, so it can be
+  cancelled (barge-in) and never depends on the driver's `aplay` call;
+* synthesised prompts are cached by (text, voice, rate).
+"""
+
+from __future__ import annotations
+
+import gc
+import io
+import os
+import tempfile
+import threading
+import wave
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from bus.errors import BackendUnavailableError
+from speech.synthesis import Player, PromptCache, write_silent_wav
+
+try:
+    import pyttsx3
+    import pyttsx3.drivers.espeak as _espeak_driver
+except (ImportError, OSError) as exc:  # libespeak-ng missing raises OSError from ctypes
+    pyttsx3 = None
+    _espeak_driver = None
+    _IMPORT_ERROR: str | None = " ".join(str(exc).split())
+else:
+    _IMPORT_ERROR = None
+    # The driver announces every saved file with print(); keep stdout clean for --json.
+    _espeak_driver.print = lambda *args, **kwargs: None  # type: ignore[attr-defined]
+
+
+class Pyttsx3Synthesizer:
+    """Speaks or writes one utterance at a time through pyttsx3's espeak-ng driver."""
+
+    name = "pyttsx3"
+
+    def __init__(self, voice: str | None = None, rate: int | None = None,
+                 player: Sequence[str] | None = None, cache: PromptCache | None = None) -> None:
+        """Check espeak-ng and start the worker thread.
+
+        Args:
+            voice: espeak-ng voice name (None: "en-us").
+            rate: Words per minute (None: 170).
+            player: Command that plays a WAV (None: autodetect aplay/paplay/play).
+            cache: Prompt cache (None: a new one).
+
+        Raises:
+            BackendUnavailableError: pyttsx3 or the espeak-ng library is missing.
+        """
+        if pyttsx3 is None:
+            raise BackendUnavailableError(
+                f"pyttsx3/espeak-ng unavailable ({_IMPORT_ERROR}); install espeak-ng or use "
+                "--tts none"
+            )
+        self.voice = voice or "en-us"
+        self.rate = int(rate or 170)
+        self.cache = cache or PromptCache()
+        self.player = Player(player)
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pyttsx3")
+        self._speak_lock = threading.Lock()
+        self.calls = 0
+        self._pool.submit(self._probe).result()
+
+    def _probe(self) -> None:
+        try:
+            self._synthesise_now("test")
+        except (RuntimeError, OSError, ValueError) as exc:
+            raise BackendUnavailableError(
+                f"pyttsx3: espeak-ng does not work ({' '.join(str(exc).split())}); use --tts none"
+            ) from None
+
+    def _synthesise_now(self, text: str) -> bytes:
+        # Runs on the worker thread only.
+        gc.collect()  # a stale driver collected later would unhook this engine's callback
+        engine = pyttsx3.Engine("espeak")
+        fd, tmp = tempfile.mkstemp(suffix=".wav")
+        os.close(fd)
+        try:
+            engine.setProperty("voice", self.voice)
+            engine.setProperty("rate", self.rate)
+            engine.save_to_file(text, tmp)
+            engine.runAndWait()
+            data = Path(tmp).read_bytes()
+        finally:
+            Path(tmp).unlink(missing_ok=True)
+            del engine
+            gc.collect()
+        self.calls += 1
+        return data
+
+    def synthesise(self, text: str) -> bytes:
+        """WAV bytes of one utterance (cached; empty text gives a WAV with no samples)."""
+        clean = " ".join(text.split())
+        if not clean:
+            buf = io.BytesIO()
+            with wave.open(buf, "wb") as w:
+                w.setnchannels(1)
+                w.setsampwidth(2)
+                w.setframerate(22050)
+            return buf.getvalue()
+        key = (clean, self.voice, self.rate)
+        cached = self.cache.get(key)
+        if cached is not None:
+            return cached
+        data = self._pool.submit(self._synthesise_now, clean).result()
+        self.cache.put(key, data)
+        return data
+
+    def to_file(self, text: str, path: str) -> None:
+        """Write the spoken text to a WAV file (atomically)."""
+        target = Path(path)
+        if not " ".join(text.split()):
+            write_silent_wav(target, 22050)
+            return
+        data = self.synthesise(text)
+        tmp = target.with_name(target.name + ".part")
+        tmp.write_bytes(data)
+        tmp.replace(target)
+
+    def speak(self, text: str) -> None:
+        """Speak aloud and return when done or cancelled (one utterance at a time)."""
+        if not " ".join(text.split()):
+            return
+        data = self.synthesise(text)
+        with self._speak_lock:
+            fd, tmp = tempfile.mkstemp(suffix=".wav")
+            os.close(fd)
+            try:
+                Path(tmp).write_bytes(data)
+                self.player.play(tmp)
+            finally:
+                Path(tmp).unlink(missing_ok=True)
+
+    def cancel(self) -> None:
+        """Barge-in: stop the playback in progress."""
+        self.player.cancel()
+
+    def close(self) -> None:
+        """Stop the worker thread."""
+        self.cancel()
+        self._pool.shutdown(wait=True)
