@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "assistant.commands.learn",
     "assistant.commands.monitor",
     "assistant.commands.sim",
+    "assistant.commands.speech_eval",
 )
 
 EPILOG = """\
