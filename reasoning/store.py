@@ -33,12 +33,15 @@ from pathlib import Path
 from typing import Any
 
 from bus.errors import KnowledgeError
+from nav.outcomes import ACTIONS
 from nav.outcomes import OUTCOMES as NAV_OUTCOMES
 
 SCHEMA = "krr.learned/1"
 POINTER_SCHEMA = "krr.knowledge-store/1"
 #: Outcome classes of a move, in the order of every count vector (nav.outcomes.OUTCOMES).
 OUTCOMES: tuple[str, ...] = tuple(o.value for o in NAV_OUTCOMES)
+#: Move values in nav's action order.
+MOVES: tuple[str, ...] = tuple(m.value for m in ACTIONS)
 KEEP = 3
 _SYMBOL = re.compile(r"^[a-z][A-Za-z0-9_]*$")
 
@@ -132,19 +135,41 @@ def pr_atoms(learned: LearnedKnowledge) -> str:
 
     Probabilities are exact fractions of the counts (so each context's atoms sum to exactly 1);
     zero-count outcomes get no atom, which P-log's semantics then rules out for that context.
+
+    Back-off: a move not yet known in an (area, factor values) where other moves are known gets
+    the pooled frequencies of those moves (marked ``backoff`` in a comment), instead of P-log's
+    uniform default. This uses only what the robot learned; it assumes a move's outcome depends
+    on its direction less than on the area, which the learned data can later overrule.
     """
     lines = [
         f"% Learned by R-Max (krr-assistant), map {learned.map_name}, version {learned.version}.",
         "% Generated: do not edit; the counts are in the JSON file of the same name.",
     ]
-    for e in learned.known():
-        ctx = e.context
-        vals = factor_key(ctx.factors)
-        for outcome, count in zip(OUTCOMES, e.counts, strict=True):
-            if count:
-                lines.append(f"&pr {{ move_outcome({ctx.area},{ctx.move},{vals},{outcome}) }} "
-                             f'= "{count}/{e.total}".')
+    known = learned.known()
+    pooled: dict[tuple[str, FactorKey], list[int]] = {}
+    moves_known: dict[tuple[str, FactorKey], set[str]] = {}
+    for e in known:
+        group = (e.context.area, e.context.factors)
+        acc = pooled.setdefault(group, [0] * len(OUTCOMES))
+        for i, c in enumerate(e.counts):
+            acc[i] += c
+        moves_known.setdefault(group, set()).add(e.context.move)
+        lines += _context_atoms(e.context, e.counts)
+    for (area, factors), counts in sorted(pooled.items()):
+        for move in MOVES:
+            if move not in moves_known[(area, factors)]:
+                lines.append(f"% backoff: {move} in {area} ({factor_key(factors)}) from the "
+                             "area's other moves")
+                lines += _context_atoms(Context(area, factors, move), tuple(counts))
     return "\n".join(lines) + "\n"
+
+
+def _context_atoms(ctx: Context, counts: tuple[int, ...]) -> list[str]:
+    vals = factor_key(ctx.factors)
+    total = sum(counts)
+    return [f"&pr {{ move_outcome({ctx.area},{ctx.move},{vals},{outcome}) }} = "
+            f'"{count}/{total}".'
+            for outcome, count in zip(OUTCOMES, counts, strict=True) if count]
 
 
 def factor_key(factors: FactorKey) -> str:

@@ -40,6 +40,9 @@ def test_pr_atoms_are_exact_fractions_of_known_contexts() -> None:
     assert '&pr { move_outcome(open,left,none,intended) } = "10/10".' in text
     assert "veer_left) } = \"0/" not in text  # zero counts give no atom
     assert "ba1" not in text  # fewer than M samples: not known
+    # back-off: elevator's other moves in the morning take the known move's frequencies
+    assert '&pr { move_outcome(elevator,down,morning,intended) } = "5/10".' in text
+    assert "% backoff: down in elevator (morning)" in text
     assert _learned().rates()[Context("elevator", MORNING, "up")][0] == Fraction(1, 2)
 
 

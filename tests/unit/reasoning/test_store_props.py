@@ -44,5 +44,6 @@ def test_round_trip_and_exact_rates(knowledge: LearnedKnowledge) -> None:
         key = ",".join(m.group(1, 2, 3))
         sums[key] = sums.get(key, Fraction(0)) + Fraction(int(m.group(4)), int(m.group(5)))
     assert all(v == 1 for v in sums.values())
-    assert len(sums) == len(knowledge.known()) - sum(1 for e in knowledge.known() if e.total == 0)
+    groups = {(e.context.area, e.context.factors) for e in knowledge.known()}
+    assert len(sums) == 4 * len(groups)  # every move of a known (area, factors): learned or backoff
     assert pr_atoms(saved) == text
