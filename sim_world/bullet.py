@@ -50,6 +50,11 @@ class BulletSession:
     def __init__(
         self, *, gui: bool = False, time_step: float = 1.0 / 240.0, solver_iterations: int = 10
     ) -> None:
+        if gui and sys.platform.startswith("linux") and not (
+                os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            # pybullet's GUI would exit the whole process (status 1) without a display.
+            raise BackendUnavailableError("--gui needs a display (DISPLAY is not set); "
+                                          "leave out --gui to run headless")
         mode = pb.GUI if gui else pb.DIRECT
         cid = pb.connect(mode)
         if cid < 0:

@@ -134,7 +134,8 @@ class WalkerField:
         """New patrol phases, no block in force (walkers are moved, never recreated)."""
         self._blocker = None
         self._pending = None
-        self._attempt_cell: Cell | None = None
+        self._attempt_cell = None
+        self._area = None
         self._used = False
         for k in range(self._n_loops):
             idx = np.flatnonzero(self._owner == k)

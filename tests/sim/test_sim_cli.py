@@ -81,3 +81,15 @@ def test_ctrl_c_stops_cleanly(tmp_path: Path) -> None:
     assert out == ""  # exactly one line on stdout
     assert "Traceback" not in err
     assert "sim: stopped after" in err
+
+
+def test_gui_without_display_is_one_line_exit_2(monkeypatch: pytest.MonkeyPatch,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the display check is for Linux")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["sim", "--gui"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["krr-assistant sim: error: --gui needs a display (DISPLAY is not set); "
+                   "leave out --gui to run headless"]
