@@ -89,6 +89,8 @@ def to_audio(samples: npt.ArrayLike, sample_rate: int) -> Audio:
         arr = arr[:, None]
     if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
         raise AudioError(f"audio must be [samples] or [samples, channels], got shape {arr.shape}")
+    if arr.dtype == np.int16 and arr.shape[1] == 1 and sample_rate == TARGET_RATE:
+        return Audio(np.ascontiguousarray(arr[:, 0]), TARGET_RATE)
     if arr.dtype == np.uint8:
         x = (arr.astype(np.float64) - 128.0) / 128.0
     elif arr.dtype == np.int16:
@@ -105,7 +107,7 @@ def to_audio(samples: npt.ArrayLike, sample_rate: int) -> Audio:
     if sample_rate != TARGET_RATE:
         g = math.gcd(int(sample_rate), TARGET_RATE)
         mono = resample_poly(mono, TARGET_RATE // g, int(sample_rate) // g)
-    pcm = np.clip(np.round(mono * 32767.0), -32768, 32767).astype(np.int16)
+    pcm = np.clip(np.round(mono * 32768.0), -32768, 32767).astype(np.int16)
     return Audio(pcm, TARGET_RATE)
 
 

@@ -79,6 +79,8 @@ class Player:
         self._current: subprocess.Popen[bytes] | None = None
         self._lock = threading.Lock()
         self._cancelled = threading.Event()
+        self.started = threading.Event()
+        """Set while a file is playing (tests and barge-in logic can wait on it)."""
 
     def play(self, path: str | Path) -> bool:
         """Play a file to the end; False when cancelled.
@@ -95,11 +97,13 @@ class Player:
             proc = subprocess.Popen([*self.command, str(path)], stdout=subprocess.DEVNULL,
                                     stderr=subprocess.DEVNULL)
             self._current = proc
+            self.started.set()
         try:
             proc.wait()
         finally:
             with self._lock:
                 self._current = None
+                self.started.clear()
         return not self._cancelled.is_set()
 
     def cancel(self) -> None:

@@ -139,7 +139,12 @@ def find_utterance(samples: npt.NDArray[np.int16], rate: int,
     energy = frame_energy_db(samples, rate)
     if energy.size == 0:
         return None
+    # The floor is the quieter of a low percentile and the quietest 100 ms: a clip that is
+    # mostly speech still has a pause somewhere.
     floor = float(np.percentile(energy, s.floor_percentile))
+    if energy.size >= 10:
+        smooth = np.convolve(energy, np.full(10, 0.1), mode="valid")
+        floor = min(floor, float(smooth.min()))
     vad = EnergyVad(s, floor_db=floor)
     n = max(1, round(rate * FRAME_S))
     max_frames = int(s.max_utterance_s / FRAME_S)

@@ -1,0 +1,57 @@
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bus.errors import BadInputError
+from speech.protocols import Expectation, PromptKind
+from speech.recordings import RecordingSet, expected_text, recording_texts
+from tests.fixtures.audio import VOCAB
+
+
+def make_folder(tmp_path: Path, names: list[str]) -> Path:
+    for n in names:
+        (tmp_path / n).write_bytes(b"")  # the file names are all RecordingSet reads
+    return tmp_path
+
+
+def test_expected_text_from_names() -> None:
+    assert expected_text(Path("A coke for Bob to office2.wav")) == "a coke for bob to office two"
+    assert expected_text(Path("yes__en-gb.wav")) == "yes"
+    assert expected_text(Path("oov_weather.wav")) == ""
+
+
+def test_answers_follow_the_true_request(tmp_path: Path) -> None:
+    d = make_folder(tmp_path, ["a coke for bob to office two.wav", "coke.wav", "coke__b.wav",
+                               "office two.wav", "bob.wav", "yes.wav", "no.wav", "oov_joke.wav"])
+    rs = RecordingSet.load(d, VOCAB)
+    truth = {"item": "coke", "room": "room2", "person": "bob"}
+    assert rs.answer(Expectation(PromptKind.REQUEST), truth).name.startswith("a coke for bob")
+    assert rs.answer(Expectation(PromptKind.ASK_SLOT, "room"), truth).name == "office two.wav"
+    assert rs.answer(Expectation(PromptKind.ASK_SLOT, "person"), truth).name == "bob.wav"
+    yes = rs.answer(Expectation(PromptKind.CONFIRM, "item", "coke"), truth)
+    no = rs.answer(Expectation(PromptKind.CONFIRM, "item", "soda"), truth)
+    assert (yes.name, no.name) == ("yes.wav", "no.wav")
+    rng = np.random.default_rng(0)
+    picks = {rs.value("item", "coke", rng).name for _ in range(20)}
+    assert picks == {"coke.wav", "coke__b.wav"}
+    assert rs.oov().name == "oov_joke.wav"
+
+
+def test_missing_recordings_are_named(tmp_path: Path) -> None:
+    rs = RecordingSet.load(make_folder(tmp_path, ["yes.wav"]), VOCAB)
+    with pytest.raises(BadInputError, match="no recording of item=soda"):
+        rs.value("item", "soda")
+    with pytest.raises(BadInputError, match="no recording of no"):
+        rs.yes_no(False)
+    with pytest.raises(BadInputError, match="does not exist"):
+        RecordingSet.load(tmp_path / "nope", VOCAB)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(BadInputError, match=r"no \.wav"):
+        RecordingSet.load(tmp_path / "empty", VOCAB)
+
+
+def test_recording_texts_cover_the_vocabulary() -> None:
+    texts = recording_texts(VOCAB)
+    assert len([t for t in texts if " for " in t]) == 30
+    assert {"coke", "room one", "john", "yes", "no"} <= set(texts)
