@@ -113,6 +113,8 @@ class Runtime:
         await self.sim.stop(0.2)
         self.console.info("restarting the simulator")
         await self.sim.start()
+        self.console.event("sim", f"  [simulator restarted, pid {self.sim.pid}]",
+                           pid=self.sim.pid)
 
     async def _bus_requests(self) -> None:
         sub = self.bus.subscribe(self.keys.request, expected=DeliveryRequest, maxsize=16)
@@ -242,6 +244,8 @@ class Runtime:
                 tasks.append(tg.create_task(self._bus_requests(), name="bus-requests"))
                 if self.sim is not None:
                     await self.sim.start()
+                    self.console.event("sim", f"  [simulator started, pid {self.sim.pid}]",
+                                       pid=self.sim.pid)
                 tasks.append(tg.create_task(self._main(), name="main"))
                 await self.stop.wait()
                 await self.brain.stop_learning(None, None)

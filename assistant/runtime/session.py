@@ -102,10 +102,11 @@ class DeliverySession:
         self.outcome.questions_per_dialog.append(dm.questions)
         return action
 
-    async def leg(self, goal: str, request: tuple[str, str, str], progress: float) -> LegResult:
+    async def leg(self, goal: str, request: tuple[str, str, str], progress: float,
+                  state: str = "navigating") -> LegResult:
         """Drive one leg; after an interruption wait for the simulator and drive it again."""
         while True:
-            await self.pub.task(self.task_id, "navigating", request, progress,
+            await self.pub.task(self.task_id, state, request, progress,
                                 message=f"driving to {goal}")
             result = await self.nav.navigate(self.task_id, goal)
             self.outcome.legs.append(result)
@@ -136,11 +137,11 @@ class DeliverySession:
                 result = await self.leg(goal, served, progress)
                 if not result.success:
                     out.state = "failed"
-                    await self.pub.task(self.task_id, "failed", served, progress,
-                                        outcome="not fulfilled",
-                                        message=f"could not reach {goal}: {result.status.value}")
                     await self.say(f"Sorry, I could not get to {goal}.")
                     await self._return_to_shop(served)
+                    await self.pub.task(self.task_id, "failed", served, 1.0,
+                                        outcome="not fulfilled",
+                                        message=f"could not reach {goal}")
                     return out
             await self.say(f"Here is your delivery in {served[1]}. Is that right?")
             answer = await self.listener.listen(
@@ -148,11 +149,11 @@ class DeliverySession:
             if answer is None or answer.observation.kind is not ObservationKind.NO:
                 out.fulfilled = True
                 out.state = "done"
-                await self.pub.task(self.task_id, "done", served, 1.0, outcome="fulfilled")
                 await self._return_to_shop(served)
+                await self.pub.task(self.task_id, "done", served, 1.0, outcome="fulfilled")
                 return out
             await self.say("Sorry about that. I will go back to the shop and ask again.")
-            back = await self.leg(SHOP, served, 0.5)
+            back = await self.leg(SHOP, served, 0.5, state="returning")
             if not back.success:
                 break
             opening = None
@@ -161,7 +162,7 @@ class DeliverySession:
         return out
 
     async def _return_to_shop(self, served: tuple[str, str, str]) -> None:
-        result = await self.leg(SHOP, served, 1.0)
+        result = await self.leg(SHOP, served, 0.9, state="returning")
         if not result.success:
             self.console.warn(f"could not return to the shop: {result.status.value}")
 

@@ -1,0 +1,52 @@
+"""The real runtime end to end: real zenoh on loopback, the real pybullet simulator process,
+real plingo knowledge, the real dialog policy; typed (scripted) input."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+import pytest
+from runtime_harness import Captured, RuntimeProcess, capture, free_port, open_hub
+
+from bus.messages import Belief, DialogTurn, Pose, TaskEvent
+
+pytestmark = pytest.mark.sim
+
+
+def test_scripted_delivery_runs_end_to_end_over_zenoh(tmp_path: Path) -> None:
+    script = tmp_path / "script.txt"
+    script.write_text("a coke for bob to office two\nyes\nyes\nyes\nyes\nyes\n")
+
+    async def main() -> tuple[int, Captured, RuntimeProcess]:
+        port = free_port()
+        got = Captured()
+        stop = asyncio.Event()
+        async with await open_hub(port) as hub:
+            watcher = asyncio.create_task(capture(hub, "robot1", got, stop))
+            rt = RuntimeProcess(["--script", str(script)], port, tmp_path / "state")
+            await rt.start()
+            rc = await rt.wait(timeout=240)
+            stop.set()
+            await asyncio.wait_for(watcher, 10)
+        return rc, got, rt
+
+    rc, got, rt = asyncio.run(main())
+    assert rc == 0, rt.stderr.decode()[-2000:]
+    outcomes = [d for d in rt.lines if d.get("event") == "outcome"]
+    assert len(outcomes) == 1
+    assert outcomes[0]["state"] in ("done", "failed")
+    # The bus showed the whole picture: belief and dialog per turn, task lifecycle, pose.
+    beliefs = got.of("belief")
+    assert beliefs and all(isinstance(b, Belief) for b in beliefs)
+    assert all(abs(sum(b.marginals["item"].values()) - 1.0) < 1e-6 for b in beliefs)
+    assert any(isinstance(t, DialogTurn) and t.slots.get("item") == "coke"
+               for t in got.of("dialog"))
+    states = [t.state for t in got.of("task") if isinstance(t, TaskEvent)]
+    assert states[0] == "dialog" and "navigating" in states
+    assert states[-1] in ("done", "failed")
+    poses = [p for p in got.of("pose") if isinstance(p, Pose)]
+    assert len(poses) > 10
+    # The robot moved: its estimated pose left the shop.
+    cells = {p.cell for p in poses}
+    assert len(cells) > 5
