@@ -33,7 +33,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--map", default="large", help="small | large | a map file")
     ap.add_argument("--sample", type=int, default=40, help="naive queries to time")
-    ap.add_argument("--episodes", type=int, default=40, help="learning episodes first")
+    ap.add_argument("--episodes", type=int, default=100, help="learning episodes first")
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     path = default_map_path(args.map) if args.map in ("small", "large") else Path(args.map)
@@ -47,25 +47,44 @@ def main() -> None:
         g = geometry(office)
 
         # ours: cold (cache cleared) builds of the three settings
-        totals = []
+        totals, cpu = [], []
         for _ in range(args.repeats):
             plingo_adapter.cache_clear()
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             for ev in SETTINGS:
                 mdp = kb.navigation_model(ev)
             totals.append(time.perf_counter() - t)
+            cpu.append(time.process_time() - c)
         ours = float(np.median(totals))
+        ours_cpu = float(np.median(cpu))
+        # warm: the learned context table is reasoned once per knowledge version; a further
+        # state of knowledge about the factors costs only the small factor program
+        warm = []
+        for _ in range(args.repeats):
+            plingo_adapter.cache_clear(translations=False)
+            kb.context_table()
+            t = time.perf_counter()
+            for ev in SETTINGS:
+                kb.navigation_model(ev)
+            warm.append(time.perf_counter() - t)
+        warm_s = float(np.median(warm))
         plingo_adapter.cache_clear()
         t = time.perf_counter()
+        kb.context_table()
+        table_s = time.perf_counter() - t
         model = kb.outcome_model(SETTINGS[0])
-        reason_s = time.perf_counter() - t
         t = time.perf_counter()
         build_navigation_mdp(office, model)
         index_s = time.perf_counter() - t
-        plingo_adapter.cache_clear()
+        plingo_adapter.cache_clear(translations=False)
+        kb.context_table()
         t = time.perf_counter()
         mixed = kb.navigation_model({"time": ["morning", "noon"]})
         mixed_s = time.perf_counter() - t
+        plingo_adapter.cache_clear()
+        t = time.perf_counter()
+        kb.outcome_model_single_program({"time": ["morning", "noon"]})
+        single_s = time.perf_counter() - t
 
         # naive: one query per (cell, action, next cell) on a cell-specific program
         rng = np.random.default_rng(1)
@@ -102,10 +121,12 @@ def main() -> None:
     print(f"map {office.name} {office.width}x{office.height}: {g.n_cells} free cells, "
           f"{len(office.area_names)} areas, {n_ctx} learned contexts "
           f"(after {args.episodes} learning episodes, {learn_s:.1f} s)")
-    print(f"ours: task MDPs for 3 time settings (cold) {ours:.3f} s "
-          f"(median of {args.repeats}; target < 0.5 s); per setting: reasoning "
-          f"{reason_s:.3f} s (1 plingo call), numpy construction {index_s * 1e3:.1f} ms; "
-          f"'morning or noon' mixture {mixed_s:.3f} s")
+    print(f"ours: task MDPs for 3 time settings, cold after a knowledge update {ours:.3f} s "
+          f"wall, {ours_cpu:.3f} s CPU (median of {args.repeats}; target < 0.5 s), of which "
+          "the learned context table "
+          f"(1 plingo call per knowledge version) {table_s:.3f} s; with the table reasoned: "
+          f"{warm_s:.3f} s for the 3; numpy construction {index_s * 1e3:.1f} ms per MDP; "
+          f"'morning or noon' mixture {mixed_s:.3f} s (as one P-log program: {single_s:.3f} s)")
     print(f"naive: {per_query * 1e3:.1f} ms per plingo query (mean of {args.sample} cold)")
     print(f"  x {n_reach} (cell, action, reachable next cell) x 3 settings = {naive_reach:.0f} s "
           f"-> ratio {naive_reach / ours:.0f}x")

@@ -29,7 +29,7 @@ from reasoning.construction import (
     navigation_table,
 )
 from reasoning.requests import Request, all_requests
-from reasoning.store import OUTCOMES, KnowledgeStore, LearnedKnowledge, factor_key
+from reasoning.store import MOVES, OUTCOMES, KnowledgeStore, LearnedKnowledge, factor_key
 from sim_world.office_map import OPEN, OfficeMap
 from speech.protocols import Vocabulary
 
@@ -77,6 +77,9 @@ def _facts_program(office: OfficeMap) -> str:
             pairs = tuple(zip((f.name for f in affecting), combo, strict=True))
             body = [f"at_area({area})", "act_move(M)"] + [f"curr_factor({f},{v})" for f, v in pairs]
             lines.append(f"ctx({area},M,{factor_key(pairs)}) :- " + ", ".join(body) + ".")
+            cond = [f"curr_factor({f},{v})" for f, v in pairs]
+            lines.append(f"area_key({area},{factor_key(pairs)})"
+                         + (" :- " + ", ".join(cond) if cond else "") + ".")
     return "\n".join(lines) + "\n"
 
 
@@ -262,17 +265,77 @@ class KnowledgeBase:
         """One program answering every (area, move) outcome distribution under the evidence."""
         return "".join(self.navigation_parts(evidence))
 
+    def context_table(self) -> tuple[dict[tuple[str, str, str], np.ndarray], int]:
+        """P(outcome | area, move, factor values) for every context, reasoned by plingo.
+
+        One plingo call on the navigation program without evidence (the factors and the
+        (area, move) device are random attributes, so every context has positive probability):
+        P(o | ctx) = P(next_ctx(A, M, K, o)) / P(ctx(A, M, K)). Cached with the program text, so
+        it is recomputed only when the learned knowledge changes. Contexts never learned get
+        P-log's default (uniform over outcomes). Returns the table and the worlds enumerated.
+        """
+        answer = plingo_adapter.query(self.navigation_parts({}), origin="navigation model",
+                                      marginals=[("next_ctx", 4), ("ctx", 3)])
+        got = answer.probabilities
+        table: dict[tuple[str, str, str], np.ndarray] = {}
+        for atom, p_ctx in got.items():
+            if atom.startswith("ctx(") and p_ctx > 0:
+                a, m, k = atom[4:-1].split(",")
+                joint = np.array([got.get(f"next_ctx({a},{m},{k},{o})", 0.0) for o in OUTCOMES])
+                table[(a, m, k)] = joint / joint.sum()
+        return table, answer.worlds
+
+    def key_distribution(self, evidence: Mapping[str, tuple[str, ...]]
+                         ) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, float]]]:
+        """P(values of the factors affecting each area | evidence), and P(each factor's value).
+
+        One small plingo call (the factors and the evidence only).
+        """
+        relevant = [f for f in self.office.factors if f.affects]
+        answer = plingo_adapter.query(self._factor_parts([f.name for f in relevant], evidence),
+                                      origin="factor evidence",
+                                      marginals=[("area_key", 2), ("curr_factor", 2)])
+        got = answer.probabilities
+        keys: dict[str, dict[str, float]] = {}
+        for atom, p in got.items():
+            if atom.startswith("area_key(") and p > 0:
+                area, key = atom[9:-1].split(",")
+                keys.setdefault(area, {})[key] = p
+        values = {f.name: {v: got.get(f"curr_factor({f.name},{v})", 0.0) for v in f.values}
+                  for f in relevant}
+        return keys, values
+
     def outcome_model(self, factors: FactorEvidence | None = None) -> OutcomeModel:
         """Procedure 2, reasoning step: P(outcome | area, move, evidence on factors).
 
-        One plingo call: the learned pr-atoms condition the outcome on (area, move, values of
-        the factors affecting the area); the factors are random attributes restricted by the
-        evidence, so plingo returns the reasoned mixture (e.g. morning-or-noon). Contexts never
-        learned get P-log's default (uniform over outcomes).
+        P(o | a, m, E) = sum_k P(k | E) P(o | a, m, k), where k ranges over the values of the
+        factors affecting area a: both factors come from plingo (`key_distribution`, a small
+        program of the factors and the evidence; `context_table`, the learned pr-atoms). This is
+        the P-log model's own answer (its factors are independent of the area and move asked
+        about; `outcome_model_single_program` asks plingo for it in one program and tests check
+        they agree), but the learned part is reasoned once per knowledge version, so each new
+        state of knowledge about the factors costs only the small program.
         """
         evidence = self._check_evidence(factors)
         areas = tuple(self.office.area_names)
-        moves = ("up", "down", "left", "right")
+        moves = MOVES
+        table, worlds = self.context_table()
+        keys, factor_probs = self.key_distribution(evidence)
+        p = np.zeros((len(areas), len(moves), len(OUTCOMES)))
+        for i, a in enumerate(areas):
+            for k, pk in keys.get(a, {}).items():
+                for j, m in enumerate(moves):
+                    p[i, j] += pk * table[(a, m, k)]
+        p = p / p.sum(axis=2, keepdims=True)
+        return OutcomeModel(areas, moves, p, tuple(sorted(evidence.items())), factor_probs,
+                            2, worlds)
+
+    def outcome_model_single_program(self, factors: FactorEvidence | None = None
+                                     ) -> OutcomeModel:
+        """The same as `outcome_model`, as one plingo program with the evidence in it."""
+        evidence = self._check_evidence(factors)
+        areas = tuple(self.office.area_names)
+        moves = MOVES
         atoms = [f"next({a},{m},{o})" for a in areas for m in moves for o in OUTCOMES]
         relevant = [f for f in self.office.factors if f.affects]
         answer = plingo_adapter.query(self.navigation_parts(evidence), origin="navigation model",

@@ -27,3 +27,7 @@ busy(A, morning) :- elevator(A), factor_value(time, morning).
 &random { move_outcome(A, M, Vals, O) : outcome(O) } :- ctx(A, M, Vals).
 
 next(A, M, O) :- move_outcome(A, M, _, O).
+next_ctx(A, M, Vals, O) :- move_outcome(A, M, Vals, O).
+
+% area_key(A, Vals): the factors affecting A have the values Vals (rules generated with ctx/3);
+% with the factors' evidence alone it gives P(Vals | evidence) per area.

@@ -50,7 +50,9 @@ def kb(office: OfficeMap, tmp_path_factory: pytest.TempPathFactory) -> Knowledge
 
 def test_reasoned_mixture_equals_hand_built(kb: KnowledgeBase) -> None:
     model = kb.outcome_model({"time": ["morning", "noon"]})
-    assert model.plingo_calls == 1
+    single = kb.outcome_model_single_program({"time": ["morning", "noon"]})
+    assert single.plingo_calls == 1
+    assert np.allclose(model.probs, single.probs, atol=1e-4)  # the factored path = one program
     e = model.areas.index("elevator")
     expected = 0.5 * _p(ELEVATOR["morning"]) + 0.5 * _p(ELEVATOR["noon"])
     for j in range(4):
@@ -61,6 +63,7 @@ def test_reasoned_mixture_equals_hand_built(kb: KnowledgeBase) -> None:
     full = kb.outcome_model(None)
     expected = sum(_p(c) for c in ELEVATOR.values()) / 3
     assert full.probs[e, 2] == pytest.approx(expected, abs=1e-4)
+    assert np.allclose(full.probs, kb.outcome_model_single_program(None).probs, atol=1e-4)
     one = kb.success_rates({"time": ["afternoon"]})
     assert one[("elevator", "up")] == pytest.approx(1.0, abs=1e-4)
 
