@@ -4,12 +4,15 @@ Procedure 2 of the paper loops over every (cell v, move a, next cell v') and ask
 for M(v' | a, v) with respect to the exogenous variables. Human knowledge says the outcome of a
 move depends only on the cell's *area*, the move and the factors affecting that area
 (`programs/navigation.lp`), and the grid geometry (`nav.outcomes`) says which cell each outcome
-leads to. So the reasoner is asked once per knowledge state, for every (area, move) outcome
-distribution at once (`KnowledgeBase.outcome_model`, one plingo call whose possible worlds range
-over the factors restricted by the evidence: the reasoned mixture), and the task MDP over the
-endogenous variable (the robot's cell) is filled in by indexing those distributions with each
-cell's area. Exogenous variables never enter the MDP's state, but its transition
-probabilities account for them.
+leads to. So the reasoner is asked for every (area, move, factor values) outcome distribution at
+once (`KnowledgeBase.context_table`, one plingo call per version of the learned knowledge) and,
+for each state of knowledge about the factors, for P(factor values | evidence)
+(`KnowledgeBase.key_distribution`, a small program of the factors alone); their product summed
+over the factor values is the reasoned mixture (e.g. "morning or noon"), the same answer as one
+P-log program holding both (`KnowledgeBase.outcome_model_single_program`, checked in the
+tests). The task MDP over the endogenous variable (the robot's cell) is then filled in by
+indexing those distributions with each cell's area. Exogenous variables never enter the MDP's
+state, but its transition probabilities account for them.
 
 The number of learned models is |T|^N per area affected by N factors of |T| values (one per
 combination of values), not 2^(|T|·N) (one per subset of possible values, which a learner
