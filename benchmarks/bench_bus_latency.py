@@ -95,9 +95,14 @@ async def child(port: int, n: int, raw: bool) -> None:
             sub = bus.subscribe(KEY, expected=Pose, maxsize=n + 10)
             print("ready", flush=True)
             cpu0 = time.process_time()
-            for _ in range(n):
-                _, msg = await sub.recv(120)
-                lat.append(time.perf_counter() - msg.stamp)  # type: ignore[union-attr]
+
+            async def consume() -> None:
+                async for _, msg in sub:  # how nodes consume (no per-message timer)
+                    lat.append(time.perf_counter() - msg.stamp)  # type: ignore[union-attr]
+                    if len(lat) == n:
+                        return
+
+            await asyncio.wait_for(consume(), 120)
         cpu = time.process_time() - cpu0
     print(json.dumps({"lat": lat, "cpu_s": cpu}), flush=True)
 
@@ -181,9 +186,10 @@ async def run_memory(n: int, rate: float) -> list[float]:
         sub = subt.subscribe(KEY, expected=Pose, maxsize=n + 10)
 
         async def consume() -> None:
-            for _ in range(n):
-                _, msg = await sub.recv(60)
+            async for _, msg in sub:
                 lat.append(time.perf_counter() - msg.stamp)  # type: ignore[union-attr]
+                if len(lat) == n:
+                    return
 
         task = asyncio.create_task(consume())
         await paced_publish(pub, n, rate)

@@ -52,6 +52,14 @@ class BoundedStream(Generic[T]):
         self._finished = True
         self._ready.set()
 
+    def pending(self) -> int:
+        """Items queued now."""
+        return len(self._items)
+
+    def get_nowait(self) -> T:
+        """The oldest queued item (IndexError when none is queued)."""
+        return self._items.popleft()
+
     async def get(self) -> T:
         """The next item; raises EOFError once finished and drained."""
         while not self._items:
@@ -128,7 +136,10 @@ class QueueSubscription(_StreamBase[tuple[str, bytes]]):
 
     async def recv(self, timeout: float | None = None) -> Received:
         """The next item within ``timeout`` seconds (TimeoutError); EOFError once closed."""
-        key, payload = await asyncio.wait_for(self._stream.get(), timeout)
+        if self._stream.pending():  # fast path: no timer, no task
+            key, payload = self._stream.get_nowait()
+        else:
+            key, payload = await asyncio.wait_for(self._stream.get(), timeout)
         return self._decode(key, payload)
 
 
@@ -147,4 +158,6 @@ class QueueLivelinessWatch(_StreamBase[LivelinessEvent]):
 
     async def recv(self, timeout: float | None = None) -> LivelinessEvent:
         """The next event within ``timeout`` seconds (TimeoutError); EOFError once closed."""
+        if self._stream.pending():
+            return self._stream.get_nowait()
         return await asyncio.wait_for(self._stream.get(), timeout)
