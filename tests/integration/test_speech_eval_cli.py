@@ -1,0 +1,66 @@
+"""`krr-assistant speech-eval`: making a recordings folder and scoring it, through main()."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from assistant.cli import main
+from tests.fixtures.audio import HAVE_ESPEAK
+
+pytestmark = pytest.mark.skipif(not HAVE_ESPEAK, reason="espeak-ng not installed")
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("speech_eval") / "recs"
+    state = tmp_path_factory.mktemp("state")
+    assert main(["speech-eval", str(d), "--make-recordings", "--voices", "en-us",
+                 "--state-dir", str(state)]) == 0
+    return d
+
+
+def test_make_recordings_writes_the_layout(folder: Path) -> None:
+    names = {p.name for p in folder.glob("*.wav")}
+    assert "a coke for bob to room two.wav" in names
+    assert {"coke.wav", "room two.wav", "bob.wav", "yes.wav", "no.wav"} <= names
+    assert any(n.startswith("oov_") for n in names)
+
+
+def test_scores_a_folder_with_pocketsphinx(folder: Path, tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    small = tmp_path / "small"
+    small.mkdir()
+    for name in ("a coke for bob to room two.wav", "a soda for john to room five.wav",
+                 "coffee.wav", "room three.wav", "john.wav", "yes.wav", "no.wav",
+                 "oov_weather.wav", "oov_joke.wav"):
+        shutil.copy(folder / name, small / name)
+    out = tmp_path / "report.json"
+    assert main(["speech-eval", str(small), "--asr", "pocketsphinx", "--json", "--out", str(out),
+                 "--state-dir", str(tmp_path / "state")]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data == json.loads(out.read_text())
+    assert data["files"] == 9 and data["oov_files"] == 2 and data["asr"] == "pocketsphinx"
+    for key in ("transcription_accuracy", "wer", "slot_accuracy", "oov_rejection", "rtf",
+                "latency_mean_s", "latency_p95_s"):
+        assert data[key] is not None and data[key] >= 0.0
+    assert data["slot_accuracy"] >= 0.7
+    assert data["latency_mean_s"] >= 0.25
+    assert {r["file"] for r in data["rows"]} == {p.name for p in small.glob("*.wav")}
+
+
+def test_text_mode_and_table(folder: Path, tmp_path: Path,
+                             capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["speech-eval", str(folder), "--asr", "text",
+                 "--state-dir", str(tmp_path / "state")]) == 0
+    table = capsys.readouterr().out
+    assert "| slot accuracy | " in table and "100.0%" in table
+
+
+def test_bad_folder_is_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["speech-eval", str(tmp_path / "nope"), "--state-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "does not exist" in err[0]
