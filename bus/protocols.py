@@ -6,7 +6,8 @@ Two implementations pass one conformance suite (tests/contract/test_transport_co
 Semantics every transport keeps:
 
 * ``publish(key, msg)`` encodes with `bus.codec` (a bad value raises `PayloadError` at the
-  sender); ``key`` is concrete (no wildcards).
+  sender); ``key`` is concrete (no wildcards). Sending is reliable: over zenoh a full link
+  queue makes ``publish`` wait briefly rather than drop (congestion control BLOCK).
 * ``subscribe(key_expr)`` returns a `Subscription` at once: an async iterator of
   ``(key, item)`` where ``item`` is the decoded message, or a `BadPayload` when the payload did
   not decode (reported as data; the subscription carries on). Key expressions follow zenoh:
