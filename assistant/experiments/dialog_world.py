@@ -12,6 +12,7 @@ policies in the true grid simulator, many episodes at once.
 from __future__ import annotations
 
 import functools
+import os
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -240,9 +241,12 @@ def learned_knowledge(office: OfficeMap, br: float, seed: int,
     The real pipeline: REASONING's Procedure 1 (`reasoning.learning.IdleLearner`, R-Max in
     NAV's grid simulator at `br`) writes the learned pr-atoms into a fresh knowledge base, and
     Procedure 2 (`navigation_model`, `delivery_success`) reads them back. Falls back to the
-    simulator's outcome table at `br` (the model R-Max converges to) only if that pipeline is
-    not importable.
+    simulator's outcome table at `br` (the model R-Max converges to) if that pipeline is not
+    importable, or when the environment sets ``KRR_DIALOG_NAV=converged`` (diagnostics: the
+    experiments without R-Max's estimation error).
     """
+    if os.environ.get("KRR_DIALOG_NAV") == "converged":  # diagnostics: no learning error
+        return from_simulator(office, br)
     try:
         from reasoning.kb import KnowledgeBase
         from reasoning.learning import IdleLearner, LearnConfig

@@ -1,0 +1,53 @@
+import numpy as np
+import pytest
+
+from assistant.dialog.from_kb import delivery_success_matrix, model_from_kb
+from bus.errors import KnowledgeError
+from speech.protocols import Vocabulary
+
+REQS = [("coke", "room1", "john"), ("coke", "room2", "john"), ("soda", "room2", "bob")]
+P = {("shop", "room1"): 0.9, ("room1", "shop"): 0.8, ("shop", "room2"): 0.5,
+     ("room2", "shop"): 0.6}
+
+
+def test_delivery_success_is_the_papers_formula():
+    td = delivery_success_matrix(REQS, lambda s, g: P[(s, g)])
+    assert td[0, 0] == pytest.approx(0.9)                # aligned: one navigation
+    assert td[0, 1] == pytest.approx(0.5 * 0.6 * 0.9)    # to room2, back, then room1
+    assert td[1, 2] == pytest.approx(0.5 * 0.6 * 0.5)    # same room, wrong item: 3 legs
+    assert td[2, 0] == pytest.approx(0.9 * 0.8 * 0.5)
+
+
+class FakeKB:
+    vocabulary = Vocabulary(("coke", "soda"), ("room1", "room2"), ("john", "bob"))
+    version = 3
+
+    def requests(self):
+        return REQS
+
+    def request_prior(self):
+        return np.array([0.5, 0.25, 0.25])
+
+
+class KBWithNav(FakeKB):
+    def navigation_success(self, start, goal, factors=None):
+        return P[(start, goal)]
+
+
+class KBWithTD(FakeKB):
+    def delivery_success(self, factors=None):
+        return np.full((3, 3), 0.5)
+
+
+def test_model_from_kb_prefers_the_kbs_own_td():
+    assert np.allclose(model_from_kb(KBWithTD()).td, 0.5)
+    m = model_from_kb(KBWithNav())
+    assert m.td[0, 1] == pytest.approx(0.5 * 0.6 * 0.9)
+    assert m.values == (("coke", "soda"), ("room1", "room2"), ("john", "bob"))
+    given = np.eye(3)
+    assert np.allclose(model_from_kb(KBWithTD(), delivery_success=given).td, given)
+
+
+def test_model_from_kb_without_navigation_knowledge_is_a_knowledge_error():
+    with pytest.raises(KnowledgeError, match="T\\^D"):
+        model_from_kb(FakeKB())
