@@ -34,11 +34,11 @@ import numpy as np
 
 from assistant.experiments.common import BenchContext, BenchResult, progress
 from bus.errors import BadInputError
-from nav.mdp import GridMDP, value_iteration
+from nav.mdp import GridMDP, success_probability, value_iteration
 from reasoning.construction import GAMMA, geometry
 from reasoning.kb import KnowledgeBase
 from reasoning.learning import IdleLearner, LearnConfig, Task
-from sim_world.grid_sim import GridSimulator
+from sim_world.grid_sim import GridSimulator, outcome_table
 from sim_world.office_map import OfficeMap, default_map_path, load_map, parse_map
 
 NAME = "adaptive"
@@ -169,10 +169,16 @@ def run(ctx: BenchContext) -> BenchResult:
             "baseline_success": _mean(results["baseline"][0][sel]),
             "krr_rl_success": _mean(results["krr-rl"][0][sel]),
         })
-    rows = [{"policy": name, "success_rate": _mean(s), "cost_mean": _mean(c)}
+    exact = _exact(office, single, merged, pairs)
+    rows = [{"policy": name, "success_rate": _mean(s), "cost_mean": _mean(c),
+             "expected_success": exact[name]}
             for name, (s, c) in results.items()]
     plots = [_boxplot(ctx, results)]
     notes = [
+        "expected_success: the exact success probability within the horizon under the true "
+        "dynamics (simulator truth, `nav.mdp.success_probability`), averaged uniformly over "
+        "pairs, true setting and (baseline) the policy picked; success_rate is the Monte Carlo "
+        "estimate of the same.",
         f"Settings (blocking rate per area, the robot is not told): {SETTINGS}. Task "
         f"{START}->{GOAL}, at most {HORIZON} moves; up to {LEARN_EPISODES} R-Max episodes per "
         "setting (shop<->room5; fewer when the tasks converge first). Cost = moves made "
@@ -187,8 +193,25 @@ def run(ctx: BenchContext) -> BenchResult:
         "The paper's world model and settings are not published; ours differ, so only the "
         "direction (KRR-RL above the baseline) is comparable, not the numbers.",
     ]
-    return BenchResult(rows=rows, paper=PAPER, columns=("policy", "success_rate", "cost_mean"),
+    return BenchResult(rows=rows, paper=PAPER,
+                       columns=("policy", "success_rate", "cost_mean", "expected_success"),
                        notes=notes, plots=plots, extra={"pairs": per_pair})
+
+
+def _exact(office: OfficeMap, single: dict[str, np.ndarray],
+           merged: dict[tuple[str, str], np.ndarray], pairs: list[tuple[str, str]]
+           ) -> dict[str, float]:
+    g = geometry(office)
+    start, goal = office.region(START).anchor, office.region(GOAL).anchor
+    truth = {}
+    for t in TIMES:
+        table = outcome_table(world(office, t), {"time": t})
+        truth[t] = GridMDP.from_outcomes(g, table[g.cells[:, 1], g.cells[:, 0]], goal=goal)
+    def p(t: str, policy: np.ndarray) -> float:
+        return float(success_probability(truth[t], policy, start, goal, HORIZON))
+    base = [0.5 * (p(t, single[a]) + p(t, single[b])) for a, b in pairs for t in (a, b)]
+    krr = [p(t, merged[(a, b)]) for a, b in pairs for t in (a, b)]
+    return {"baseline": float(np.mean(base)), "krr-rl": float(np.mean(krr))}
 
 
 def _env_factory(office: OfficeMap, setting: str):  # type: ignore[no-untyped-def]
