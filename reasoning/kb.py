@@ -108,6 +108,7 @@ class KnowledgeBase:
         self._store = store
         self._lock = threading.Lock()
         self._tables: dict[object, NavigationTable] = {}
+        self._busy: frozenset[tuple[str, str]] | None = None
         self._map_facts = _facts_program(office)
         rigid = program_text("sorts.lp") + "".join(text for _, text in self._user)
         self._rigid = rigid + self._map_facts
@@ -163,6 +164,14 @@ class KnowledgeBase:
             offices[person] = room
         self.offices: Mapping[str, str] = offices
         return Vocabulary(items=items, rooms=rooms, persons=persons)
+
+    def busy(self) -> frozenset[tuple[str, str]]:
+        """Human knowledge of busy areas: (area, factor value) pairs, no probabilities."""
+        if self._busy is None:
+            found = plingo_adapter.facts(self._rigid + program_text("navigation.lp"),
+                                         [("busy", 2)], origin="navigation knowledge")
+            self._busy = frozenset((a, v) for a, v in found[("busy", 2)])
+        return self._busy
 
     def requests(self) -> list[Request]:
         """Every request, item-major then room then person (fixed order)."""

@@ -155,11 +155,21 @@ class IdleLearner:
     # -- the task selector and the agents ------------------------------------------------
 
     def select(self) -> Task | None:
-        """Δ: the least-practised task that has not converged (None when all have)."""
+        """Δ: the least-practised task that has not converged (None when all have).
+
+        Ties go to tasks under a setting the human knowledge calls busy (busy(A, V): some area
+        is busy when a factor has value V), so what changes most is learned first.
+        """
         open_tasks = [t for t in self.tasks if self._quiet[t] < self.config.patience]
         if not open_tasks:
             return None
-        return min(open_tasks, key=lambda t: (self._episodes_of[t], self.tasks.index(t)))
+        busy_values = {v for _, v in self.kb.busy()}
+
+        def rank(t: Task) -> tuple[int, bool, int]:
+            busy = any(v in busy_values for _, v in t.setting)
+            return (self._episodes_of[t], not busy, self.tasks.index(t))
+
+        return min(open_tasks, key=rank)
 
     def agent(self, setting: FactorKey, goal: tuple[int, int]) -> RMaxAgent:
         """The R-Max agent of a setting (created from the stored counts), aimed at `goal`."""

@@ -36,6 +36,10 @@ def test_guidance_and_tasks(office: OfficeMap) -> None:
     assert settings == [(("time", "morning"),), (("time", "noon"),), (("time", "afternoon"),)]
     tasks = default_tasks(office, settings)
     assert len(tasks) == 3 * 5 * 2
+    kb = KnowledgeBase.load(office)
+    assert kb.busy() == frozenset({("elevator", "morning")})
+    first = IdleLearner(kb, np.random.default_rng(0), tasks=list(reversed(tasks))).select()
+    assert first is not None and first.setting == (("time", "morning"),)  # busy first
     split = f_v(office, tasks[0])
     assert split.endogenous == ("cell",) and split.exogenous == ("time",)
     assert f_a(tasks[0]) == ("up", "down", "left", "right")
