@@ -8,11 +8,9 @@ model the factors, the (area, move) device and the learned pr-atoms.
 
 from __future__ import annotations
 
-import itertools
 import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -28,19 +26,15 @@ from reasoning.construction import (
     navigation_success,
     navigation_table,
 )
+from reasoning.facts import map_facts, program_text, rules_out, without_lines
 from reasoning.requests import Request, all_requests
-from reasoning.store import MOVES, OUTCOMES, KnowledgeStore, LearnedKnowledge, factor_key
+from reasoning.store import MOVES, OUTCOMES, KnowledgeStore, LearnedKnowledge
 from sim_world.office_map import OPEN, OfficeMap
 from speech.protocols import Vocabulary
 
 #: The bundled human-knowledge programs, in the order they are combined.
 PROGRAMS: tuple[str, ...] = ("sorts.lp", "request.lp", "factors.lp", "navigation.lp")
 FactorEvidence = Mapping[str, Sequence[str]]
-
-
-def program_text(name: str) -> str:
-    """The text of a bundled program in reasoning/programs."""
-    return (resources.files("reasoning") / "programs" / name).read_text(encoding="utf-8")
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,43 +55,6 @@ class OutcomeModel:
     worlds: int
 
 
-def _facts_program(office: OfficeMap) -> str:
-    """The map as P-log facts: areas, factors and which areas they affect (no cells: too big)."""
-    lines = [f"area({a})." for a in office.area_names]
-    lines += [f"map_room({r})." for r in office.rooms]
-    for f in office.factors:
-        lines.append(f"factor({f.name}).")
-        lines += [f"factor_value({f.name},{v})." for v in f.values]
-        lines += [f"affects({f.name},{a})." for a in f.affects]
-    if "elevator" in office.area_names:
-        lines.append("elevator(elevator).")
-    for area in office.area_names:
-        affecting = sorted((f for f in office.factors if area in f.affects), key=lambda f: f.name)
-        for combo in itertools.product(*(f.values for f in affecting)):
-            pairs = tuple(zip((f.name for f in affecting), combo, strict=True))
-            body = [f"at_area({area})", "act_move(M)"] + [f"curr_factor({f},{v})" for f, v in pairs]
-            lines.append(f"ctx({area},M,{factor_key(pairs)}) :- " + ", ".join(body) + ".")
-            cond = [f"curr_factor({f},{v})" for f, v in pairs]
-            lines.append(f"area_key({area},{factor_key(pairs)})"
-                         + (" :- " + ", ".join(cond) if cond else "") + ".")
-    return "\n".join(lines) + "\n"
-
-
-def _section(text: str, drop: Sequence[str]) -> str:
-    """The text without the lines that mention any of `drop` (used to cut random attributes)."""
-    out = [ln for ln in text.splitlines() if not any(d in ln for d in drop)]
-    return "\n".join(out) + "\n"
-
-
-def _rules_out(pr_line: str, excluded: Sequence[str]) -> bool:
-    """Whether a generated pr-atom line names a context whose factor values are excluded."""
-    head = pr_line.partition("move_outcome(")[2]
-    if not head:
-        return False
-    key = head.split(",")[2] + ","  # area, move, factor key, outcome
-    return any(part + "," in excluded for part in key[:-1].split("__"))
-
-
 class KnowledgeBase:
     """Human knowledge plus learned knowledge about one office, answering queries with plingo."""
 
@@ -109,7 +66,7 @@ class KnowledgeBase:
         self._lock = threading.Lock()
         self._tables: dict[object, NavigationTable] = {}
         self._busy: frozenset[tuple[str, str]] | None = None
-        self._map_facts = _facts_program(office)
+        self._map_facts = map_facts(office)
         rigid = program_text("sorts.lp") + "".join(text for _, text in self._user)
         self._rigid = rigid + self._map_facts
         self.vocabulary = self._read_vocabulary()
@@ -223,7 +180,7 @@ class KnowledgeBase:
     def _factor_parts(self, factors: Sequence[str], evidence: Mapping[str, tuple[str, ...]]
                       ) -> tuple[str, str]:
         others = [f"factor({f.name})." for f in self.office.factors if f.name not in factors]
-        return (_section(self._rigid, others) + program_text("factors.lp"),
+        return (without_lines(self._rigid, others) + program_text("factors.lp"),
                 self._evidence_text({k: v for k, v in evidence.items() if k in factors}))
 
     def factor_distribution(self, factor: str, evidence: Sequence[str] | None = None
@@ -267,7 +224,7 @@ class KnowledgeBase:
         learned = self.learned_program()
         if excluded:
             learned = "".join(ln + "\n" for ln in learned.splitlines()
-                              if not _rules_out(ln, excluded))
+                              if not rules_out(ln, excluded))
         return knowledge + program_text("navigation.lp"), learned, ev
 
     def navigation_program(self, evidence: Mapping[str, tuple[str, ...]]) -> str:
