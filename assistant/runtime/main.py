@@ -3,16 +3,27 @@
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Awaitable, Callable
 from typing import TextIO
+
+import numpy as np
 
 from assistant.runtime.app import Runtime
 from assistant.runtime.console import Console, LineSource, ScriptSource
-from assistant.runtime.listeners import TextListener
+from assistant.runtime.listeners import RecordingListener, TextListener
+from assistant.runtime.session import Listener
 from assistant.runtime.settings import RunSettings
+from assistant.runtime.voice import Voice
 from assistant.runtime.wiring import Brain
 from bus.config import ZenohConfig
 from bus.errors import BadInputError
 from bus.zenoh_transport import ZenohTransport
+from speech.backends import make_recognizer
+from speech.frontend import AudioFrontend
+from speech.protocols import Recognition
+from speech.recordings import RecordingSet
+
+Openings = Callable[[], Awaitable[Recognition | None]]
 
 
 def bus_config(settings: RunSettings) -> ZenohConfig:
@@ -22,27 +33,68 @@ def bus_config(settings: RunSettings) -> ZenohConfig:
     return ZenohConfig.loopback(settings.bus_port)
 
 
+def _script_lines(settings: RunSettings) -> LineSource:
+    assert settings.script is not None
+    try:
+        text = settings.script.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInputError(f"--script {settings.script}: cannot read ({exc})") from None
+    return ScriptSource(text.splitlines())
+
+
+def _recorded(settings: RunSettings, brain: Brain, console: Console
+              ) -> tuple[RecordingListener, Openings, str]:
+    """The headless recorded-audio person and the recogniser that hears it."""
+    assert settings.audio_dir is not None
+    vocab = brain.kb.vocabulary
+    recordings = RecordingSet.load(settings.audio_dir, vocab)
+    recognizer = make_recognizer(settings.asr, vocab, settings.vosk_model)
+    rng = np.random.default_rng(settings.common.seed)
+    listener = RecordingListener(recordings, AudioFrontend(recognizer), console, rng)
+    requests = [tuple(r) if isinstance(r, tuple) else (r.item, r.room, r.person)
+                for r in brain.kb.requests()]
+    prior = brain.kb.request_prior()
+    left = [settings.deliveries]
+
+    async def opening() -> Recognition | None:
+        if left[0] <= 0:
+            return None
+        left[0] -= 1
+        truth = settings.truth or requests[int(rng.choice(len(requests), p=prior))]
+        listener.truth = (str(truth[0]), str(truth[1]), str(truth[2]))
+        console.event("truth", f"  [the person wants: {' '.join(listener.truth)}]",
+                      truth=list(listener.truth))
+        return await listener.opening()
+
+    return listener, opening, recognizer.name
+
+
 async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
     """Run `krr-assistant run` to its end and return the exit code."""
     console = Console(settings.common.json)
     console.info("loading the knowledge base and solving the dialog policy")
     brain = await asyncio.to_thread(Brain.load, settings)
-    console.info(f"map {brain.office.name}, knowledge base v{brain.kb.version}, "
-                 f"{len(brain.kb.requests())} requests; speech: text; voice: none")
-    lines: LineSource
-    if settings.input == "script":
-        assert settings.script is not None
-        try:
-            text = settings.script.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise BadInputError(f"--script {settings.script}: cannot read ({exc})") from None
-        lines = ScriptSource(text.splitlines())
-    elif settings.input == "text":
-        lines = LineSource(stdin)
+    lines: LineSource | None = None
+    openings: Openings | None = None
+    listener: Listener
+    if settings.input == "audio":
+        listener, openings, asr = _recorded(settings, brain, console)
+        voice = Voice.create(settings.tts, console, settings.out_dir)
+    elif settings.input in ("text", "script"):
+        lines = _script_lines(settings) if settings.input == "script" else LineSource(stdin)
+        lines.start()
+        listener = TextListener(lines, brain.text, console, echo=settings.input == "script")
+        asr = "text"
+        voice = Voice.create(settings.tts if settings.input == "text" else "none", console, None)
     else:
-        raise BadInputError(f"input mode {settings.input!r} is not available in this build")
-    lines.start()
-    listener = TextListener(lines, brain.text, console, echo=settings.input == "script")
-    async with await ZenohTransport.open(bus_config(settings)) as bus:
-        runtime = Runtime(settings, bus, brain, console, lines, listener, say=lambda _t: None)
-        return await runtime.run()
+        raise BadInputError("--mic is not available in this build yet; type, or use --audio DIR")
+    console.info(f"map {brain.office.name}, knowledge base v{brain.kb.version}, "
+                 f"{len(brain.kb.requests())} requests; speech in: {asr}; "
+                 f"voice: {voice.description}")
+    try:
+        async with await ZenohTransport.open(bus_config(settings)) as bus:
+            runtime = Runtime(settings, bus, brain, console, lines, listener, say=voice.say,
+                              openings=openings)
+            return await runtime.run()
+    finally:
+        voice.close()

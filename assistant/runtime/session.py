@@ -20,7 +20,8 @@ from assistant.dialog.policy import DialogPolicy
 from assistant.runtime.console import Console
 from assistant.runtime.navigation import BusNavigation, LegResult
 from assistant.runtime.publish import RuntimePublisher
-from speech.protocols import Expectation, ObservationKind, PromptKind, Recognition
+from speech.phrases import item_phrase, say
+from speech.protocols import Expectation, ObservationKind, Recognition
 
 SHOP = "shop"
 
@@ -30,6 +31,10 @@ class Listener(Protocol):
 
     async def listen(self, expect: Expectation) -> Recognition | None:
         """The next answer under `expect`, or None when the input has ended."""
+        ...
+
+    async def confirm(self, served: tuple[str, str, str]) -> Recognition | None:
+        """The answer to "Here is your delivery. Is that right?" (yes / no)."""
         ...
 
 
@@ -137,15 +142,16 @@ class DeliverySession:
                 result = await self.leg(goal, served, progress)
                 if not result.success:
                     out.state = "failed"
-                    await self.say(f"Sorry, I could not get to {goal}.")
+                    await self.say(f"Sorry, I could not get to {say('room', goal)}.")
                     await self._return_to_shop(served)
                     await self.pub.task(self.task_id, "failed", served, 1.0,
                                         outcome="not fulfilled",
                                         message=f"could not reach {goal}")
                     return out
-            await self.say(f"Here is your delivery in {served[1]}. Is that right?")
-            answer = await self.listener.listen(
-                Expectation(PromptKind.CONFIRM, slot="item", value=served[0]))
+            person = say("person", served[2]).title()
+            await self.say(f"Here is {item_phrase(served[0])} for {person} "
+                           f"in {say('room', served[1])}. Is that right?")
+            answer = await self.listener.confirm(served)
             if answer is None or answer.observation.kind is not ObservationKind.NO:
                 out.fulfilled = True
                 out.state = "done"

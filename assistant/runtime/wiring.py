@@ -17,6 +17,7 @@ import numpy as np
 from assistant.dialog.from_kb import model_from_kb
 from assistant.dialog.policy import DialogPolicy, compute_policy
 from assistant.dialog.pomdp import ObservationParams
+from assistant.experiments.dialog_world import from_kb
 from assistant.runtime.console import Console
 from assistant.runtime.publish import RuntimePublisher
 from assistant.runtime.settings import RunSettings
@@ -71,7 +72,14 @@ class Brain:
         with self._lock:
             if self.kb.version == self._policy_version:
                 return False
-            model = model_from_kb(self.kb, self.params)
+            # The serve reward also counts the expected moves of every leg, so a wrong serve to
+            # an easy room is not free (with T^D alone it costs nothing when that room's legs
+            # always succeed, and the policy would happily serve it).
+            nav = from_kb(self.kb, self.office, "knowledge base")
+            reqs = self.kb.requests()
+            model = model_from_kb(self.kb, self.params,
+                                  delivery_success=nav.delivery_success(reqs),
+                                  serve_extra=nav.serve_navigation_reward(reqs))
             self.policy = compute_policy(model, np.random.default_rng(self.settings.common.seed))
             self._policy_version = self.kb.version
             return True
