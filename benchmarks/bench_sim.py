@@ -6,18 +6,21 @@ nav.navigator.run_nav_node), joined by a bus, driving a tour shop -> each room -
 walkers active. Figures: simulated seconds per wall second (the real-time factor) and per CPU
 second of this process (what the loop costs, independent of other load on the machine).
 
-    .venv/bin/python benchmarks/bench_sim.py [--sim-seconds 300] [--bus memory|zenoh] [--json]
+    .venv/bin/python benchmarks/bench_sim.py [--sim-seconds 300] [--bus KIND] [--json]
 
-``--bus memory`` (default) joins the two nodes in one process with MemoryTransport (the codec runs
-on every message as on the wire); ``--bus zenoh`` runs the simulator in a child process
+KIND: ``memory`` (default) joins the two nodes in one process with MemoryTransport (the codec
+runs on every message as on the wire); ``zenoh`` runs the simulator in a child process
 (`krr-assistant sim`) and navigation here, over zenoh on loopback (the real-time factor then
-counts both processes' lock-stepped round trips; CPU is this process's only).
+counts both processes' lock-stepped round trips; CPU is this process's only); ``none`` and
+``world`` measure the parts: the same loop with no bus at all, and the world alone (physics,
+lidar, walkers; no navigation).
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import os
 import socket
@@ -88,6 +91,40 @@ async def bench_memory(sim_seconds: float, seed: int) -> dict[str, float]:
             "answer_timeouts": stats.answer_timeouts}
 
 
+def bench_inprocess(sim_seconds: float, seed: int, with_nav: bool = True) -> dict[str, float]:
+    """The same loop without a bus (world + navigation called directly), or the world alone."""
+    office = load_map()
+    goals = [g for room in office.rooms for g in (room, "shop")]
+    done = ok = 0
+    with OfficeWorld(office, np.random.default_rng(seed)) as world:
+        stack = _stack(office)
+        stack.submit(NavGoal(stamp=0.0, task_id="b0", goal=goals[0]))
+        periods = int(sim_seconds * world.settings.control_hz)
+        wall0, cpu0 = time.perf_counter(), time.process_time()
+        for _ in range(periods):
+            frame = world.advance()
+            if not with_nav:
+                continue
+            if frame.scan is not None:
+                stack.on_scan(frame.scan)
+            out = stack.on_odom(frame.odom)
+            world.command(out.v, out.omega)
+            for res in out.results:
+                done += 1
+                ok += int(res.success)
+                stack.submit(NavGoal(stamp=0.0, task_id=f"b{done}", goal=goals[done % len(goals)]))
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+        sim = world.time
+    return {"sim_s": sim, "wall_s": wall, "cpu_s": cpu, "rtf_wall": sim / wall,
+            "rtf_cpu": sim / cpu, "periods": periods, "tasks_done": done, "tasks_succeeded": ok}
+
+
+def _proc_cpu(pid: int) -> float:
+    """CPU seconds (user + system) a running process has used so far (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -114,8 +151,10 @@ async def bench_zenoh(sim_seconds: float, seed: int) -> dict[str, float]:
             tour = asyncio.create_task(_tour(bus, keys, office, stop, done))
             _, first = await clock.recv(timeout=30.0)
             t_wall, cpu0 = time.perf_counter(), time.process_time()
+            child0 = _proc_cpu(proc.pid)
             assert isinstance(first, Clock)
             last = first
+            cpu_sim = 0.0
             while proc.poll() is None:
                 try:
                     _, msg = await clock.recv(timeout=2.0)
@@ -123,6 +162,8 @@ async def bench_zenoh(sim_seconds: float, seed: int) -> dict[str, float]:
                     continue
                 if isinstance(msg, Clock):
                     last = msg
+                    with contextlib.suppress(OSError, IndexError, ValueError):
+                        cpu_sim = _proc_cpu(proc.pid) - child0
             wall = time.perf_counter() - t_wall
             cpu = time.process_time() - cpu0
         finally:
@@ -130,33 +171,46 @@ async def bench_zenoh(sim_seconds: float, seed: int) -> dict[str, float]:
             if proc.poll() is None:
                 proc.terminate()
             proc.wait(10)
+
         for task in (nav, tour):
             task.cancel()
         await asyncio.gather(nav, tour, return_exceptions=True)
     sim = last.stamp - first.stamp
-    return {"sim_s": sim, "wall_s": wall, "cpu_s_nav_process": cpu, "rtf_wall": sim / wall,
+    return {"sim_s": sim, "wall_s": wall, "cpu_s_nav_process": cpu, "cpu_s_sim_process": cpu_sim,
+            "rtf_wall": sim / wall, "rtf_cpu_busiest_process": sim / max(cpu, cpu_sim),
+            "rtf_cpu_both_processes": sim / (cpu + cpu_sim),
             "tasks_done": len(done), "tasks_succeeded": sum(r.success for r in done)}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sim-seconds", type=float, default=300.0)
-    ap.add_argument("--bus", choices=("memory", "zenoh"), default="memory")
+    ap.add_argument("--bus", choices=("memory", "zenoh", "none", "world"), default="memory",
+                    help="memory (default), zenoh (sim in a child process), none (world and "
+                         "navigation called directly), world (physics and sensors alone)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    runner = bench_memory if args.bus == "memory" else bench_zenoh
-    res = asyncio.run(runner(args.sim_seconds, args.seed))
+    if args.bus in ("none", "world"):
+        res = bench_inprocess(args.sim_seconds, args.seed, with_nav=args.bus == "none")
+    else:
+        runner = bench_memory if args.bus == "memory" else bench_zenoh
+        res = asyncio.run(runner(args.sim_seconds, args.seed))
     res = {"bus": args.bus, "target_rtf": TARGET, **res}
     if args.json:
         print(json.dumps(res))
         return
-    print(f"whole loop over the {args.bus} bus: {res['sim_s']:.0f} simulated s in "
-          f"{res['wall_s']:.1f} wall s")
+    what = {"none": "world + navigation without a bus", "world": "world alone (no navigation)"
+            }.get(args.bus, f"whole loop over the {args.bus} bus")
+    print(f"{what}: {res['sim_s']:.0f} simulated s in {res['wall_s']:.1f} wall s")
     print(f"  real-time factor (wall): x{res['rtf_wall']:.1f}  (target x{TARGET:.0f}: "
           f"{'met' if res['rtf_wall'] >= TARGET else 'NOT met'})")
     if "rtf_cpu" in res:
         print(f"  real-time factor per CPU second of the process: x{res['rtf_cpu']:.1f}")
+    if "rtf_cpu_busiest_process" in res:
+        print(f"  per CPU second: x{res['rtf_cpu_busiest_process']:.1f} for the busier process "
+              f"(sim {res['cpu_s_sim_process']:.1f} s, nav {res['cpu_s_nav_process']:.1f} s CPU), "
+              f"x{res['rtf_cpu_both_processes']:.1f} for both together")
     print(f"  navigation tasks finished: {res['tasks_done']} "
           f"({res['tasks_succeeded']} succeeded)")
     print(f"  machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")

@@ -56,22 +56,24 @@ class MapField:
         self.resolution = resolution
         self.origin = (-border * cell_size, -border * cell_size)
         self.shape = self.values.shape
+        self._flat = self.values.ravel()
 
     def evaluate(self, x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Bilinear signed distance and its gradient at world points (arrays of equal shape)."""
         res = self.resolution
-        u = (x - self.origin[0]) / res - 0.5
-        v = (y - self.origin[1]) / res - 0.5
         h, w = self.shape
-        j0 = np.clip(np.floor(u).astype(np.int64), 0, w - 2)
-        i0 = np.clip(np.floor(v).astype(np.int64), 0, h - 2)
-        fx = np.clip(u - j0, 0.0, 1.0)
-        fy = np.clip(v - i0, 0.0, 1.0)
-        f = self.values
-        f00 = f[i0, j0]
-        f01 = f[i0, j0 + 1]
-        f10 = f[i0 + 1, j0]
-        f11 = f[i0 + 1, j0 + 1]
+        u = np.clip((x - self.origin[0]) / res - 0.5, 0.0, w - 1.000001)
+        v = np.clip((y - self.origin[1]) / res - 0.5, 0.0, h - 1.000001)
+        j0 = u.astype(np.int64)  # u, v >= 0, so truncation is floor
+        i0 = v.astype(np.int64)
+        fx = u - j0
+        fy = v - i0
+        flat = self._flat
+        k = i0 * w + j0
+        f00 = flat.take(k)
+        f01 = flat.take(k + 1)
+        f10 = flat.take(k + w)
+        f11 = flat.take(k + w + 1)
         a = f00 + fx * (f01 - f00)
         b = f10 + fx * (f11 - f10)
         value = a + fy * (b - a)

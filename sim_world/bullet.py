@@ -244,6 +244,17 @@ class BulletSession:
         bodies = np.fromiter((r[0] for r in results), dtype=np.int64, count=len(results))
         return fractions, bodies
 
+    def ray_batch_from_body(self, body: int, starts: list[list[float]],
+                            ends: list[list[float]]) -> NDArray[np.float64]:
+        """Cast rays given in a body's base frame (a sensor mounted on it): hit fractions.
+
+        The rays move and tilt with the body, and pybullet transforms them itself, so the caller
+        keeps one list of local rays for every sweep.
+        """
+        results = pb.rayTestBatch(starts, ends, parentObjectUniqueId=body, parentLinkIndex=-1,
+                                  numThreads=1, physicsClientId=self._cid)
+        return np.fromiter((r[2] for r in results), dtype=float, count=len(results))
+
     def draw_segments(self, starts: FloatArray, ends: FloatArray,
                       rgb: tuple[float, float, float] = (0.1, 0.8, 0.1)) -> None:
         """Draw (or redraw in place) debug line segments; a no-op without the GUI."""

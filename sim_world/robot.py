@@ -144,6 +144,12 @@ class Lidar:
         self.angles = self.angle_min + self.angle_increment * np.arange(n)
         self._start_r = spec.radius + 0.01
         self._span = spec.lidar_range_max - self._start_r
+        # The same rays in the base frame (the lidar is mounted on the base, above its centre).
+        c, s = np.cos(self.angles), np.sin(self.angles)
+        z = np.full_like(c, spec.lidar_height - BASE_Z)
+        self._local_starts = np.stack([self._start_r * c, self._start_r * s, z], 1).tolist()
+        r = spec.lidar_range_max
+        self._local_ends = np.stack([r * c, r * s, z], 1).tolist()
 
     def rays(self, x: float, y: float, theta: float) -> tuple[FloatArray, FloatArray]:
         """World-frame ray starts and ends for a robot pose, each (n, 3)."""
@@ -155,10 +161,12 @@ class Lidar:
         ends = np.stack([x + r * c, y + r * s, z], axis=1)
         return starts, ends
 
-    def sweep(self, session: BulletSession, x: float, y: float, theta: float) -> FloatArray:
-        """Measured ranges for a robot pose: true range plus noise, dropouts at `range_max`."""
-        starts, ends = self.rays(x, y, theta)
-        fractions, _ = session.ray_batch(starts, ends)
+    def sweep(self, session: BulletSession, body: int) -> FloatArray:
+        """Measured ranges (metres) from the lidar mounted on `body`.
+
+        True range plus noise; dropouts and beams without a return report `range_max`.
+        """
+        fractions = session.ray_batch_from_body(body, self._local_starts, self._local_ends)
         spec = self._spec
         true_r = self._start_r + fractions * self._span
         noisy = true_r + self._rng.normal(0.0, spec.lidar_noise, true_r.shape)
@@ -239,7 +247,8 @@ class Robot:
 
     def scan(self) -> FloatArray:
         """One lidar sweep from the true pose (ranges in metres)."""
-        x, y, theta = self.truth()
-        ranges = self.lidar.sweep(self.session, x, y, theta)
-        self.lidar.draw(self.session, x, y, theta, ranges)
+        ranges = self.lidar.sweep(self.session, self.body)
+        if self.session.gui:
+            x, y, theta = self.truth()
+            self.lidar.draw(self.session, x, y, theta, ranges)
         return ranges

@@ -6,9 +6,10 @@ liveliness token ``alive/sim``. Works over any `bus.protocols.Transport`.
 
 Pacing. With `realtime` the world keeps to the wall clock. Otherwise it steps as fast as it can,
 and *lock-steps* with its controller: once some controller has answered an odometry message
-(a `CmdVel` stamped with that odometry's time), every period waits for the answer to its own
-odometry before stepping on, so a controller that is slower than the simulation still closes
-its loop at the simulated rate and a seeded run replays exactly. A controller that stops
+(a `CmdVel` stamped with that odometry's time), every period waits for the answer to the
+odometry of `lag` periods before and drives with exactly that answer, so a controller that is
+slower than the simulation still closes its loop at the simulated rate and a seeded run
+replays exactly. A controller that stops
 answering costs one `answer_timeout` (wall seconds); then the world free-runs until the next
 answer arrives. Each period takes about a millisecond of CPU, run between bus I/O on the loop.
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -35,6 +37,13 @@ class SimNodeSettings:
     """Keep simulated time to the wall clock instead of stepping as fast as possible."""
     lockstep: bool = True
     """Wait for the controller's answer to each period's odometry (see the module docstring)."""
+    lag: int = 1
+    """Periods between an odometry message and the period its answer drives (lock-step only).
+    0: wait for the answer to this period before the next; 1 (default): the next period is
+    stepped while the controller answers this one, and is driven by the answer to the previous
+    one, so a simulator and a controller in two processes run in parallel, with 50 ms of
+    control latency like a real base's. Either way the command of each period is fixed, so a
+    seeded run replays exactly."""
     answer_timeout: float = 0.5
     """Wall seconds to wait for an answer before free-running."""
     max_sim_time: float | None = None
@@ -65,11 +74,16 @@ class _Commands:
 
     def __init__(self) -> None:
         self.latest: CmdVel | None = None
+        self.by_stamp: dict[float, CmdVel] = {}
         self.count = 0
         self.event = asyncio.Event()
 
     def take(self, msg: CmdVel) -> None:
         self.latest = msg
+        self.by_stamp[msg.stamp] = msg
+        if len(self.by_stamp) > 32:  # keep the recent answers only
+            for old in sorted(self.by_stamp)[:-16]:
+                del self.by_stamp[old]
         self.count += 1
         self.event.set()
 
@@ -110,6 +124,7 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
     reader = asyncio.create_task(read_commands(), name="sim-cmd-vel")
     answered = False
     seen_at_timeout = 0
+    stamps: deque[float] = deque(maxlen=st.lag + 1)
     start_wall, start_sim = wall_clock(), world.time
     if on_start is not None:
         on_start()
@@ -128,18 +143,22 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
                 await transport.publish(keys.clock, frame.clock)
             if frame.walkers is not None:
                 await transport.publish(keys.walkers, frame.walkers)
+            stamps.append(frame.odom.stamp)
+            wanted = stamps[0] if len(stamps) == stamps.maxlen else None
             if st.lockstep and not st.realtime and (answered or
                                                      commands.count > seen_at_timeout):
-                answered = await commands.wait_answer(frame.odom.stamp, st.answer_timeout)
-                if not answered:
-                    stats.answer_timeouts += 1
-                    seen_at_timeout = commands.count
+                if wanted is not None:
+                    answered = await commands.wait_answer(wanted, st.answer_timeout)
+                    if not answered:
+                        stats.answer_timeouts += 1
+                        seen_at_timeout = commands.count
             elif st.realtime:
                 ahead = (world.time - start_sim) - (wall_clock() - start_wall)
                 await asyncio.sleep(max(0.0, ahead))
             else:
                 await asyncio.sleep(0)  # let the bus and other tasks run between periods
-            latest = commands.latest
+            latest = commands.by_stamp.get(wanted) if wanted is not None else None
+            latest = latest or commands.latest
             if latest is not None and world.time - latest.stamp <= st.command_timeout:
                 world.command(latest.v, latest.omega)
             else:
