@@ -32,6 +32,20 @@ async def _tour(goals: list[str]) -> tuple[list[NavResult], list[float], list[fl
             results_sub = user.subscribe(KEYS.nav_result, expected=NavResult)
             truth_sub = user.subscribe(KEYS.truth, expected=Truth, maxsize=100_000)
             pose_sub = user.subscribe(KEYS.pose, expected=Pose, maxsize=100_000)
+            truths: dict[float, Truth] = {}
+            poses: list[Pose] = []
+
+            async def collect() -> None:
+                async for _, t in truth_sub:
+                    assert isinstance(t, Truth)
+                    truths[t.stamp] = t
+
+            async def collect_poses() -> None:
+                async for _, p in pose_sub:
+                    assert isinstance(p, Pose)
+                    poses.append(p)
+
+            collectors = [asyncio.create_task(collect()), asyncio.create_task(collect_poses())]
             stack = NavStack(office.free, office.cell_size, office.shop.anchor, regions)
             nav = asyncio.create_task(run_nav_node(nav_bus, KEYS, stack, stop))
             sim = asyncio.create_task(run_sim_node(
@@ -49,15 +63,11 @@ async def _tour(goals: list[str]) -> tuple[list[NavResult], list[float], list[fl
             finally:
                 stop.set()
                 await asyncio.wait_for(asyncio.gather(nav, sim), 10.0)
-            truths: dict[float, Truth] = {}
-            while truth_sub._stream._items:  # drain what arrived (all already queued)
-                _, t = await truth_sub.recv(timeout=1.0)
-                assert isinstance(t, Truth)
-                truths[t.stamp] = t
+                for task in collectors:
+                    task.cancel()
+                await asyncio.gather(*collectors, return_exceptions=True)
             pos_err, head_err = [], []
-            while pose_sub._stream._items:
-                _, p = await pose_sub.recv(timeout=1.0)
-                assert isinstance(p, Pose)
+            for p in poses:
                 t = truths.get(p.stamp)
                 if t is not None:
                     pos_err.append(math.hypot(p.x - t.x, p.y - t.y))

@@ -135,3 +135,17 @@ def test_bad_map_input(office) -> None:  # type: ignore[no-untyped-def]
                    "dynamics": {}})
     with pytest.raises(ValueError, match="must divide control_hz"):
         WorldSettings(scan_hz=3)
+
+
+def test_same_seed_replays_exactly(office) -> None:  # type: ignore[no-untyped-def]
+    def run() -> list[tuple[float, ...]]:
+        out = []
+        with OfficeWorld(office, np.random.default_rng(9)) as world:
+            for k in range(60):
+                world.command(0.3 if k % 20 < 12 else 0.0, 0.8 if k % 20 >= 12 else 0.1)
+                frame = world.advance()
+                out.append((*world.robot.truth(), frame.odom.dx, frame.odom.dtheta,
+                            *(frame.scan.ranges[:5] if frame.scan else ())))
+        return out
+
+    assert run() == run()
