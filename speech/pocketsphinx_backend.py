@@ -67,6 +67,9 @@ class PocketsphinxSettings:
     """Spread of the sigmoid that maps the ratio to a confidence."""
     phone_beam: float = 1e-20
     """Beam of the phone-loop decoder (narrow: it only needs a reference score)."""
+    phone_loop: bool = True
+    """Run the phone loop for rejection and confidence (False: about 2.5x faster, but speech
+    outside the grammar is only rejected when no grammar path reaches a final state)."""
     model_dir: Path | None = None
     """Acoustic model folder (None: the wheel's bundled en-us model)."""
     dictionary: Path | None = None
@@ -87,7 +90,8 @@ class PocketsphinxStream:
         try:
             owner._grammar_decoder.activate_search(owner._ensure_search(expect))
             owner._grammar_decoder.start_utt()
-            owner._phone_decoder.start_utt()
+            if owner.settings.phone_loop:
+                owner._phone_decoder.start_utt()
         except BaseException:
             owner._lock.release()
             raise
@@ -99,7 +103,8 @@ class PocketsphinxStream:
             return
         t0 = time.perf_counter()
         self._owner._grammar_decoder.process_raw(samples, False, whole)
-        self._owner._phone_decoder.process_raw(samples, False, whole)
+        if self._owner.settings.phone_loop:
+            self._owner._phone_decoder.process_raw(samples, False, whole)
         self._samples += len(samples) // 2
         self._busy += time.perf_counter() - t0
 
@@ -112,21 +117,25 @@ class PocketsphinxStream:
         try:
             g, p = owner._grammar_decoder, owner._phone_decoder
             g.end_utt()
-            p.end_utt()
             frames = max(1, int(g.n_frames()))
-            hyp, phone = g.hyp(), p.hyp()
+            hyp = g.hyp()
             text = hyp.hypstr if hyp is not None else ""
             fsg = g.get_fsg(_search_name(self._expect))
             accepted = bool(text) and fsg is not None and bool(fsg.accept(text))
-            ratio = (
-                (_raw_score(hyp) - _raw_score(phone)) / frames
-                if accepted and phone is not None
-                else -math.inf
-            )
+            s = owner.settings
+            if not s.phone_loop:  # final-state check only; a fixed, fairly high confidence
+                ratio = s.reject_threshold + 2.0 * s.confidence_scale if accepted else -math.inf
+            else:
+                p.end_utt()
+                phone = p.hyp()
+                ratio = (
+                    (_raw_score(hyp) - _raw_score(phone)) / frames
+                    if accepted and phone is not None
+                    else -math.inf
+                )
         finally:
             self._open = False
             owner._lock.release()
-        s = owner.settings
         z = (ratio - s.reject_threshold) / s.confidence_scale
         z = max(-50.0, min(50.0, z))
         confidence = 0.0 if ratio == -math.inf else 1.0 / (1.0 + math.exp(-z))
