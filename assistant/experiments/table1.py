@@ -26,10 +26,12 @@ DEFAULT_TRIALS = 10_000
 
 BLOCKING_RATES: tuple[float, ...] = (0.1, 0.5, 0.7)
 STATIC_BR = 0.3
-SIM_PARAMS = ObservationParams(value_accuracy=0.5, value_unknown=0.1, confirm_accuracy=0.8,
+SIM_PARAMS = ObservationParams(value_accuracy=0.45, value_unknown=0.1, confirm_accuracy=0.85,
                                confirm_unknown=0.05)
 """Simulated recognition (people and the robot's model): chosen so that the static policy's QA
-cost lands near the paper's 20.9 (see the notes)."""
+cost lands near the paper's 20.9 (a scan of value accuracy 0.35-0.55 and yes/no accuracy
+0.7-0.9 peaks at about 19; this point gives 18.6 and the first dialog identifies 0.88 of the
+requests, near the paper's static 0.85)."""
 
 PAPER: list[dict[str, Any]] = [
     {"br": 0.1, "policy": "static", "reward": 182.07, "fulfilled": 0.851, "qa_cost": 20.86},
@@ -134,6 +136,7 @@ def _notes(sources: set[str]) -> list[str]:
         f"answers right {p.value_accuracy:.0%} of the time when heard (unknown "
         f"{p.value_unknown:.0%}), yes/no right {p.confirm_accuracy:.0%} (unknown "
         f"{p.confirm_unknown:.0%}); chosen so that the static policy's QA cost lands near the "
-        "paper's 20.9.",
+        "paper's 20.9 (the QA cost of the static policy peaks at about 19 over value accuracy "
+        "0.35-0.55 and yes/no accuracy 0.7-0.9).",
         "Navigation knowledge: " + "; ".join(sorted(sources)) + ".",
     ]
