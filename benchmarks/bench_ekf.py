@@ -74,7 +74,8 @@ def run(minutes: float, seed: int, br: float | None) -> dict[str, float]:
         "nis_mean": float(nis.mean()) if nis.size else math.nan,
         "nis_over_gate_share": float(np.mean(nis > loc.ekf.settings.gate)) if nis.size else 0.0,
         "tasks": tasks, "tasks_succeeded": succeeded, "moves": moves, "moves_blocked": blocked,
-        "walker_draws": float(sum(d[0] for d in world.walkers.draws.values())),
+        "area_moves": int(sum(d[0] for d in world.walkers.draws.values())),
+        "area_moves_blocked": int(sum(d[1] for d in world.walkers.draws.values())),
     }
 
 
@@ -103,6 +104,10 @@ def main() -> None:
     print(f"  scan updates: {r['updates_accepted']} accepted, {r['updates_rejected']} gated out, "
           f"{r['scans_unmatched']} unmatched; mean NIS {r['nis_mean']:.2f} (3 dof), "
           f"{100 * r['nis_over_gate_share']:.2f} % over the gate")
+    share = r["area_moves_blocked"] / max(1, r["area_moves"])
+    print(f"  moves from blocking-area cells: {r['area_moves']}, blocked {r['area_moves_blocked']} "
+          f"({100 * share:.1f} %); blocked elsewhere: "
+          f"{r['moves_blocked'] - r['area_moves_blocked']}")
     print(f"  navigation tasks: {r['tasks_succeeded']} of {r['tasks']} succeeded; "
           f"divergence: {'YES' if diverged else 'none'}")
 
