@@ -149,7 +149,7 @@ class PhraseIndex:
     @classmethod
     def build(cls, vocabulary: Vocabulary) -> PhraseIndex:
         """Index every symbol's spoken forms; a phrase claimed by two symbols is ambiguous."""
-        forms: dict[str, dict[str, str]] = {}
+        forms: dict[str, Mapping[str, str]] = {}
         longest = 1
         for slot in SLOTS:
             table: dict[str, str] = {}

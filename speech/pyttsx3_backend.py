@@ -41,7 +41,7 @@ except (ImportError, OSError) as exc:  # libespeak-ng missing raises OSError fro
 else:
     _IMPORT_ERROR = None
     # The driver announces every saved file with print(); keep stdout clean for --json.
-    _espeak_driver.print = lambda *args, **kwargs: None  # type: ignore[attr-defined]
+    _espeak_driver.print = lambda *args, **kwargs: None
 
 
 class Pyttsx3Synthesizer:
