@@ -48,6 +48,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh JSON5 config file")
     p.add_argument("--bus-port", type=int, default=7447, metavar="PORT",
                    help="loopback port of the bus hub (default: 7447)")
+    p.add_argument("--sim", choices=("bullet", "grid"), default="bullet",
+                   help="where legs are driven: the pybullet world (default) or the fast grid "
+                   "simulator in this process (long scripted runs)")
     p.add_argument("--no-sim", action="store_true",
                    help="do not start a simulator; use the one already on the bus")
     p.add_argument("--gui", action="store_true", help="open the pybullet window")
@@ -91,7 +94,8 @@ def settings_from_args(args: argparse.Namespace) -> Any:
         out_dir=Path(args.out), robot=args.robot,
         zenoh_config=Path(args.zenoh_config) if args.zenoh_config else None,
         bus_port=int(args.bus_port),
-        spawn_sim=not args.no_sim, gui=bool(args.gui), realtime=bool(args.realtime), br=args.br,
+        sim=args.sim, spawn_sim=not args.no_sim, gui=bool(args.gui),
+        realtime=bool(args.realtime), br=args.br,
         learn=not args.no_learn, learn_budget=int(args.learn_budget))
 
 

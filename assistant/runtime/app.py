@@ -25,7 +25,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from assistant.runtime.console import Console, LineSource
+from assistant.runtime.gridnav import GridLegs
 from assistant.runtime.navigation import BusNavigation, SimWatch
 from assistant.runtime.publish import RuntimePublisher
 from assistant.runtime.session import DeliverySession, Listener, SessionOutcome
@@ -74,8 +77,14 @@ class Runtime:
         self.keys = Keys(settings.robot)
         self.clock = clock
         self.publisher = RuntimePublisher(bus, self.keys, clock)
-        self.sim_watch = SimWatch()
-        self.navigation = BusNavigation(bus, self.keys, self.sim_watch)
+        self.navigation: BusNavigation | GridLegs
+        if settings.sim == "grid":
+            self.navigation = GridLegs(brain.office, brain.policy_for, bus, self.keys,
+                                       np.random.default_rng(settings.common.seed + 1), clock)
+            self.sim_watch = self.navigation.sim
+        else:
+            self.sim_watch = SimWatch()
+            self.navigation = BusNavigation(bus, self.keys, self.sim_watch)
         self.sim: SimulatorProcess | None = None
         self.stop = asyncio.Event()
         self.queue: asyncio.Queue[Incoming] = asyncio.Queue(maxsize=16)
@@ -160,6 +169,9 @@ class Runtime:
             elif self.lines is not None:
                 waits[asyncio.create_task(self.lines.get(), name="wait-line")] = "console"
             waits[asyncio.create_task(self.stop.wait(), name="wait-stop")] = "stop"
+            if self.brain.learning_done is not None and not self.brain.learning_done.is_set():
+                waits[asyncio.create_task(self.brain.learning_done.wait(),
+                                          name="wait-learned")] = "learned"
             done, pending = await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
             for task in pending:
                 task.cancel()
@@ -170,6 +182,10 @@ class Runtime:
             result = task.result()
             if source == "stop":
                 return None
+            if source == "learned":  # a learning session ended: report it, start the next one
+                await self.brain.stop_learning(self.publisher, self.console)
+                self.brain.start_learning()
+                continue
             if source == "bus":
                 return result  # type: ignore[no-any-return]
             if result is None:  # end of typed input or of the recorded deliveries
@@ -232,15 +248,17 @@ class Runtime:
 
     async def run(self) -> int:
         """Run until the input ends or `stop` is set; 0 on a clean end."""
-        stack = build_nav_stack(self.brain)
-        if self.settings.spawn_sim:
+        bullet = self.settings.sim == "bullet"
+        if bullet and self.settings.spawn_sim:
             self.sim = SimulatorProcess(sim_argv(self.settings))
         tasks: list[asyncio.Task[Any]] = []
         try:
             async with asyncio.TaskGroup() as tg:
-                tasks.append(tg.create_task(self._watch_sim(), name="sim-watch"))
-                tasks.append(tg.create_task(
-                    run_nav_node(self.bus, self.keys, stack, self.stop), name="nav"))
+                if bullet:
+                    stack = build_nav_stack(self.brain)
+                    tasks.append(tg.create_task(self._watch_sim(), name="sim-watch"))
+                    tasks.append(tg.create_task(
+                        run_nav_node(self.bus, self.keys, stack, self.stop), name="nav"))
                 tasks.append(tg.create_task(self._bus_requests(), name="bus-requests"))
                 if self.sim is not None:
                     await self.sim.start()

@@ -6,7 +6,8 @@ import asyncio
 import json
 import sys
 import threading
-from collections.abc import AsyncIterator, Iterable
+import time
+from collections.abc import AsyncIterator, Callable, Iterable
 from dataclasses import dataclass
 from typing import Any, TextIO
 
@@ -96,9 +97,11 @@ class ScriptSource(LineSource):
 class Console:
     """Prints what the runtime has to say: prose for a person, or one JSON object per line."""
 
-    def __init__(self, json_lines: bool, out: TextIO | None = None, err: TextIO | None = None
-                 ) -> None:
+    def __init__(self, json_lines: bool, out: TextIO | None = None, err: TextIO | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.json_lines = json_lines
+        self._clock = clock
+        """Stamps JSON lines (``"t"``, seconds) so latencies can be read off a run's output."""
         self._out = out if out is not None else sys.stdout
         self._err = err if err is not None else sys.stderr
 
@@ -122,6 +125,7 @@ class Console:
 
     def _emit(self, doc: dict[str, Any], prose: str) -> None:
         if self.json_lines:
+            doc = {**doc, "t": round(self._clock(), 6)}
             print(json.dumps(doc, default=str), file=self._out, flush=True)
         elif prose:
             print(prose, file=self._out, flush=True)

@@ -32,6 +32,9 @@ class RunSettings:
     zenoh_config: Path | None = None
     bus_port: int = 7447
     """Loopback port of the bus hub (the simulator child connects to it)."""
+    sim: str = "bullet"
+    """"bullet": legs driven in the pybullet world (a child process) over the bus; "grid": legs
+    in the fast grid simulator in this process (long scripted runs, dialog-side tests)."""
     spawn_sim: bool = True
     """Start the simulator process (False: connect to one already on the bus)."""
     gui: bool = False

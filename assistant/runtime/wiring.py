@@ -30,6 +30,18 @@ from sim_world.office_map import load_map
 from speech.protocols import Expectation, PromptKind, Recognition
 from speech.text_frontend import TextRecognizer
 
+LEARN_CHUNK = 20
+"""Episodes per idle-learning session: each session ends with a write-back (a checkpoint), so
+a crash loses at most one session, and the dialog policy follows the learning as it goes."""
+
+WRONG_SERVE_PENALTY = 40.0
+"""Extra cost of serving a wrong request at run time (half the paper's failure penalty).
+
+With the paper's reward alone (80 T^D - 80 (1 - T^D)) a wrong serve costs only the risk of
+the extra legs, so after learning that room4 is always reachable the policy served room4 for
+a room5 request with no question (a cheap first trip, then the redelivery). A real person
+would not call that a delivery."""
+
 
 class Brain:
     """The robot's knowledge and policies, rebuilt whenever the knowledge base changes."""
@@ -46,9 +58,14 @@ class Brain:
         self.learner: Any = None
         self._learn_thread: threading.Thread | None = None
         self._learn_stop = threading.Event()
+        self.learning_done: asyncio.Event | None = None
+        """Set (on the loop) when an idle-learning session ends by itself or is stopped."""
+        self._loop: asyncio.AbstractEventLoop | None = None
         self.reports: list[LearnReport] = []
         """Idle-learning sessions so far (the newest last)."""
         self._policy_version = -1
+        self._policies: dict[tuple[int, tuple[int, int], tuple[tuple[str, str], ...]],
+                             np.ndarray] = {}
         self._lock = threading.Lock()
 
     @classmethod
@@ -62,9 +79,8 @@ class Brain:
         brain = cls(settings, office, kb)
         brain.rebuild_policy()
         if settings.learn:
-            budget = settings.learn_budget or 1_000_000
             brain.learner = IdleLearner(kb, np.random.default_rng(c.seed),
-                                        LearnConfig(episodes=budget))
+                                        LearnConfig(episodes=LEARN_CHUNK))
         return brain
 
     def rebuild_policy(self) -> bool:
@@ -77,9 +93,13 @@ class Brain:
             # always succeed, and the policy would happily serve it).
             nav = from_kb(self.kb, self.office, "knowledge base")
             reqs = self.kb.requests()
+            extra = nav.serve_navigation_reward(reqs)
+            # A person handed the wrong item waits for a second trip: the runtime charges it
+            # (the paper's simulation does not; `bench table1` keeps the paper's reward).
+            extra = extra - WRONG_SERVE_PENALTY * (1.0 - np.eye(len(reqs)))
             model = model_from_kb(self.kb, self.params,
                                   delivery_success=nav.delivery_success(reqs),
-                                  serve_extra=nav.serve_navigation_reward(reqs))
+                                  serve_extra=extra)
             self.policy = compute_policy(model, np.random.default_rng(self.settings.common.seed))
             self._policy_version = self.kb.version
             return True
@@ -90,9 +110,16 @@ class Brain:
 
     def policy_for(self, goal: tuple[int, int], factors: Mapping[str, str]) -> np.ndarray:
         """Navigation policy to `goal` on the task MDP reasoned from the knowledge base."""
-        evidence = {k: [v] for k, v in factors.items()} or None
-        mdp = self.kb.navigation_model(evidence).with_goal(goal)
-        return value_iteration(mdp, gamma=0.99, tol=1e-3)[1]
+        key = (self.kb.version, goal, tuple(sorted(factors.items())))
+        cached = self._policies.get(key)
+        if cached is None:
+            evidence = {k: [v] for k, v in factors.items()} or None
+            mdp = self.kb.navigation_model(evidence).with_goal(goal)
+            cached = value_iteration(mdp, gamma=0.99, tol=1e-3)[1]
+            if len(self._policies) > 64:
+                self._policies.clear()
+            self._policies[key] = cached
+        return cached
 
     def on_sim_back(self) -> None:
         """A (new) simulator came up: it starts the robot in the shop, so relocalise there."""
@@ -125,15 +152,26 @@ class Brain:
             return
         if self._learn_thread is not None and self._learn_thread.is_alive():
             return
+        if self.reports and self.reports[-1].ended == "converged":
+            return  # every task has converged: nothing left to practise
+        budget = self.settings.learn_budget
+        if budget and sum(len(r.episodes) for r in self.reports) >= budget:
+            return
         self._learn_stop.clear()
+        self.learning_done = asyncio.Event()
+        self._loop = asyncio.get_running_loop()
         self._learn_thread = threading.Thread(
             target=self._learn, name="idle-learning", daemon=True)
         self._learn_thread.start()
 
     def _learn(self) -> None:
-        report: LearnReport = self.learner.run(self._learn_stop)
-        with self._lock:
-            self.reports.append(report)
+        try:
+            report: LearnReport = self.learner.run(self._learn_stop)
+            with self._lock:
+                self.reports.append(report)
+        finally:
+            if self._loop is not None and self.learning_done is not None:
+                self._loop.call_soon_threadsafe(self.learning_done.set)
 
     async def stop_learning(self, publisher: RuntimePublisher | None,
                             console: Console | None) -> None:
