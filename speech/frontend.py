@@ -86,11 +86,17 @@ class AudioFrontend:
             except (ValueError, KrrError) as exc:
                 return self._failed(f"cannot decode for {expect.kind.value}: {exc}", start)
             busy = 0.0
-            for i in range(0, len(segment), _CHUNK):
-                t0 = time.perf_counter()
-                stream.feed(segment[i:i + _CHUNK].tobytes())
-                busy += time.perf_counter() - t0
-            rec = stream.finish()
+            failure: str | None = None
+            try:
+                for i in range(0, len(segment), _CHUNK):
+                    t0 = time.perf_counter()
+                    stream.feed(segment[i:i + _CHUNK].tobytes())
+                    busy += time.perf_counter() - t0
+            except RuntimeError as exc:  # the decoder refused the audio: this turn is lost
+                failure = f"decoder failed: {' '.join(str(exc).split())}"
+            rec = stream.finish()  # always, so the recogniser is free for the next turn
+            if failure is not None:
+                return self._failed(failure, start)
             return Recognition(rec.observation, rec.text, self.name,
                                audio_s=len(segment) / audio.sample_rate,
                                decode_s=busy + rec.latency_s,

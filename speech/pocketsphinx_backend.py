@@ -252,7 +252,13 @@ class PocketsphinxRecognizer:
                                audio_s=len(samples) / TARGET_RATE,
                                decode_s=time.perf_counter() - start)
         stream = self.stream(expect)
-        stream.feed(samples.tobytes(), whole=True)
+        try:
+            stream.feed(samples.tobytes(), whole=True)
+        except RuntimeError as exc:
+            stream.finish()
+            return Recognition(Observation.unknown(), "", self.name,
+                               decode_s=time.perf_counter() - start,
+                               error=f"decoder failed: {_one_line(exc)}")
         rec = stream.finish()
         return Recognition(rec.observation, rec.text, rec.backend,
                            audio_s=duration_s(Audio(samples, TARGET_RATE)),

@@ -33,6 +33,12 @@ OOV_SENTENCES: Mapping[str, str] = {
     "hello": "hello there how are you",
     "window": "open the window please",
     "turtles": "i like turtles very much",
+    "meeting": "when does the meeting start",
+    "parking": "where can i park my car",
+    "lights": "turn off the lights in the hall",
+    "lunch": "what is for lunch tomorrow",
+    "printer": "the printer is out of paper again",
+    "thanks": "thank you very much",
 }
 VARIANT_SEP = "__"
 
