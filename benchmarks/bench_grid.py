@@ -1,7 +1,7 @@
 """Grid simulator and planner speed: batched episodes vs a plain per-episode Python loop, and
 value iteration on the 50x50 office.
 
-    .venv/bin/python benchmarks/bench_grid.py [--episodes 2000] [--loop-episodes 200]
+    .venv/bin/python benchmarks/bench_grid.py [--episodes 5000] [--loop-episodes 2000]
 
 Both simulators run the same task (shop -> room2, noon, step limit 200/300) under the same
 policy (optimal for the true dynamics), so the work per episode is the same; the figure is
@@ -81,8 +81,8 @@ def rmax_sweep_ms(size: str, agents: int = 100) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--episodes", type=int, default=2000, help="batched episodes per grid")
-    ap.add_argument("--loop-episodes", type=int, default=200, help="Python-loop episodes")
+    ap.add_argument("--episodes", type=int, default=5000, help="batched episodes per grid")
+    ap.add_argument("--loop-episodes", type=int, default=2000, help="Python-loop episodes")
     args = ap.parse_args()
     for size, horizon in (("small", 200), ("large", 300)):
         office, geo, goal, pi, vi_s = task(size)
