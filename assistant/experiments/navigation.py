@@ -200,14 +200,21 @@ def _config() -> dict[str, Any]:
 def _notes(rows: list[dict[str, Any]], ctx: BenchContext) -> list[str]:
     by = {(r["grid"], r["extraction"]): r for r in rows}
     lines = []
+    saved: dict[str, tuple[int, float]] = {}
     for grid in dict.fromkeys(r["grid"] for r in rows):
         a, b = by[(grid, False)]["episodes_to_converge"], by[(grid, True)]["episodes_to_converge"]
         if a is not None and b is not None:
+            saved[grid] = (a - b, a / max(b, 1))
             lines.append(f"{grid}: extraction converges in {b} episodes instead of {a} "
                          f"({a - b:+d} episodes saved, {a / max(b, 1):.2f}x faster).")
         else:
             lines.append(f"{grid}: without {a}, with {b} episodes to converge (None: not "
                          "within the episodes run).")
+    if {"30x30", "50x50"} <= saved.keys():
+        (ds, rs), (dl, rl) = saved["30x30"], saved["50x50"]
+        lines.append(f"Larger grid: {dl} vs {ds} episodes saved (absolute gain "
+                     f"{'larger' if dl > ds else 'not larger'}), speed-up {rl:.2f}x vs "
+                     f"{rs:.2f}x (relative gain {'larger' if rl > rs else 'not larger'}).")
     return [
         "Paper (Figure 5, 1000 trials per point, no numbers): with extraction the robot learns "
         "faster in shop-room2, and more so on the larger grid.",
