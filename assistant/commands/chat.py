@@ -35,6 +35,9 @@ def add_parser(sub: Any) -> None:
                    help="show the belief (marginals per slot, top requests) after each turn")
     p.add_argument("--once", action="store_true",
                    help="stop after one delivery request instead of starting over")
+    p.add_argument("--points", type=int, default=250, metavar="N",
+                   help="belief points of the policy solver per round (fewer: faster start, "
+                   "coarser policy; default: %(default)s)")
     p.add_argument("--accuracy", type=float, default=ObservationParams().value_accuracy,
                    metavar="P", help="recogniser accuracy the robot assumes for answers "
                    "(default: %(default)s)")
@@ -75,21 +78,28 @@ def run(args: argparse.Namespace) -> int:
     params = ObservationParams(value_accuracy=float(args.accuracy))
     office = load_map(settings.map_path)
     kb = KnowledgeBase.load(office, settings.kb_paths, settings.state_dir)
-    note = "navigation success from the knowledge base"
-    try:
-        model = model_from_kb(kb, params)
-    except KnowledgeError:
+    if args.points < 10:
+        raise BadInputError(f"--points must be at least 10, not {args.points}")
+    note = f"navigation success learned (knowledge base v{kb.version})"
+    model = None
+    if kb.version > 0:  # T^D from learned pr-atoms; before any learning it means nothing
+        try:
+            model = model_from_kb(kb, params)
+        except KnowledgeError:
+            model = None
+    if model is None:
         td = delivery_success_matrix(kb.requests(), lambda s, g: ASSUMED_NAV_SUCCESS)
         model = model_from_kb(kb, params, delivery_success=td)
-        note = f"navigation success assumed {ASSUMED_NAV_SUCCESS} (knowledge base gives no T^D)"
-    policy = compute_policy(model, np.random.default_rng(settings.seed))
+        note = (f"navigation success assumed {ASSUMED_NAV_SUCCESS} everywhere (nothing learned "
+                "yet; run `krr-assistant learn`)")
+    policy = compute_policy(model, np.random.default_rng(settings.seed), n_points=args.points,
+                            refine_points=args.points, probe_points=0)
     recognizer = TextRecognizer(kb.vocabulary)
     out, inp = sys.stdout, sys.stdin
     as_json = settings.json
     _emit(out, as_json, {"event": "start", "requests": model.n, "kb_version": kb.version,
                          "note": note},
-          f"[dialog over {model.n} requests, knowledge base v{kb.version}; {note}; "
-          "end with EOF]")
+          f"[dialog over {model.n} requests; {note}; end with EOF]")
     while True:
         dm = DialogManager(policy)
         action = dm.start()

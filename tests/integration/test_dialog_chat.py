@@ -11,7 +11,7 @@ from assistant.cli import main
 
 def _chat(monkeypatch, capsys, text: str, *args: str, state: Path) -> str:
     monkeypatch.setattr(sys, "stdin", io.StringIO(text))
-    assert main(["chat", "--state-dir", str(state), *args]) == 0
+    assert main(["chat", "--state-dir", str(state), "--points", "80", *args]) == 0
     return capsys.readouterr().out
 
 
@@ -51,7 +51,7 @@ def test_subprocess_conversation(tmp_path):
     exe = Path(sys.executable).with_name("krr-assistant")
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "assistant.cli"]
     proc = subprocess.run(
-        [*cmd, "chat", "--state-dir", str(tmp_path), "--seed", "1"],
+        [*cmd, "chat", "--state-dir", str(tmp_path), "--seed", "1", "--points", "80"],
         input="i would like a coffee for bob to office two\nno\ncoffee\nyes\nyes\n",
         capture_output=True, text=True, timeout=120, check=False,
     )
