@@ -160,3 +160,12 @@ def test_effect_on_unaffected_area_is_rejected(small_doc: dict) -> None:
     doc["dynamics"]["effects"]["time"]["midnight"] = {}
     with pytest.raises(MapError, match="'midnight' is not a value of factor time"):
         parse_map(doc)
+
+
+def test_the_documented_example_is_a_valid_map() -> None:
+    import sim_world.office_map as om
+
+    block = (om.__doc__ or "").split("```toml")[1].split("```")[0]
+    m = parse_map(tomllib.loads(block))
+    assert sorted(m.rooms) == ["room1"]
+    assert m.dynamics.success_in("elevator", {"time": "morning"}) == pytest.approx(0.45)
