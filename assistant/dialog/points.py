@@ -1,0 +1,96 @@
+"""Belief points for point-based solvers: reachable beliefs by simulation, and set density."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from assistant.dialog.solver import Pomdp
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+ExplorePolicy = Callable[[FloatArray, np.random.Generator], IntArray]
+
+
+def sample_beliefs(
+    pomdp: Pomdp,
+    starts: FloatArray,
+    n_points: int,
+    rng: np.random.Generator,
+    *,
+    depth: int = 20,
+    explore: ExplorePolicy | None = None,
+) -> FloatArray:
+    """Collect reachable beliefs by simulating trajectories from start beliefs.
+
+    Args:
+        pomdp: The POMDP.
+        starts: [k, n] start beliefs over the live states.
+        n_points: How many beliefs to return (starts included, duplicates removed).
+        rng: Source of every draw.
+        depth: Steps per trajectory.
+        explore: Chooses actions from beliefs ([m, n] -> [m]); default uniform among the
+            actions that can keep the episode going.
+
+    Returns:
+        [<= n_points, n] beliefs.
+    """
+    live = pomdp.live
+    t_live = pomdp.transition[:, live][:, :, live]
+    looping = np.flatnonzero(np.any(t_live > 0, axis=(1, 2)))
+    if looping.size == 0:
+        return np.unique(starts, axis=0)[:n_points]
+    out = [starts]
+    total = len(starts)
+    n = live.size
+    while total < n_points:
+        m = min(256, max(16, n_points - total))
+        b = starts[rng.integers(len(starts), size=m)]
+        s = np.array([rng.choice(n, p=row) for row in b])
+        alive = np.ones(m, dtype=bool)
+        for _ in range(depth):
+            a = explore(b, rng) if explore else looping[rng.integers(looping.size, size=m)]
+            for act in np.unique(a):
+                rows = np.flatnonzero((a == act) & alive)
+                if rows.size == 0:
+                    continue
+                full = pomdp.transition[act][live[s[rows]]]            # [r, S]
+                nxt = _sample_rows(full, rng)
+                stays = ~pomdp.terminal[nxt]
+                alive[rows[~stays]] = False
+                rows, nxt = rows[stays], nxt[stays]
+                if rows.size == 0:
+                    continue
+                o = _sample_rows(pomdp.observation[act][nxt], rng)
+                s[rows] = np.searchsorted(live, nxt)
+                nb = (b[rows] @ t_live[act]) * pomdp.observation[act][live][:, o].T
+                nb /= nb.sum(axis=1, keepdims=True)
+                b[rows] = nb
+            out.append(b[alive].copy())
+            total += int(alive.sum())
+            if not alive.any():
+                break
+    pts = np.unique(np.round(np.vstack(out), 10), axis=0)
+    if len(pts) > n_points:
+        keep = np.concatenate([np.arange(min(len(starts), n_points)),
+                               rng.choice(np.arange(len(starts), len(pts)),
+                                          size=max(0, n_points - len(starts)), replace=False)])
+        pts = pts[np.unique(keep)]
+    return np.asarray(pts, dtype=np.float64)
+
+
+def _sample_rows(prob: FloatArray, rng: np.random.Generator) -> IntArray:
+    """One categorical draw per row of a probability matrix."""
+    cum = np.cumsum(prob, axis=1)
+    u = rng.random(len(prob))[:, None] * cum[:, -1:]
+    return np.asarray(np.minimum(np.sum(cum <= u, axis=1), prob.shape[1] - 1), dtype=np.int64)
+
+
+def density(points: FloatArray, probe: FloatArray) -> float:
+    """Max over probe beliefs of the L1 distance to the nearest belief of `points`."""
+    d = np.abs(probe[:, None, :] - points[None, :, :]).sum(axis=2)
+    return float(np.max(np.min(d, axis=1)))
