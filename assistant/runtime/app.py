@@ -169,7 +169,7 @@ class Runtime:
             elif self.lines is not None:
                 waits[asyncio.create_task(self.lines.get(), name="wait-line")] = "console"
             waits[asyncio.create_task(self.stop.wait(), name="wait-stop")] = "stop"
-            if self.brain.learning_done is not None and not self.brain.learning_done.is_set():
+            if self.brain.learner is not None and not self.brain.learning_done.is_set():
                 waits[asyncio.create_task(self.brain.learning_done.wait(),
                                           name="wait-learned")] = "learned"
             done, pending = await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)

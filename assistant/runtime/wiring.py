@@ -58,7 +58,7 @@ class Brain:
         self.learner: Any = None
         self._learn_thread: threading.Thread | None = None
         self._learn_stop = threading.Event()
-        self.learning_done: asyncio.Event | None = None
+        self.learning_done = asyncio.Event()
         """Set (on the loop) when an idle-learning session ends by itself or is stopped."""
         self._loop: asyncio.AbstractEventLoop | None = None
         self.reports: list[LearnReport] = []
@@ -158,7 +158,7 @@ class Brain:
         if budget and sum(len(r.episodes) for r in self.reports) >= budget:
             return
         self._learn_stop.clear()
-        self.learning_done = asyncio.Event()
+        self.learning_done.clear()
         self._loop = asyncio.get_running_loop()
         self._learn_thread = threading.Thread(
             target=self._learn, name="idle-learning", daemon=True)
@@ -170,7 +170,7 @@ class Brain:
             with self._lock:
                 self.reports.append(report)
         finally:
-            if self._loop is not None and self.learning_done is not None:
+            if self._loop is not None:
                 self._loop.call_soon_threadsafe(self.learning_done.set)
 
     async def stop_learning(self, publisher: RuntimePublisher | None,

@@ -132,3 +132,48 @@ async def capture(bus: Transport, robot: str, into: Captured, stop: asyncio.Even
             await sub.close()
 
     await asyncio.gather(*(one(s) for s in suffixes))
+
+
+ASK = {"Which item is it?": "item", "Which room should I deliver it to?": "room",
+       "Who is it for?": "person"}
+
+
+class TruthfulPerson:
+    """Answers the robot's questions (read off its JSON lines) truthfully, by typing."""
+
+    def __init__(self, rt: RuntimeProcess, truth: tuple[str, str, str]) -> None:
+        from speech.phrases import PhraseIndex, say
+        from speech.protocols import Vocabulary
+
+        self.rt = rt
+        self.truth = dict(zip(("item", "room", "person"), truth, strict=True))
+        self.say = say
+        self.index = PhraseIndex.build(Vocabulary(("coke", "coffee", "soda"), tuple(
+            f"room{i}" for i in range(1, 6)), ("john", "bob")))
+
+    def answer(self, question: str) -> str:
+        if question in ASK:
+            slot = ASK[question]
+            return self.say(slot, self.truth[slot])
+        named = self.index.parse(question)
+        right = bool(named) and all(self.truth.get(k) == v for k, v in named.items())
+        return "yes" if right else "no"
+
+    async def run(self) -> None:
+        seen = 0
+        while True:
+            await asyncio.sleep(0.02)
+            for doc in self.rt.lines[seen:]:
+                text = str(doc.get("text", ""))
+                if doc.get("event") == "say" and text.endswith("?") and "help you" not in text:
+                    await self.rt.send(self.answer(text))
+            seen = len(self.rt.lines)
+
+
+def learned_state(tmp: Path, br: float, episodes: int = 400, seed: int = 1) -> Path:
+    """A state folder with knowledge learned by `krr-assistant learn` under blocking rate br."""
+    state = tmp / f"learned-br{br}"
+    subprocess.run([sys.executable, "-m", "assistant.cli", "learn", "--br", str(br),
+                    "--episodes", str(episodes), "--seed", str(seed), "--state-dir", str(state)],
+                   check=True, capture_output=True, timeout=300)
+    return state
