@@ -8,7 +8,7 @@ bootstrap:
 	@bash scripts/bootstrap.sh
 
 run: bootstrap
-	$(VENV)/krr-assistant demo
+	$(VENV)/krr-assistant run
 
 test: bootstrap
 	@bash scripts/test.sh

@@ -3,7 +3,7 @@
 # collected") is a failure here, never a silent pass.
 set -uo pipefail
 cd "$(dirname "$0")/.."
-export PYTHONHASHSEED=0 PYTHONDONTWRITEBYTECODE=1 MPLBACKEND=Agg
+export PYTHONHASHSEED=0 PYTHONDONTWRITEBYTECODE=1 MPLBACKEND=Agg OPENBLAS_NUM_THREADS=1
 out=$(.venv/bin/lint-imports --no-cache 2>&1) || { echo "$out" >&2; exit 1; }
 echo "import contracts kept: $(echo "$out" | grep -c KEPT)"
 .venv/bin/ruff check --quiet . || exit 1
