@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from assistant.runtime.console import Console, LineSource
+from speech import live
 from speech.frontend import AudioFrontend
 from speech.protocols import SLOTS, Expectation, PromptKind, Recognition, Recognizer
 from speech.recordings import RecordingSet
@@ -75,3 +78,39 @@ class RecordingListener:
         """"Is that right?": yes exactly when the served request is the true one."""
         expect = Expectation(PromptKind.CONFIRM, slot="item", value=served[0])
         return await self._hear(self.recordings.yes_no(served == self.truth, self.rng), expect)
+
+
+class LiveListener:
+    """Answers spoken into a microphone (any iterable of 16 kHz int16 blocks), live.
+
+    Listening starts while the robot may still be speaking: the first speech cuts the robot
+    off (barge-in, `on_speech_start`), and the VAD ends the utterance after a short silence.
+    """
+
+    def __init__(self, blocks: Iterable[npt.NDArray[np.int16]], recognizer: Recognizer,
+                 console: Console, on_speech_start: Callable[[], None] | None = None,
+                 wait_s: float = 8.0) -> None:
+        self.blocks = blocks
+        self.recognizer = recognizer
+        self.console = console
+        self.on_speech_start = on_speech_start
+        self.wait_s = wait_s
+
+    async def listen(self, expect: Expectation) -> Recognition | None:
+        """One utterance under `expect` (UNKNOWN when nobody spoke within `wait_s`)."""
+        rec = await asyncio.to_thread(live.listen, self.blocks, self.recognizer, expect,
+                                      None, self.on_speech_start, self.wait_s)
+        self.console.event("spoken", f"you> ({rec.text or '...'})", text=rec.text,
+                           latency_s=rec.latency_s)
+        return rec
+
+    async def opening(self) -> Recognition:
+        """Wait for a request sentence (as long as it takes)."""
+        while True:
+            rec = await self.listen(Expectation(PromptKind.REQUEST))
+            if rec is not None and (rec.text or rec.error):
+                return rec
+
+    async def confirm(self, served: tuple[str, str, str]) -> Recognition | None:
+        """"Is that right?" answered aloud."""
+        return await self.listen(Expectation(PromptKind.CONFIRM, slot="item", value=served[0]))

@@ -10,17 +10,18 @@ import numpy as np
 
 from assistant.runtime.app import Runtime
 from assistant.runtime.console import Console, LineSource, ScriptSource
-from assistant.runtime.listeners import RecordingListener, TextListener
+from assistant.runtime.listeners import LiveListener, RecordingListener, TextListener
 from assistant.runtime.session import Listener
 from assistant.runtime.settings import RunSettings
 from assistant.runtime.voice import Voice
 from assistant.runtime.wiring import Brain
 from bus.config import ZenohConfig
-from bus.errors import BadInputError
+from bus.errors import BackendUnavailableError, BadInputError
 from bus.zenoh_transport import ZenohTransport
 from speech.backends import make_recognizer
 from speech.frontend import AudioFrontend
-from speech.protocols import Recognition
+from speech.live import MicrophoneSource
+from speech.protocols import Recognition, Recognizer
 from speech.recordings import RecordingSet
 
 Openings = Callable[[], Awaitable[Recognition | None]]
@@ -69,6 +70,17 @@ def _recorded(settings: RunSettings, brain: Brain, console: Console
     return listener, opening, recognizer.name
 
 
+def _microphone(settings: RunSettings, brain: Brain, console: Console
+                ) -> tuple[MicrophoneSource, Recognizer] | None:
+    """The microphone and its recogniser, or None (said in one line) to carry on in text."""
+    try:
+        recognizer = make_recognizer(settings.asr, brain.kb.vocabulary, settings.vosk_model)
+        return MicrophoneSource(), recognizer
+    except BackendUnavailableError as exc:
+        console.warn(f"{exc}; carrying on in text")
+        return None
+
+
 async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
     """Run `krr-assistant run` to its end and return the exit code."""
     console = Console(settings.common.json)
@@ -77,23 +89,32 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
     lines: LineSource | None = None
     openings: Openings | None = None
     listener: Listener
+    say: Callable[[str], object]
+    mic = _microphone(settings, brain, console) if settings.input == "mic" else None
     if settings.input == "audio":
         listener, openings, asr = _recorded(settings, brain, console)
         voice = Voice.create(settings.tts, console, settings.out_dir)
-    elif settings.input in ("text", "script"):
+        say = voice.say
+    elif mic is not None:
+        blocks, recognizer = mic
+        voice = Voice.create(settings.tts, console, None)
+        live = LiveListener(blocks, recognizer, console, on_speech_start=voice.interrupt)
+        listener, openings, asr = live, live.opening, recognizer.name
+        say = voice.say_background
+    else:
         lines = _script_lines(settings) if settings.input == "script" else LineSource(stdin)
         lines.start()
         listener = TextListener(lines, brain.text, console, echo=settings.input == "script")
         asr = "text"
-        voice = Voice.create(settings.tts if settings.input == "text" else "none", console, None)
-    else:
-        raise BadInputError("--mic is not available in this build yet; type, or use --audio DIR")
+        voice = Voice.create(settings.tts if settings.input != "script" else "none", console,
+                             None)
+        say = voice.say
     console.info(f"map {brain.office.name}, knowledge base v{brain.kb.version}, "
                  f"{len(brain.kb.requests())} requests; speech in: {asr}; "
                  f"voice: {voice.description}")
     try:
         async with await ZenohTransport.open(bus_config(settings)) as bus:
-            runtime = Runtime(settings, bus, brain, console, lines, listener, say=voice.say,
+            runtime = Runtime(settings, bus, brain, console, lines, listener, say=say,
                               openings=openings)
             return await runtime.run()
     finally:

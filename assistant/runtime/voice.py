@@ -6,6 +6,7 @@ robot carries on in text: its words always appear on the console too.
 
 from __future__ import annotations
 
+import asyncio
 import re
 from pathlib import Path
 
@@ -25,6 +26,7 @@ class Voice:
         self.aloud = aloud
         self.description = description
         self._n = 0
+        self._speaking: asyncio.Future[None] | None = None
 
     @classmethod
     def create(cls, tts: str, console: Console, headless_dir: Path | None) -> Voice:
@@ -60,6 +62,20 @@ class Voice:
         except BackendUnavailableError as exc:
             self.synth = None
             self.description = f"none ({exc})"
+
+    def say_background(self, text: str) -> None:
+        """Start saying `text` after what is being said now, and return at once.
+
+        With a microphone the robot listens while it talks, so a person can cut it off.
+        """
+        previous = self._speaking
+
+        async def chain() -> None:
+            if previous is not None:
+                await asyncio.gather(previous, return_exceptions=True)
+            await self.say(text)
+
+        self._speaking = asyncio.ensure_future(chain())
 
     def interrupt(self) -> None:
         """Barge-in: stop what is being said now."""
