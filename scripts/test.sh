@@ -7,6 +7,8 @@ export PYTHONHASHSEED=0 PYTHONDONTWRITEBYTECODE=1 MPLBACKEND=Agg OPENBLAS_NUM_TH
 out=$(.venv/bin/lint-imports --no-cache 2>&1) || { echo "$out" >&2; exit 1; }
 echo "import contracts kept: $(echo "$out" | grep -c KEPT)"
 .venv/bin/ruff check --quiet . || exit 1
+.venv/bin/mypy --no-error-summary || exit 1
+echo "ruff and mypy clean"
 .venv/bin/python -m pytest -q -m "not slow" -p no:cacheprovider "$@"
 rc=$?
 if [ "$rc" = 5 ]; then echo "test.sh: pytest collected no tests: failing" >&2; exit 1; fi

@@ -17,7 +17,7 @@ import json
 import math
 import signal
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,8 +30,10 @@ from bus.protocols import Transport
 from bus.zenoh_transport import ZenohTransport
 from nav.navigator import NavStack, run_nav_node
 from sim_world.office_map import OfficeMap, load_map
-from sim_world.sim_node import SimNodeSettings, SimStats, run_sim_node
-from sim_world.world import OfficeWorld
+
+if TYPE_CHECKING:  # the world imports pybullet: only when the command runs, not for --help
+    from sim_world.sim_node import SimNodeSettings, SimStats
+    from sim_world.world import OfficeWorld
 
 
 def add_parser(sub: Any) -> None:
@@ -73,6 +75,9 @@ def run(args: argparse.Namespace) -> int:
     office = load_map(settings.map_path)
     if args.br is not None:
         office = office.with_blocking_rate(args.br)
+    from sim_world.sim_node import SimNodeSettings
+    from sim_world.world import OfficeWorld
+
     config = ZenohConfig.from_options(args.zenoh_config, args.connect)
     node = SimNodeSettings(realtime=bool(args.realtime), max_sim_time=args.sim_time)
     world = OfficeWorld(office, np.random.default_rng(settings.seed), gui=bool(args.gui))
@@ -111,6 +116,8 @@ async def _main(world: OfficeWorld, office: OfficeMap, keys: Keys, config: Zenoh
             print(f"sim: map {office.name} ({office.width}x{office.height}, "
                   f"{office.cell_size:g} m cells) as {keys.robot} on {config.describe()}; "
                   f"{mode}{'; demo tour' if demo else ''} (Ctrl-C stops)", flush=True)
+
+    from sim_world.sim_node import run_sim_node
 
     async with await ZenohTransport.open(config) as bus:
         tasks: list[asyncio.Task[Any]] = []

@@ -123,4 +123,5 @@ def progress(ctx: BenchContext, iterable: Iterable[Any], desc: str, total: int |
         return iterable
     from tqdm import tqdm
 
-    return tqdm(iterable, desc=desc, total=total, leave=False, dynamic_ncols=True)
+    bar: Iterable[Any] = tqdm(iterable, desc=desc, total=total, leave=False, dynamic_ncols=True)
+    return bar

@@ -14,6 +14,7 @@ import contextlib
 import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 from bus.keys import Keys
 from bus.messages import NavGoal, NavResult, NavStatus
@@ -35,6 +36,20 @@ class LegResult:
     def interrupted(self) -> bool:
         """The leg ended because the simulator (or localisation) went away."""
         return self.status is NavStatus.INTERRUPTED
+
+
+class Legs(Protocol):
+    """What a delivery drives its legs with (the bus and pybullet, or the grid simulator)."""
+
+    async def navigate(self, task_id: str, goal: str, stamp: float = 0.0,
+                       factors: Mapping[str, str] | None = None,
+                       timeout_s: float = 600.0) -> LegResult:
+        """Drive to the region `goal` from wherever the robot is."""
+        ...
+
+    async def resume(self, timeout_s: float | None = None) -> bool:
+        """Wait until legs can be driven again (after the simulator died); False on timeout."""
+        ...
 
 
 class SimWatch:
@@ -108,8 +123,9 @@ class BusNavigation:
             stamp=stamp, task_id=leg_id, goal=goal, factors=dict(factors or {}),
             max_steps=self.max_steps))
         died = asyncio.create_task(self.sim.dead.wait(), name="sim-died")
+        either: set[asyncio.Future[Any]] = {fut, died}
         try:
-            done, _ = await asyncio.wait({fut, died}, timeout=timeout_s,
+            done, _ = await asyncio.wait(either, timeout=timeout_s,
                                          return_when=asyncio.FIRST_COMPLETED)
         finally:
             died.cancel()

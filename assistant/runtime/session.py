@@ -18,7 +18,7 @@ from assistant.dialog.actions import DialogAction
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.policy import DialogPolicy
 from assistant.runtime.console import Console
-from assistant.runtime.navigation import BusNavigation, LegResult
+from assistant.runtime.navigation import LegResult, Legs
 from assistant.runtime.publish import RuntimePublisher
 from speech.phrases import item_phrase, say
 from speech.protocols import Expectation, ObservationKind, Recognition
@@ -62,7 +62,7 @@ class DeliverySession:
     """Runs one delivery; every dependency is passed in (no globals, no I/O of its own)."""
 
     def __init__(self, task_id: str, policy: DialogPolicy, listener: Listener,
-                 navigation: BusNavigation, publisher: RuntimePublisher, console: Console,
+                 navigation: Legs, publisher: RuntimePublisher, console: Console,
                  say: Say, resume_timeout_s: float = 60.0) -> None:
         self.task_id = task_id
         self.policy = policy
