@@ -4,11 +4,27 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import ctypes
+import ctypes.util
 import signal
 import sys
 from collections.abc import Sequence
 
 from bus.errors import BackendUnavailableError
+
+PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: ask Linux to SIGTERM it when the runtime dies (even by SIGKILL).
+
+    Without it a killed runtime leaves its simulator stepping on its own forever.
+    """
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # not Linux: the runtime's own shutdown path still holds
+        pass
 
 
 class SimulatorProcess:
@@ -41,6 +57,7 @@ class SimulatorProcess:
                 stdin=asyncio.subprocess.DEVNULL,
                 stdout=asyncio.subprocess.DEVNULL,
                 start_new_session=True,
+                preexec_fn=_die_with_parent,
             )
         except OSError as exc:
             raise BackendUnavailableError(f"cannot start the simulator: {exc}") from exc

@@ -120,3 +120,46 @@ def test_bad_bus_requests_get_an_error_reply_and_the_runtime_keeps_serving(
     assert len(errors) == 3
     assert "bad request payload" in errors[0].message
     assert "not understood" in errors[2].message and errors[2].request_id == "r3"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split()[2] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_ctrl_c_stops_everything_and_a_killed_runtime_leaves_no_simulator(
+        tmp_path: Path) -> None:
+    async def main() -> tuple[int, float, list[int]]:
+        port = free_port()
+        async with await open_hub(port):
+            rt = RuntimeProcess(["--sim", "bullet", "--no-learn"], port, tmp_path / "state")
+            await rt.start(stdin=True)
+            sim = await rt.wait_event(lambda d: d.get("event") == "sim", 120)
+            await rt.wait_event(lambda d: str(d.get("text", "")).startswith("ready"), 180)
+            t0 = asyncio.get_running_loop().time()
+            rt.interrupt()  # Ctrl-C
+            rc = await rt.wait(timeout=30)
+            took = asyncio.get_running_loop().time() - t0
+            pids = [int(sim["pid"])]
+            # SIGKILL (no shutdown path at all): the simulator still goes with it.
+            rt2 = RuntimeProcess(["--no-learn"], port, tmp_path / "state")
+            await rt2.start(stdin=True)
+            sim2 = await rt2.wait_event(lambda d: d.get("event") == "sim", 120)
+            await rt2.wait_event(lambda d: str(d.get("text", "")).startswith("ready"), 180)
+            assert rt2.proc is not None
+            os.kill(rt2.proc.pid, signal.SIGKILL)
+            await rt2.wait(timeout=30)
+            pids.append(int(sim2["pid"]))
+            for _ in range(100):
+                if not any(_alive(p) for p in pids):
+                    break
+                await asyncio.sleep(0.05)
+        return rc, took, pids
+
+    rc, took, pids = asyncio.run(main())
+    print(f"Ctrl-C to exit: {took:.2f} s")
+    assert rc in (0, 130)
+    assert not any(_alive(p) for p in pids)
