@@ -14,7 +14,7 @@ import signal
 import socket
 import subprocess
 import sys
-from collections.abc import Sequence
+from collections.abc import AsyncIterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -177,3 +177,18 @@ def learned_state(tmp: Path, br: float, episodes: int = 400, seed: int = 1) -> P
                     "--episodes", str(episodes), "--seed", str(seed), "--state-dir", str(state)],
                    check=True, capture_output=True, timeout=300)
     return state
+
+
+@contextlib.asynccontextmanager
+async def watched_bus(robot: str = "robot1") -> AsyncIterator[tuple[int, Captured, Transport]]:
+    """A private bus whose hub is this test process, capturing `WATCHED` keys meanwhile."""
+    port = free_port()
+    got = Captured()
+    stop = asyncio.Event()
+    async with await open_hub(port) as hub:
+        watcher = asyncio.create_task(capture(hub, robot, got, stop))
+        try:
+            yield port, got, hub
+        finally:
+            stop.set()
+            await asyncio.wait_for(watcher, 10)

@@ -9,7 +9,7 @@ import wave
 from pathlib import Path
 
 import pytest
-from runtime_harness import Captured, RuntimeProcess, capture, free_port, open_hub
+from runtime_harness import Captured, RuntimeProcess, watched_bus
 
 from bus.messages import DialogTurn, TaskEvent
 from speech.protocols import Vocabulary
@@ -28,11 +28,7 @@ def test_recorded_audio_delivery_end_to_end(tmp_path: Path) -> None:
     out = tmp_path / "robot"
 
     async def main() -> tuple[int, Captured, RuntimeProcess]:
-        port = free_port()
-        got = Captured()
-        stop = asyncio.Event()
-        async with await open_hub(port) as hub:
-            watcher = asyncio.create_task(capture(hub, "robot1", got, stop))
+        async with watched_bus() as (port, got, _hub):
             rt = RuntimeProcess(["--audio", str(rec), "--truth",
                                  "item=coffee,room=room5,person=john", "--asr", "pocketsphinx",
                                  "--out", str(out)], port, tmp_path / "state")
@@ -40,8 +36,6 @@ def test_recorded_audio_delivery_end_to_end(tmp_path: Path) -> None:
             rt.argv.remove("none")  # the robot's questions are written as WAV files
             await rt.start()
             rc = await rt.wait(timeout=300)
-            stop.set()
-            await asyncio.wait_for(watcher, 10)
         return rc, got, rt
 
     rc, got, rt = asyncio.run(main())

@@ -7,7 +7,7 @@ import asyncio
 from pathlib import Path
 
 import pytest
-from runtime_harness import Captured, RuntimeProcess, capture, free_port, open_hub
+from runtime_harness import Captured, RuntimeProcess, watched_bus
 
 from bus.messages import Belief, DialogTurn, Pose, TaskEvent
 
@@ -19,16 +19,10 @@ def test_scripted_delivery_runs_end_to_end_over_zenoh(tmp_path: Path) -> None:
     script.write_text("a coke for bob to office two\nyes\nyes\nyes\nyes\nyes\n")
 
     async def main() -> tuple[int, Captured, RuntimeProcess]:
-        port = free_port()
-        got = Captured()
-        stop = asyncio.Event()
-        async with await open_hub(port) as hub:
-            watcher = asyncio.create_task(capture(hub, "robot1", got, stop))
+        async with watched_bus() as (port, got, _hub):
             rt = RuntimeProcess(["--script", str(script)], port, tmp_path / "state")
             await rt.start()
             rc = await rt.wait(timeout=240)
-            stop.set()
-            await asyncio.wait_for(watcher, 10)
         return rc, got, rt
 
     rc, got, rt = asyncio.run(main())

@@ -9,7 +9,7 @@ import signal
 from pathlib import Path
 
 import pytest
-from runtime_harness import Captured, RuntimeProcess, capture, free_port, open_hub
+from runtime_harness import Captured, RuntimeProcess, free_port, open_hub, watched_bus
 
 from bus.messages import DeliveryRequest, ErrorReply, TaskEvent
 
@@ -40,11 +40,7 @@ async def wait_line(rt: RuntimeProcess, pred: object, timeout: float) -> dict[st
 
 def test_simulator_death_interrupts_then_the_delivery_resumes(tmp_path: Path) -> None:
     async def main() -> tuple[int, Captured, RuntimeProcess]:
-        port = free_port()
-        got = Captured()
-        stop = asyncio.Event()
-        async with await open_hub(port) as hub:
-            watcher = asyncio.create_task(capture(hub, "robot1", got, stop))
+        async with watched_bus() as (port, got, _hub):
             rt = RuntimeProcess([], port, tmp_path / "state")
             await rt.start(stdin=True)
             try:
@@ -69,8 +65,6 @@ def test_simulator_death_interrupts_then_the_delivery_resumes(tmp_path: Path) ->
             answers.cancel()
             await rt.close_stdin()
             rc = await rt.wait(timeout=60)
-            stop.set()
-            await asyncio.wait_for(watcher, 10)
         return rc, got, rt
 
     rc, got, rt = asyncio.run(main())
@@ -86,11 +80,7 @@ def test_simulator_death_interrupts_then_the_delivery_resumes(tmp_path: Path) ->
 def test_bad_bus_requests_get_an_error_reply_and_the_runtime_keeps_serving(
         tmp_path: Path) -> None:
     async def main() -> tuple[int, Captured, RuntimeProcess]:
-        port = free_port()
-        got = Captured()
-        stop = asyncio.Event()
-        async with await open_hub(port) as hub:
-            watcher = asyncio.create_task(capture(hub, "robot1", got, stop))
+        async with watched_bus() as (port, got, hub):
             rt = RuntimeProcess(["--no-learn"], port, tmp_path / "state")
             await rt.start(stdin=True)
             await rt.wait_event(lambda d: str(d.get("text", "")).startswith("ready"), 120)
@@ -110,8 +100,6 @@ def test_bad_bus_requests_get_an_error_reply_and_the_runtime_keeps_serving(
             await rt.wait_event(lambda d: "did not understand" in d.get("text", ""), 30)
             await rt.close_stdin()
             rc = await rt.wait(timeout=60)
-            stop.set()
-            await asyncio.wait_for(watcher, 10)
         return rc, got, rt
 
     rc, got, rt = asyncio.run(main())
