@@ -28,7 +28,9 @@ COMMAND_MODULES: tuple[str, ...] = (
 
 EPILOG = """\
 examples:
-  krr-assistant demo                 learn on the default office and show a navigation demo
+  krr-assistant run                  the main job: type a request, the robot asks and delivers
+  krr-assistant chat --verbose       talk with the dialog manager alone, belief shown
+  krr-assistant sim --demo           (and `monitor` in another terminal) the robot touring
   krr-assistant learn --seed 3       idle-time R-Max learning, updating the knowledge base
   krr-assistant bench navigation     the paper's Figure 5 (learning curves with extraction)
   krr-assistant <command> --help     everything a command takes

@@ -39,9 +39,12 @@ def add_parser(sub: Any) -> None:
                    help="the simulated person's request in --audio runs (default: from the prior)")
     p.add_argument("--deliveries", type=int, default=1, metavar="N",
                    help="--audio runs: deliveries the simulated person asks for (default: 1)")
-    p.add_argument("--asr", choices=("auto", "pocketsphinx", "vosk", "text"), default="auto")
+    p.add_argument("--asr", choices=("auto", "pocketsphinx", "vosk", "text"), default="auto",
+                   help="recogniser for --audio/--mic (auto: vosk when a model is configured, "
+                   "else pocketsphinx's bundled US-English model)")
     p.add_argument("--vosk-model", metavar="DIR", help="a vosk model folder (or VOSK_MODEL_PATH)")
-    p.add_argument("--tts", choices=("pyttsx3", "none"), default="pyttsx3")
+    p.add_argument("--tts", choices=("pyttsx3", "none"), default="pyttsx3",
+                   help="the robot's voice (pyttsx3 with espeak-ng; none: text only)")
     p.add_argument("--out", metavar="DIR", default="out/run",
                    help="where headless runs write the robot's questions as WAV files")
     p.add_argument("--robot", default="robot1", help="robot id on the bus (default: robot1)")
@@ -82,6 +85,8 @@ def settings_from_args(args: argparse.Namespace) -> Any:
     """Build the frozen run settings from the command line."""
     from assistant.runtime.settings import RunSettings
 
+    if args.deliveries < 1:
+        raise BadInputError(f"--deliveries must be at least 1, not {args.deliveries}")
     if args.br is not None and not 0.0 <= args.br <= 1.0:
         raise BadInputError(f"--br must be in [0, 1], not {args.br}")
     mode = "script" if args.script else "audio" if args.audio else "mic" if args.mic else "text"

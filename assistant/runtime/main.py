@@ -55,6 +55,10 @@ def _recorded(settings: RunSettings, brain: Brain, console: Console
     requests = [tuple(r) if isinstance(r, tuple) else (r.item, r.room, r.person)
                 for r in brain.kb.requests()]
     prior = brain.kb.request_prior()
+    if settings.truth is not None and settings.truth not in requests:
+        raise BadInputError(f"--truth {','.join(settings.truth)}: not a request the knowledge "
+                            f"base knows (items {', '.join(vocab.items)}; rooms "
+                            f"{', '.join(vocab.rooms)}; persons {', '.join(vocab.persons)})")
     left = [settings.deliveries]
 
     async def opening() -> Recognition | None:
