@@ -250,7 +250,8 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write a file so a crash leaves the old or the new version (write, fsync, rename)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -330,14 +331,14 @@ class KnowledgeStore:
         counts_text = (json.dumps(_counts_doc(learned), indent=1) + "\n").encode("utf-8")
         lp = self.root / f"learned-{version:06d}.lp"
         counts = self.root / f"learned-{version:06d}.json"
-        _atomic_write(lp, lp_text)
-        _atomic_write(counts, counts_text)
+        atomic_write(lp, lp_text)
+        atomic_write(counts, counts_text)
         pointer = {
             "schema": POINTER_SCHEMA, "version": version, "lp": lp.name, "counts": counts.name,
             "sha256": {lp.name: hashlib.sha256(lp_text).hexdigest(),
                        counts.name: hashlib.sha256(counts_text).hexdigest()},
         }
-        _atomic_write(self.pointer, (json.dumps(pointer, indent=1) + "\n").encode("utf-8"))
+        atomic_write(self.pointer, (json.dumps(pointer, indent=1) + "\n").encode("utf-8"))
         self._prune(version)
         return learned
 

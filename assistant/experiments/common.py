@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from assistant.settings import CommonSettings
+from reasoning.store import atomic_write
 
 Row = Mapping[str, Any]
 
@@ -69,18 +68,9 @@ def markdown_table(rows: Iterable[Row], columns: Sequence[str] | None = None) ->
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write a file so a crash leaves the old or the new version (write, fsync, rename)."""
+    """Write a UTF-8 text file atomically (see `reasoning.store.atomic_write`)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, text.encode("utf-8"))
 
 
 def write_outputs(
