@@ -68,6 +68,7 @@ def _emit(out: IO[str], as_json: bool, event: dict[str, Any], text: str) -> None
 
 def run(args: argparse.Namespace) -> int:
     """Load the knowledge base, solve the dialog policy and talk until EOF."""
+    from assistant.runtime.wiring import dialog_model
     from reasoning.kb import KnowledgeBase
     from sim_world.office_map import load_map
     from speech.text_frontend import TextRecognizer
@@ -84,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     model = None
     if kb.version > 0:  # T^D from learned pr-atoms; before any learning it means nothing
         try:
-            model = model_from_kb(kb, params)
+            model = dialog_model(kb, office, params)  # the same model `run` talks with
         except KnowledgeError:
             model = None
     if model is None:

@@ -16,7 +16,7 @@ import numpy as np
 
 from assistant.dialog.from_kb import model_from_kb
 from assistant.dialog.policy import DialogPolicy, compute_policy
-from assistant.dialog.pomdp import ObservationParams
+from assistant.dialog.pomdp import DialogModel, ObservationParams
 from assistant.experiments.dialog_world import from_kb
 from assistant.runtime.console import Console
 from assistant.runtime.publish import RuntimePublisher
@@ -41,6 +41,22 @@ With the paper's reward alone (80 T^D - 80 (1 - T^D)) a wrong serve costs only t
 the extra legs, so after learning that room4 is always reachable the policy served room4 for
 a room5 request with no question (a cheap first trip, then the redelivery). A real person
 would not call that a delivery."""
+
+
+def dialog_model(kb: KnowledgeBase, office: OfficeMap, params: ObservationParams
+                 ) -> DialogModel:
+    """The dialog POMDP a person talks to (`run`, `chat`), from the knowledge base's learning.
+
+    The serve reward also counts the expected moves of every leg, so a wrong serve to an easy
+    room is not free (with T^D alone it costs nothing when that room's legs always succeed, and
+    the policy happily serves it), and a wrong serve costs `WRONG_SERVE_PENALTY`: a person
+    handed the wrong item waits for a second trip (`bench table1` keeps the paper's reward).
+    """
+    nav = from_kb(kb, office, "knowledge base")
+    reqs = kb.requests()
+    extra = nav.serve_navigation_reward(reqs) - WRONG_SERVE_PENALTY * (1.0 - np.eye(len(reqs)))
+    return model_from_kb(kb, params, delivery_success=nav.delivery_success(reqs),
+                         serve_extra=extra)
 
 
 class Brain:
@@ -88,18 +104,7 @@ class Brain:
         with self._lock:
             if self.kb.version == self._policy_version:
                 return False
-            # The serve reward also counts the expected moves of every leg, so a wrong serve to
-            # an easy room is not free (with T^D alone it costs nothing when that room's legs
-            # always succeed, and the policy would happily serve it).
-            nav = from_kb(self.kb, self.office, "knowledge base")
-            reqs = self.kb.requests()
-            extra = nav.serve_navigation_reward(reqs)
-            # A person handed the wrong item waits for a second trip: the runtime charges it
-            # (the paper's simulation does not; `bench table1` keeps the paper's reward).
-            extra = extra - WRONG_SERVE_PENALTY * (1.0 - np.eye(len(reqs)))
-            model = model_from_kb(self.kb, self.params,
-                                  delivery_success=nav.delivery_success(reqs),
-                                  serve_extra=extra)
+            model = dialog_model(self.kb, self.office, self.params)
             self.policy = compute_policy(model, np.random.default_rng(self.settings.common.seed))
             self._policy_version = self.kb.version
             return True
