@@ -51,6 +51,7 @@ class RuntimeProcess:
         self.env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         self.proc: asyncio.subprocess.Process | None = None
         self.lines: list[dict[str, Any]] = []
+        self.monitor_lines: list[dict[str, Any]] = []
         self.stderr = b""
         self._reader: asyncio.Task[None] | None = None
         self.events: asyncio.Queue[dict[str, Any]] = asyncio.Queue()
