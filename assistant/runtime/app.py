@@ -31,7 +31,7 @@ from assistant.runtime.console import Console, LineSource
 from assistant.runtime.gridnav import GridLegs
 from assistant.runtime.navigation import BusNavigation, SimWatch
 from assistant.runtime.publish import RuntimePublisher
-from assistant.runtime.session import DeliverySession, Listener, SessionOutcome
+from assistant.runtime.session import DeliverySession, Listener
 from assistant.runtime.settings import RunSettings
 from assistant.runtime.simproc import SimulatorProcess
 from assistant.runtime.wiring import Brain, build_nav_stack, sim_argv
@@ -40,7 +40,7 @@ from bus.keys import Keys
 from bus.messages import DeliveryRequest, ErrorReply
 from bus.protocols import BadPayload, Transport
 from nav.navigator import run_nav_node
-from speech.protocols import Expectation, ObservationKind, PromptKind, Recognition
+from speech.protocols import ObservationKind, Recognition
 
 FIRST_EPISODES = 300
 """Episodes a robot with an empty knowledge base practises before its first delivery."""
@@ -55,7 +55,6 @@ class Incoming:
 
     recognition: Recognition
     source: str
-    request_id: str | None = None
 
 
 class Runtime:
@@ -84,11 +83,10 @@ class Runtime:
             self.sim_watch = self.navigation.sim
         else:
             self.sim_watch = SimWatch()
-            self.navigation = BusNavigation(bus, self.keys, self.sim_watch)
+            self.navigation = BusNavigation(bus, self.keys, self.sim_watch, clock)
         self.sim: SimulatorProcess | None = None
         self.stop = asyncio.Event()
         self.queue: asyncio.Queue[Incoming] = asyncio.Queue(maxsize=16)
-        self.outcomes: list[SessionOutcome] = []
         self._ids = itertools.count(1)
 
     async def say(self, text: str) -> None:
@@ -144,7 +142,7 @@ class Runtime:
             await self._reject(f"request not understood: {msg.text[:80]!r}", msg.request_id)
             return
         try:
-            self.queue.put_nowait(Incoming(rec, "bus", msg.request_id))
+            self.queue.put_nowait(Incoming(rec, "bus"))
         except asyncio.QueueFull:
             await self._reject("too many requests waiting; try again later", msg.request_id)
 
@@ -227,7 +225,6 @@ class Runtime:
                                           self.navigation, self.publisher, self.console,
                                           self.say)
                 outcome = await session.run(incoming.recognition)
-                self.outcomes.append(outcome)
                 self.console.event(
                     "outcome", f"  [delivery {task_id}: {outcome.state}, "
                     f"{outcome.questions} questions, QA cost {outcome.qa_cost:.1f}]",
@@ -276,7 +273,3 @@ class Runtime:
                 await self.sim.stop()
         return 0
 
-
-def expectation_for_request() -> Expectation:
-    """The grammar of an opening request."""
-    return Expectation(PromptKind.REQUEST)

@@ -7,7 +7,7 @@ import json
 import sys
 import threading
 import time
-from collections.abc import AsyncIterator, Callable, Iterable
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from typing import Any, TextIO
 
@@ -74,24 +74,6 @@ class LineSource:
             if line is None:
                 return
             yield line
-
-
-class ScriptSource(LineSource):
-    """Lines from a fixed list (``--script FILE``), so 1,000 deliveries run with no person."""
-
-    def __init__(self, lines: Iterable[str]) -> None:
-        self._lines_list = list(lines)
-        super().__init__(sys.stdin, maxsize=max(1, len(self._lines_list) + 1))
-
-    def start(self) -> None:
-        """Queue every line and the end marker at once."""
-        for line in self._lines_list:
-            self._queue.put_nowait(line)
-        self._queue.put_nowait(None)
-
-    async def get(self, timeout: float | None = None) -> str | None:
-        """The next scripted line, or None at the end."""
-        return await asyncio.wait_for(self._queue.get(), timeout)
 
 
 class Console:

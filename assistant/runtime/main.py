@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import asyncio
+import io
 from collections.abc import Awaitable, Callable
 from typing import TextIO
 
 import numpy as np
 
 from assistant.runtime.app import Runtime
-from assistant.runtime.console import Console, LineSource, ScriptSource
+from assistant.runtime.console import Console, LineSource
 from assistant.runtime.listeners import LiveListener, RecordingListener, TextListener
 from assistant.runtime.session import Listener
 from assistant.runtime.settings import RunSettings
@@ -40,7 +41,7 @@ def _script_lines(settings: RunSettings) -> LineSource:
         text = settings.script.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise BadInputError(f"--script {settings.script}: cannot read ({exc})") from None
-    return ScriptSource(text.splitlines())
+    return LineSource(io.StringIO(text))  # read like a person typing, as fast as it goes
 
 
 def _recorded(settings: RunSettings, brain: Brain, console: Console

@@ -12,13 +12,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import itertools
-from collections.abc import Mapping
+import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 from bus.keys import Keys
 from bus.messages import NavGoal, NavResult, NavStatus
-from bus.protocols import LivelinessWatch, Subscription, Transport
+from bus.protocols import Subscription, Transport
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,17 +70,14 @@ class SimWatch:
             self.alive.clear()
             self.dead.set()
 
-    async def run(self, watch: LivelinessWatch) -> None:
-        """Follow a liveliness watch until it closes."""
-        async for event in watch:
-            self.set(event.alive)
-
 
 class BusNavigation:
     """Sends navigation goals and awaits their results by task id."""
 
-    def __init__(self, bus: Transport, keys: Keys, sim: SimWatch, max_steps: int = 400) -> None:
+    def __init__(self, bus: Transport, keys: Keys, sim: SimWatch,
+                 clock: Callable[[], float] = time.monotonic, max_steps: int = 400) -> None:
         self.bus = bus
+        self.clock = clock
         self.keys = keys
         self.sim = sim
         self.max_steps = max_steps
@@ -120,7 +118,7 @@ class BusNavigation:
         fut: asyncio.Future[NavResult] = asyncio.get_running_loop().create_future()
         self._waiting[leg_id] = fut
         await self.bus.publish(self.keys.nav_goal, NavGoal(
-            stamp=stamp, task_id=leg_id, goal=goal, factors=dict(factors or {}),
+            stamp=stamp or self.clock(), task_id=leg_id, goal=goal, factors=dict(factors or {}),
             max_steps=self.max_steps))
         died = asyncio.create_task(self.sim.dead.wait(), name="sim-died")
         either: set[asyncio.Future[Any]] = {fut, died}

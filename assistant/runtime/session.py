@@ -9,7 +9,6 @@ the session waits for a simulator to come back and drives the leg again.
 
 from __future__ import annotations
 
-import asyncio
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -178,7 +177,3 @@ def _heard(rec: Recognition) -> str:
     slots = dict(rec.observation.slots)
     return kind + (f" {slots}" if slots else "")
 
-
-async def run_with_timeout(coro: Awaitable[SessionOutcome], timeout_s: float) -> SessionOutcome:
-    """Await a session with an upper bound (used by scripted runs)."""
-    return await asyncio.wait_for(coro, timeout_s)

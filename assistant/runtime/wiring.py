@@ -143,7 +143,7 @@ class Brain:
         """
         if self.learner is None or self.kb.learned().table():
             return None
-        report: LearnReport = self.learner.run(None) if episodes <= 0 else IdleLearner(
+        report: LearnReport = IdleLearner(
             self.kb, np.random.default_rng(self.settings.common.seed),
             LearnConfig(episodes=episodes)).run(None)
         with self._lock:
