@@ -139,3 +139,15 @@ def write_wav(path: Path | str, audio: Audio) -> None:
         w.setsampwidth(2)
         w.setframerate(int(audio.sample_rate))
         w.writeframes(np.asarray(audio.samples, dtype=np.int16).tobytes())
+
+
+def utterance_samples(utterance: Audio | str, backend: str) -> npt.NDArray[np.int16]:
+    """What an audio back end decodes: 16 kHz mono int16, cut at `MAX_UTTERANCE_S`.
+
+    Raises:
+        TypeError: `utterance` is text (audio back ends take audio).
+        AudioError, ValueError: the audio is unusable.
+    """
+    if isinstance(utterance, str):
+        raise TypeError(f"the {backend} recogniser takes audio, not text")
+    return ensure_audio(utterance).samples[: int(MAX_UTTERANCE_S * TARGET_RATE)]

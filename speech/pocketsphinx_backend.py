@@ -25,7 +25,7 @@ from pathlib import Path
 import pocketsphinx
 
 from bus.errors import BackendUnavailableError, ConfigError, KrrError
-from speech.audio import MAX_UTTERANCE_S, TARGET_RATE, duration_s, ensure_audio
+from speech.audio import TARGET_RATE, duration_s, utterance_samples
 from speech.grammar import Grammar, all_words, build_grammar
 from speech.interpret import interpret
 from speech.phrases import PhraseIndex
@@ -237,16 +237,13 @@ class PocketsphinxRecognizer:
         """Decode one whole utterance; bad input or a bad expectation gives UNKNOWN with error."""
         start = time.perf_counter()
         try:
-            if isinstance(utterance, str):
-                raise TypeError("the pocketsphinx recogniser takes audio, not text")
-            audio = ensure_audio(utterance)
+            samples = utterance_samples(utterance, self.name)
             if expect.kind is not PromptKind.REQUEST and expect.slot not in ("item", "room",
                                                                             "person"):
                 raise ValueError(f"expectation {expect.kind.value} has no known slot")
         except (TypeError, ValueError, KrrError) as exc:  # bad input is data for this turn
             return Recognition(Observation.unknown(), "", self.name,
                                decode_s=time.perf_counter() - start, error=_one_line(exc))
-        samples = audio.samples[: int(MAX_UTTERANCE_S * TARGET_RATE)]
         if find_utterance(samples, TARGET_RATE) is None:  # silence: the grammar would invent words
             return Recognition(Observation.unknown(), "", self.name,
                                audio_s=len(samples) / TARGET_RATE,

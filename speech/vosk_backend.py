@@ -23,7 +23,7 @@ from pathlib import Path
 import vosk
 
 from bus.errors import BackendUnavailableError, ConfigError, KrrError
-from speech.audio import MAX_UTTERANCE_S, TARGET_RATE, ensure_audio
+from speech.audio import TARGET_RATE, utterance_samples
 from speech.grammar import build_grammar
 from speech.interpret import interpret
 from speech.phrases import PhraseIndex, normalise
@@ -238,10 +238,7 @@ class VoskRecognizer:
         """Decode one whole utterance; bad input gives UNKNOWN with an error."""
         start = time.perf_counter()
         try:
-            if isinstance(utterance, str):
-                raise TypeError("the vosk recogniser takes audio, not text")
-            audio = ensure_audio(utterance)
-            samples = audio.samples[: int(MAX_UTTERANCE_S * TARGET_RATE)]
+            samples = utterance_samples(utterance, self.name)
             if find_utterance(samples, TARGET_RATE) is None:  # silence
                 return Recognition(Observation.unknown(), "", self.name,
                                    audio_s=len(samples) / TARGET_RATE,
