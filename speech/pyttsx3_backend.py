@@ -44,6 +44,19 @@ else:
     _espeak_driver.print = lambda *args, **kwargs: None
 
 
+SYNTH_ATTEMPTS = 3
+"""Fresh-engine runs tried before an utterance counts as failed."""
+
+
+def _has_frames(data: bytes) -> bool:
+    """True when `data` is a WAV file holding at least one sample frame."""
+    try:
+        with wave.open(io.BytesIO(data)) as w:
+            return bool(w.getnframes() > 0)
+    except (wave.Error, EOFError):
+        return False
+
+
 class Pyttsx3Synthesizer:
     """Speaks or writes one utterance at a time through pyttsx3's espeak-ng driver."""
 
@@ -117,9 +130,15 @@ class Pyttsx3Synthesizer:
         cached = self.cache.get(key)
         if cached is not None:
             return cached
-        data = self._pool.submit(self._synthesise_now, clean).result()
-        self.cache.put(key, data)
-        return data
+        for _ in range(SYNTH_ATTEMPTS):
+            data = self._pool.submit(self._synthesise_now, clean).result()
+            if _has_frames(data):
+                self.cache.put(key, data)
+                return data
+        # espeak's driver now and then finishes a run without writing the file (seen in CI):
+        # retried with a fresh engine each time; an empty file is never returned or cached.
+        raise BackendUnavailableError(
+            f"pyttsx3 wrote no audio for {clean[:40]!r} in {SYNTH_ATTEMPTS} tries; use --tts none")
 
     def to_file(self, text: str, path: str) -> None:
         """Write the spoken text to a WAV file (atomically)."""
