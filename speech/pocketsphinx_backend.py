@@ -4,13 +4,18 @@ Decoding uses the wheel's bundled US-English model with one JSGF search per ques
 (request, ask-slot, confirm per slot). Lattice best-path rescoring is off: with FSG searches it
 often returns a path that does not end in a final state.
 
-Out-of-grammar rejection and confidence: the utterance is decoded twice in step, once with the
-question's grammar and once with a free context-independent phone loop (narrow beam). A grammar
-path that does not reach a final state is rejected. Otherwise the per-frame log-likelihood
-ratio ``r = (score_grammar - score_phone_loop) / frames`` (in pocketsphinx's log base 1.0001) is
-compared with `reject_threshold`: speech the grammar cannot explain scores far below the phone
-loop. ``confidence = sigmoid((r - reject_threshold) / confidence_scale)``; r below the threshold
-(confidence < 0.5) gives UNKNOWN.
+Out-of-grammar rejection and confidence. A grammar path that does not reach a final state is
+rejected. Otherwise the statistic is the grammar path's score per frame, ``r = score / frames``
+(pocketsphinx's log base 1.0001; its acoustic scores are normalised to the best senone of each
+frame, so ``r`` says how far the best grammar path falls below the frame-wise best), and
+``r < score_threshold`` gives UNKNOWN. ``confidence = sigmoid((r - threshold) / confidence_scale)``.
+
+With ``phone_loop=True`` the utterance is also decoded in step by a free context-independent
+phone loop, and the statistic becomes ``(score_grammar - score_phone_loop) / frames`` against
+`reject_threshold`. That costs 2.8x the CPU and, on held-out espeak-ng speech (other voices,
+rate 180, 10 dB noise, single out-of-grammar words under slot grammars), rejected less
+out-of-grammar speech (74 % vs 79 %) at the same false rejection (2.4 %), so it is off by
+default. `benchmarks/bench_speech.py` prints both.
 """
 
 from __future__ import annotations
@@ -40,8 +45,11 @@ from speech.protocols import (
 from speech.vad import find_utterance
 
 _LOG_BASE = 1.0001
-#: Default rejection threshold on the grammar-vs-phone-loop ratio per frame (measured on
-#: espeak-ng speech: see benchmarks/bench_speech.py and the report in the repository).
+#: Default threshold on the grammar path's score per frame. Calibrated on the espeak-ng set of
+#: benchmarks/bench_speech.py (clean and 20 dB noise, 3 voices): the lowest in-grammar file
+#: scored -39.3 and 96 % of out-of-grammar sentences scored below -39.8; -40 leaves a margin.
+DEFAULT_SCORE_THRESHOLD = -40.0
+#: Default threshold on the grammar-vs-phone-loop ratio per frame (with ``phone_loop=True``).
 DEFAULT_REJECT_THRESHOLD = -5.0
 
 
@@ -61,15 +69,17 @@ def _search_name(expect: Expectation) -> str:
 class PocketsphinxSettings:
     """Tuning of the pocketsphinx recogniser."""
 
+    score_threshold: float = DEFAULT_SCORE_THRESHOLD
+    """Grammar score per frame below which speech counts as out of grammar."""
     reject_threshold: float = DEFAULT_REJECT_THRESHOLD
-    """Per-frame log-likelihood ratio below which speech counts as out of grammar."""
+    """With the phone loop: per-frame grammar-vs-phone-loop ratio below which speech is rejected."""
     confidence_scale: float = 2.0
-    """Spread of the sigmoid that maps the ratio to a confidence."""
+    """Spread of the sigmoid that maps the statistic to a confidence."""
     phone_beam: float = 1e-20
     """Beam of the phone-loop decoder (narrow: it only needs a reference score)."""
-    phone_loop: bool = True
-    """Run the phone loop for rejection and confidence (False: about 2.5x faster, but speech
-    outside the grammar is only rejected when no grammar path reaches a final state)."""
+    phone_loop: bool = False
+    """Reject against a second, phone-loop decoding instead of the grammar score alone (about
+    2.8x the CPU; see the module docstring for why it is off by default)."""
     model_dir: Path | None = None
     """Acoustic model folder (None: the wheel's bundled en-us model)."""
     dictionary: Path | None = None
@@ -123,9 +133,11 @@ class PocketsphinxStream:
             fsg = g.get_fsg(_search_name(self._expect))
             accepted = bool(text) and fsg is not None and bool(fsg.accept(text))
             s = owner.settings
-            if not s.phone_loop:  # final-state check only; a fixed, fairly high confidence
-                ratio = s.reject_threshold + 2.0 * s.confidence_scale if accepted else -math.inf
+            if not s.phone_loop:
+                threshold = s.score_threshold
+                ratio = _raw_score(hyp) / frames if accepted else -math.inf
             else:
+                threshold = s.reject_threshold
                 p.end_utt()
                 phone = p.hyp()
                 ratio = (
@@ -136,10 +148,10 @@ class PocketsphinxStream:
         finally:
             self._open = False
             owner._lock.release()
-        z = (ratio - s.reject_threshold) / s.confidence_scale
+        z = (ratio - threshold) / s.confidence_scale
         z = max(-50.0, min(50.0, z))
         confidence = 0.0 if ratio == -math.inf else 1.0 / (1.0 + math.exp(-z))
-        if accepted and ratio >= s.reject_threshold:
+        if accepted and ratio >= threshold:
             observation = interpret(text, self._expect, owner.index, confidence)
         else:
             observation = Observation.unknown()

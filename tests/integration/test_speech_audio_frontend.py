@@ -75,6 +75,22 @@ def test_oov_recordings_are_mostly_rejected(frontend: AudioFrontend,
     assert unknown >= len(oov) * 0.6
 
 
+@pytest.mark.parametrize("phone_loop", [False, True], ids=["grammar-score", "phone-loop"])
+def test_both_rejection_statistics_reject_words_outside_a_slot_grammar(
+        phone_loop: bool, speaker: Speaker, recordings: RecordingSet) -> None:
+    from speech.pocketsphinx_backend import PocketsphinxRecognizer, PocketsphinxSettings
+
+    fe = AudioFrontend(PocketsphinxRecognizer(VOCAB, PocketsphinxSettings(phone_loop=phone_loop)))
+    ask_item = Expectation(PromptKind.ASK_SLOT, "item")
+    outside = ["banana", "kitchen", "tomorrow", "printer", "alice", "seven"]
+    rejected = sum(fe.recognize(speaker.audio(w), ask_item).observation.kind
+                   is ObservationKind.UNKNOWN for w in outside)
+    assert rejected >= 4, f"{rejected} of {len(outside)} words outside the item grammar rejected"
+    heard = fe.recognize(speaker.audio("coffee"), ask_item).observation
+    assert heard.kind is ObservationKind.VALUES and dict(heard.slots) == {"item": "coffee"}
+    assert 0.5 <= heard.confidence <= 1.0
+
+
 def test_noise_and_padding(frontend: AudioFrontend, speaker: Speaker) -> None:
     clean = speaker.audio("a soda for john to room five")
     pad = np.zeros(16000, np.int16)
