@@ -109,17 +109,30 @@ def _enum_pair(cls: type[enum.Enum]) -> tuple[_Conv, _Conv]:
     return enc, dec
 
 
+def _all_finite_floats(value: Any) -> bool:
+    """True when every element is exactly a finite float (the common case of lidar ranges)."""
+    return all(type(v) is float for v in value) and all(map(math.isfinite, value))
+
+
 def _var_tuple_pair(item: Any) -> tuple[_Conv, _Conv]:
     enc_i, dec_i = _pair(item)
+    # Bulk path for tuple[float, ...]: scans and poses are most of the traffic, and building an
+    # f-string path per element cost about a quarter of the simulated loop's CPU. The per-element
+    # path still runs whenever the bulk check fails, so error messages name the bad element.
+    bulk = item is float
 
     def enc(value: Any, path: str) -> Any:
         if not isinstance(value, (tuple, list)):
             _fail(path, "a sequence", value)
+        if bulk and _all_finite_floats(value):
+            return list(value)
         return [enc_i(v, f"{path}[{i}]") for i, v in enumerate(value)]
 
     def dec(value: Any, path: str) -> Any:
         if not isinstance(value, list):
             _fail(path, "an array", value)
+        if bulk and _all_finite_floats(value):
+            return tuple(value)
         return tuple(dec_i(v, f"{path}[{i}]") for i, v in enumerate(value))
 
     return enc, dec
