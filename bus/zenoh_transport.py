@@ -16,6 +16,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import threading
 from collections.abc import Callable
 from types import TracebackType
 from typing import Any
@@ -111,6 +112,8 @@ class ZenohTransport:
         self._publishers: dict[str, Any] = {}
         self._loop = loop
         self._closed = False
+        self._pending: list[tuple[Callable[..., None], tuple[Any, ...]]] = []
+        self._pending_lock = threading.Lock()
 
     @classmethod
     async def open(cls, config: ZenohConfig | None = None) -> ZenohTransport:
@@ -140,9 +143,22 @@ class ZenohTransport:
     # --- callbacks (zenoh threads): copy, hand over, never block -----------------------------
 
     def _handoff(self, fn: Callable[..., None], *args: Any) -> None:
+        # Batched: samples arriving while a drain is already scheduled join its batch, so a
+        # burst (scan, odom, clock and walkers of one period) wakes the loop once instead of
+        # once per sample. Order is kept (one list, appended under the lock).
+        with self._pending_lock:
+            self._pending.append((fn, args))
+            if len(self._pending) > 1:
+                return
         # A closed loop means the process is shutting down: drop the item.
         with contextlib.suppress(RuntimeError):
-            self._loop.call_soon_threadsafe(fn, *args)
+            self._loop.call_soon_threadsafe(self._drain)
+
+    def _drain(self) -> None:
+        with self._pending_lock:
+            batch, self._pending = self._pending, []
+        for fn, args in batch:
+            fn(*args)
 
     def _check_open(self) -> None:
         if self._closed:
