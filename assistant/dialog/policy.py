@@ -153,6 +153,7 @@ def compute_policy(
     refine_points: int = 250,
     starts: int = 150,
     probe_points: int = 100,
+    extra_points: FloatArray | None = None,
 ) -> DialogPolicy:
     """Solve the dialog POMDP with finite-horizon PBVI on beliefs reachable from openings.
 
@@ -168,6 +169,9 @@ def compute_policy(
         starts: Opening beliefs the trajectories start from (the prior and the certain
             beliefs are added).
         probe_points: Fresh beliefs for the error-bound estimate (0 to skip).
+        extra_points: [k, n] beliefs added to the belief set of both rounds, for callers that
+            will query the policy far from the reachable beliefs (`bench table2`'s random
+            beliefs): PBVI's backups are exact only at its points.
 
     Returns:
         The policy.
@@ -178,6 +182,8 @@ def compute_policy(
     h = model.max_turns
     pts = sample_beliefs(pomdp, start, n_points + len(start), rng, depth=h,
                          explore=_explorer(model))
+    if extra_points is not None:
+        pts = np.unique(np.vstack([pts, np.asarray(extra_points, dtype=np.float64)]), axis=0)
     plan = pbvi_horizon(pomdp, pts, h)
     if refine_points > 0:
         more = sample_beliefs(pomdp, start, refine_points + len(start), rng, depth=h,

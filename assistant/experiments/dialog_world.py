@@ -35,6 +35,17 @@ NAV_GAMMA = 0.99
 HORIZON = 200
 """Steps a navigation task may take (the paper's small-domain limit)."""
 
+WRONG_SERVE_PENALTY = 40.0
+"""Extra cost of serving a wrong request, in the dialog POMDP of `run`, `chat` and the
+experiments (half the paper's failure penalty; not part of the reported overall reward).
+
+The paper's reward alone (80 T^D - 80 (1 - T^D)) with its assumption that the second dialog is
+correct makes a wrong serve cost only the risk and moves of the extra legs: a serve to an easy
+room is then a cheap bet even on a flat belief (before this penalty, `bench table2` found the
+policy serving room4 on 68 % of random beliefs at br 0.1, mean entropy 3.0 bits, and the
+run-time policy served room4 for a room5 request with no question). A person handed the wrong
+item waits for a second trip and a second dialog; this charges for that."""
+
 
 @dataclass(frozen=True, slots=True)
 class NavKnowledge:
@@ -79,6 +90,16 @@ class NavKnowledge:
                  + (p_out * p_back)[None, :] * out_steps[:, None])
         moves = np.where(np.eye(len(rooms), dtype=bool), out_steps[None, :], wrong)
         return np.asarray(self.rmax * (2 * td - 1) - self.step_cost * moves)
+
+    def serve_extra(self, requests: Sequence[Any],
+                    wrong_penalty: float = WRONG_SERVE_PENALTY) -> FloatArray:
+        """What the dialog POMDP adds to the paper's serve reward, [n, n].
+
+        The expected navigation reward (`serve_navigation_reward`) minus `wrong_penalty` off
+        the diagonal (a wrong serve).
+        """
+        nav = self.serve_navigation_reward(requests)
+        return np.asarray(nav - wrong_penalty * (1.0 - np.eye(len(requests))))
 
 
 def _tasks(office: OfficeMap) -> list[tuple[str, str]]:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy import stats
 
 from assistant.delivery import DeliveryBatch, deliver_batch
@@ -19,6 +20,8 @@ from assistant.dialog.policy import DialogPolicy, compute_policy, sample_request
 from assistant.dialog.pomdp import ObservationParams, build_model
 from assistant.experiments import dialog_world as dw
 from assistant.experiments.common import BenchContext, BenchResult, progress
+
+FloatArray = npt.NDArray[np.float64]
 
 NAME = "table1"
 SUMMARY = "static policy (learned at br=0.3) vs KRR-RL: reward, fulfilled, QA cost, p-value"
@@ -65,14 +68,21 @@ def knowledge_for(ctx: BenchContext, br: float) -> dw.NavKnowledge:
 
 
 def robot_for(ctx: BenchContext, knowledge: dw.NavKnowledge, rng: np.random.Generator,
-              params: ObservationParams = SIM_PARAMS) -> Robot:
-    """Build the dialog model on `knowledge`'s T^D and solve it."""
+              params: ObservationParams | None = None,
+              extra_points: FloatArray | None = None) -> Robot:
+    """Build the dialog model on `knowledge`'s T^D and solve it.
+
+    The serve reward is the paper's plus `NavKnowledge.serve_extra` (expected navigation
+    reward, `dialog_world.WRONG_SERVE_PENALTY` for a wrong serve), as at run time.
+    `params`: the recognition channel (None: `SIM_PARAMS`); `extra_points`: beliefs the policy
+    will be asked about (see `compute_policy`).
+    """
     kb = dw.kb_of(ctx)
     reqs = kb.requests()
-    model = build_model(reqs, kb.request_prior(), knowledge.delivery_success(reqs), params,
-                        vocabulary=kb.vocabulary,
-                        serve_extra=knowledge.serve_navigation_reward(reqs))
-    return Robot(knowledge, compute_policy(model, rng))
+    model = build_model(reqs, kb.request_prior(), knowledge.delivery_success(reqs),
+                        SIM_PARAMS if params is None else params, vocabulary=kb.vocabulary,
+                        serve_extra=knowledge.serve_extra(reqs))
+    return Robot(knowledge, compute_policy(model, rng, extra_points=extra_points))
 
 
 def _row(br: float, name: str, b: DeliveryBatch) -> dict[str, Any]:

@@ -2,6 +2,12 @@
 
 As in the paper: draw random beliefs over all requests, ask the policy (learned under each br)
 what to do, and keep the entropy of those at which it serves, grouped by the served room.
+
+Random beliefs lie far from the beliefs a dialog reaches, where the point-based policy is only
+extrapolated, so the policy of this experiment is solved with `SOLVER_POINTS` extra random
+beliefs of the same distribution (drawn with another seed than the evaluated ones) in its point
+set. Without them the policy's choices at random beliefs were noise: room1's entropy rose with
+br, and at br 0.1 it served room4 on most flat beliefs.
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ NAME = "table2"
 SUMMARY = "entropy of the belief when delivery is chosen, per room and blocking rate"
 DEFAULT_TRIALS = 20_000
 ROOMS: tuple[str, ...] = ("room1", "room2", "room5")
+SOLVER_POINTS = 2000
+"""Random beliefs added to the solver's point set (see the module docstring)."""
 
 PAPER: list[dict[str, Any]] = [
     {"br": br, "room": room, "entropy_mean": m, "entropy_std": s, "entropy_max": x}
@@ -49,7 +57,10 @@ def run(ctx: BenchContext) -> BenchResult:
     rows: list[dict[str, Any]] = []
     sources = set()
     for k, br in enumerate(progress(ctx, BLOCKING_RATES, "table2 br", len(BLOCKING_RATES))):
-        robot = robot_for(ctx, knowledge_for(ctx, br), np.random.default_rng([seed, 10 + k]))
+        n = len(dw.kb_of(ctx).requests())
+        points = random_beliefs(n, SOLVER_POINTS, np.random.default_rng([seed, 50 + k]))
+        robot = robot_for(ctx, knowledge_for(ctx, br), np.random.default_rng([seed, 10 + k]),
+                          extra_points=points)
         sources.add(robot.knowledge.source)
         model = robot.policy.model
         beliefs = random_beliefs(model.n, ctx.trials, np.random.default_rng([seed, 40 + k]))
@@ -73,6 +84,9 @@ def run(ctx: BenchContext) -> BenchResult:
         "does not say how its random beliefs were drawn, nor the log base); n = beliefs of "
         "that group. The claim to reproduce is the direction: higher br → lower entropy, and "
         "room5 (the hardest delivery) needs the lowest entropy.",
+        f"The policy is solved with {SOLVER_POINTS} further random beliefs of the same "
+        "distribution (another seed) in its point set: point-based values are exact only at "
+        "their points, and random beliefs lie far from those a dialog reaches.",
         "Navigation knowledge: " + "; ".join(sorted(sources)) + ".",
     ]
     return BenchResult(rows=rows, paper=PAPER,

@@ -34,27 +34,19 @@ LEARN_CHUNK = 20
 """Episodes per idle-learning session: each session ends with a write-back (a checkpoint), so
 a crash loses at most one session, and the dialog policy follows the learning as it goes."""
 
-WRONG_SERVE_PENALTY = 40.0
-"""Extra cost of serving a wrong request at run time (half the paper's failure penalty).
-
-With the paper's reward alone (80 T^D - 80 (1 - T^D)) a wrong serve costs only the risk of
-the extra legs, so after learning that room4 is always reachable the policy served room4 for
-a room5 request with no question (a cheap first trip, then the redelivery). A real person
-would not call that a delivery."""
-
-
 def dialog_model(kb: KnowledgeBase, office: OfficeMap, params: ObservationParams
                  ) -> DialogModel:
     """The dialog POMDP a person talks to (`run`, `chat`), from the knowledge base's learning.
 
     The serve reward also counts the expected moves of every leg, so a wrong serve to an easy
     room is not free (with T^D alone it costs nothing when that room's legs always succeed, and
-    the policy happily serves it), and a wrong serve costs `WRONG_SERVE_PENALTY`: a person
-    handed the wrong item waits for a second trip (`bench table1` keeps the paper's reward).
+    the policy happily serves it), and a wrong serve costs `dialog_world.WRONG_SERVE_PENALTY`:
+    a person handed the wrong item waits for a second trip (the experiments use the same
+    reward).
     """
     nav = from_kb(kb, office, "knowledge base")
     reqs = kb.requests()
-    extra = nav.serve_navigation_reward(reqs) - WRONG_SERVE_PENALTY * (1.0 - np.eye(len(reqs)))
+    extra = nav.serve_extra(reqs)
     return model_from_kb(kb, params, delivery_success=nav.delivery_success(reqs),
                          serve_extra=extra)
 

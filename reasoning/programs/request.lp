@@ -1,14 +1,15 @@
 % The current service request as three random attributes (curr_item, curr_room, curr_person);
 % serve(I,R,P) is fulfilled when it matches req(I,R,P).
 
-&random { curr_person(P) : person(P) }.
 &random { curr_item(I) : item(I) }.
 &random { curr_room(R) : room(R) }.
+&random { curr_person(P) : person(P) }.
 
-% Human knowledge: people prefer deliveries to their own office. The strength is a design choice
-% (not learned): a person's own office gets 3/5 of the room probability and the other rooms share
-% the rest uniformly (with five rooms: 0.6 own, 0.1 each other room). Item and person stay
-% uniform, so those marginals are uniform while the joint is not.
-&pr { curr_room(R) } = "3/5" :- curr_person(P), office(P, R).
+% Human knowledge: people prefer deliveries to their own office, so a delivery to a room is most
+% likely for the person whose office it is. The strength is a design choice (not learned): the
+% owner of the room gets 3/5 of the person probability, the others share the rest. Item and room
+% are uniform, and with one office per person the person marginal is uniform too: every marginal
+% is uniform while the joint is not (as in the paper's Figure 6).
+&pr { curr_person(P) } = "3/5" :- curr_room(R), office(P, R).
 
 req(I, R, P) :- curr_item(I), curr_room(R), curr_person(P).

@@ -45,22 +45,21 @@ def test_prior_is_normalised_and_favours_own_office(kb: KnowledgeBase) -> None:
     assert prior.sum() == pytest.approx(1.0)
     assert (prior > 0).all()
     p = dict(zip(kb.requests(), prior, strict=True))
-    # hand-computed: P(person) = 1/2, P(item) = 1/3, own office 3/5, other rooms 1/10
-    assert p[Request("coke", "room2", "bob")] == pytest.approx(0.5 / 3 * 0.6, abs=1e-4)
-    assert p[Request("coke", "room3", "bob")] == pytest.approx(0.5 / 3 * 0.1, abs=1e-4)
+    # hand-computed: P(room) = 1/5, P(item) = 1/3; the room's owner 3/5, the other person 2/5;
+    # a room nobody owns: 1/2 each
+    assert p[Request("coke", "room2", "bob")] == pytest.approx(0.2 / 3 * 0.6, abs=1e-4)
+    assert p[Request("coke", "room2", "john")] == pytest.approx(0.2 / 3 * 0.4, abs=1e-4)
+    assert p[Request("coke", "room3", "bob")] == pytest.approx(0.2 / 3 * 0.5, abs=1e-4)
     assert p[Request("coke", "room2", "bob")] > p[Request("coke", "room2", "john")]
     assert p[Request("coke", "room1", "john")] > p[Request("coke", "room1", "bob")]
 
 
 def test_marginals_uniform_where_joint_is_not(kb: KnowledgeBase) -> None:
     prior = kb.request_prior()
-    for slot in ("item", "person"):
+    for slot in ("item", "person", "room"):  # as in the paper's Figure 6
         values = list(_marginal(kb, prior, slot).values())
         assert np.allclose(values, values[0], atol=1e-4)
-    assert prior.max() / prior.min() == pytest.approx(6.0, rel=1e-3)  # the joint is not uniform
-    rooms = _marginal(kb, prior, "room")
-    assert rooms["room2"] == pytest.approx(0.35, abs=1e-4)  # 0.5*0.6 + 0.5*0.1
-    assert rooms["room4"] == pytest.approx(0.10, abs=1e-4)
+    assert prior.max() / prior.min() == pytest.approx(1.5, rel=1e-3)  # the joint is not uniform
 
 
 def test_kb_file_adds_a_person_everywhere(office: OfficeMap, tmp_path: Path) -> None:
@@ -71,7 +70,8 @@ def test_kb_file_adds_a_person_everywhere(office: OfficeMap, tmp_path: Path) -> 
     reqs = kb.requests()
     assert len(reqs) == 45
     prior = dict(zip(reqs, kb.request_prior(), strict=True))
-    assert prior[Request("soda", "room3", "dana")] == pytest.approx(1 / 3 / 3 * 0.6, abs=1e-4)
+    # room 1/5, item 1/3, the room's owner 3/5 (the other two persons share 2/5)
+    assert prior[Request("soda", "room3", "dana")] == pytest.approx(1 / 5 / 3 * 0.6, abs=1e-4)
     assert prior[Request("soda", "room3", "dana")] > prior[Request("soda", "room2", "dana")]
 
 
