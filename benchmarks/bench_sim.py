@@ -34,7 +34,7 @@ import numpy as np
 from bus.config import ZenohConfig
 from bus.keys import Keys
 from bus.memory import MemoryHub, MemoryTransport
-from bus.messages import Clock, NavGoal, NavResult
+from bus.messages import COMMAND_LAG_PERIODS, Clock, NavGoal, NavResult
 from bus.protocols import Transport
 from nav.navigator import NavStack, run_nav_node
 from sim_world.office_map import OfficeMap, load_map
@@ -66,7 +66,8 @@ async def _tour(bus: Transport, keys: Keys, office: OfficeMap, stop: asyncio.Eve
                         break
 
 
-async def bench_memory(sim_seconds: float, seed: int) -> dict[str, float]:
+async def bench_memory(sim_seconds: float, seed: int, lag: int = COMMAND_LAG_PERIODS,
+                       compensate: bool = True) -> dict[str, float]:
     office = load_map()
     keys = Keys("bench")
     hub = MemoryHub()
@@ -74,11 +75,12 @@ async def bench_memory(sim_seconds: float, seed: int) -> dict[str, float]:
     done: list[NavResult] = []
     with OfficeWorld(office, np.random.default_rng(seed)) as world:
         async with MemoryTransport(hub) as sim_bus, MemoryTransport(hub) as nav_bus:
-            nav = asyncio.create_task(run_nav_node(nav_bus, keys, _stack(office), stop))
+            nav = asyncio.create_task(run_nav_node(nav_bus, keys, _stack(office), stop,
+                                                   command_delay=lag if compensate else 0))
             tour = asyncio.create_task(_tour(nav_bus, keys, office, stop, done))
             cpu0 = time.process_time()
             stats = await run_sim_node(sim_bus, keys, world, SimNodeSettings(
-                max_sim_time=sim_seconds), stop)
+                max_sim_time=sim_seconds, lag=lag), stop)
             cpu = time.process_time() - cpu0
             stop.set()
             for task in (nav, tour):
@@ -131,7 +133,8 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-async def bench_zenoh(sim_seconds: float, seed: int) -> dict[str, float]:
+async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
+                      ) -> dict[str, float]:
     from bus.zenoh_transport import ZenohTransport
 
     office = load_map()
@@ -147,7 +150,9 @@ async def bench_zenoh(sim_seconds: float, seed: int) -> dict[str, float]:
              f"tcp/127.0.0.1:{port}", "--sim-time", str(sim_seconds), "--seed", str(seed)],
             cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
-            nav = asyncio.create_task(run_nav_node(bus, keys, _stack(office), stop))
+            nav = asyncio.create_task(run_nav_node(
+                bus, keys, _stack(office), stop,
+                command_delay=COMMAND_LAG_PERIODS if compensate else 0))
             tour = asyncio.create_task(_tour(bus, keys, office, stop, done))
             _, first = await clock.recv(timeout=30.0)
             t_wall, cpu0 = time.perf_counter(), time.process_time()
@@ -189,13 +194,21 @@ def main() -> None:
                     help="memory (default), zenoh (sim in a child process), none (world and "
                          "navigation called directly), world (physics and sensors alone)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--lag", type=int, default=COMMAND_LAG_PERIODS,
+                    help="memory bus only: the simulator's lock-step lag in periods (default: "
+                         "bus.messages.COMMAND_LAG_PERIODS, which the zenoh child always uses)")
+    ap.add_argument("--no-compensation", action="store_true",
+                    help="navigation controls on the measured pose, ignoring the commands in "
+                         "flight (to see what the latency costs without prediction)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     if args.bus in ("none", "world"):
         res = bench_inprocess(args.sim_seconds, args.seed, with_nav=args.bus == "none")
+    elif args.bus == "memory":
+        res = asyncio.run(bench_memory(args.sim_seconds, args.seed, args.lag,
+                                       not args.no_compensation))
     else:
-        runner = bench_memory if args.bus == "memory" else bench_zenoh
-        res = asyncio.run(runner(args.sim_seconds, args.seed))
+        res = asyncio.run(bench_zenoh(args.sim_seconds, args.seed, not args.no_compensation))
     res = {"bus": args.bus, "target_rtf": TARGET, **res}
     if args.json:
         print(json.dumps(res))

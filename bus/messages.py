@@ -161,6 +161,14 @@ class Walkers:
 
 # --- navigation (producers: nav, assistant) --------------------------------------------------
 
+COMMAND_LAG_PERIODS: int = 2
+"""The lock-step protocol of a simulator run as fast as possible: the `CmdVel` that answers the
+`Odom` closing control period ``k`` (stamped with that odometry's time) drives period
+``k + COMMAND_LAG_PERIODS + 1``, so the simulator steps the next periods while the controller
+computes, in parallel, and a controller sees that many of its commands still in flight (it
+predicts the pose ahead to compensate). 2 periods of 50 ms is a real base's order of latency.
+The simulator's `lag` and the navigation node's `command_delay` default to it."""
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class CmdVel:

@@ -70,6 +70,14 @@ class BoundedStream(Generic[T]):
         return self._items.popleft()
 
 
+def _poll_empty(stream: BoundedStream[T], timeout: float | None) -> None:
+    """Raise at once for a poll (``timeout <= 0``) of an empty stream: EOF or nothing yet."""
+    if timeout is not None and timeout <= 0:
+        if stream.finished:
+            raise EOFError("stream closed")
+        raise TimeoutError
+
+
 class _StreamBase(Generic[T]):
     def __init__(self, key_expr: str, maxsize: int, on_close: Callable[[], None]) -> None:
         self.key_expr = key_expr
@@ -135,11 +143,18 @@ class QueueSubscription(_StreamBase[tuple[str, bytes]]):
         return self._decode(key, payload)
 
     async def recv(self, timeout: float | None = None) -> Received:
-        """The next item within ``timeout`` seconds (TimeoutError); EOFError once closed."""
+        """The next item within ``timeout`` seconds (TimeoutError); EOFError once closed.
+
+        ``timeout=0`` polls: an item already queued, else TimeoutError at once, without
+        yielding to the event loop (so a consumer can take what arrived before another
+        subscription's item, in arrival order).
+        """
         if self._stream.pending():  # fast path: no timer, no task
             key, payload = self._stream.get_nowait()
         else:
-            key, payload = await asyncio.wait_for(self._stream.get(), timeout)
+            _poll_empty(self._stream, timeout)
+            async with asyncio.timeout(timeout):  # a timer only, no task (unlike wait_for)
+                key, payload = await self._stream.get()
         return self._decode(key, payload)
 
 
@@ -160,4 +175,6 @@ class QueueLivelinessWatch(_StreamBase[LivelinessEvent]):
         """The next event within ``timeout`` seconds (TimeoutError); EOFError once closed."""
         if self._stream.pending():
             return self._stream.get_nowait()
-        return await asyncio.wait_for(self._stream.get(), timeout)
+        _poll_empty(self._stream, timeout)
+        async with asyncio.timeout(timeout):
+            return await self._stream.get()

@@ -4,13 +4,20 @@ The controller sees only the EKF pose (never the simulator's truth). Driving tra
 from the start cell's centre to the target's: heading towards a point that pulls the robot back
 onto the line, speed limited by acceleration, the distance left (so it stops on the target) and
 a cap. Reversing back to the start (after a blocked move) keeps the heading and backs up.
+
+`CommandPredictor` compensates actuation latency: when a command only drives the base some
+periods after the odometry it answers (commands still in flight), the controller is given the
+pose predicted for the moment the new command takes effect instead of the measured one.
 """
 
 from __future__ import annotations
 
 import enum
 import math
+from collections import deque
 from dataclasses import dataclass
+
+import numpy as np
 
 
 class Phase(enum.Enum):
@@ -128,3 +135,75 @@ class MoveController:
 
 def _clip(value: float, limit: float) -> float:
     return max(-limit, min(limit, value))
+
+
+@dataclass(frozen=True, slots=True)
+class BaseLimits:
+    """How fast the drive base follows a command, as `CommandPredictor` models it.
+
+    The base ramps its wheel speeds towards each new command (the defaults are those of the
+    simulated robot's motor driver, `sim_world.robot.RobotSpec`).
+    """
+
+    max_accel: float = 1.5
+    """Forward acceleration limit, m/s^2."""
+    max_alpha: float = 6.0
+    """Turn-rate acceleration limit, rad/s^2."""
+
+
+class CommandPredictor:
+    """Predicts the pose at which a new command will start to act, from the commands in flight.
+
+    With a command delay of ``n`` periods, a command computed from the odometry that closes
+    period ``k`` first drives period ``k + n + 1``; periods ``k + 1 .. k + n`` are driven by
+    the ``n`` commands sent before it. Planning on the measured pose would then act on a pose
+    ``n`` periods old (the robot overshoots its stops and oscillates around its headings), so
+    the controller is given the pose after those ``n`` periods instead: the estimate rolled
+    forward with the base's speed ramping towards each command in flight, one period at a time
+    (the base holds its speed for a period). With ``n = 0`` the prediction is the estimate.
+
+    Args:
+        delay: Commands in flight (the simulator's lock-step lag, periods; 0 = none).
+        dt: Control period, seconds.
+        limits: The base's acceleration limits.
+    """
+
+    def __init__(self, delay: int = 0, dt: float = 0.05, limits: BaseLimits | None = None
+                 ) -> None:
+        if delay < 0:
+            raise ValueError(f"command delay must be at least 0 periods, not {delay}")
+        self.delay = delay
+        self.dt = dt
+        self.limits = limits or BaseLimits()
+        self._sent: deque[tuple[float, float]] = deque(maxlen=max(delay, 1))
+
+    def reset(self) -> None:
+        """Forget the commands in flight (the base was put at rest)."""
+        self._sent.clear()
+
+    def sent(self, v: float, omega: float) -> None:
+        """Record the command just sent (it is in flight for the next `delay` periods)."""
+        if self.delay:
+            self._sent.append((v, omega))
+
+    def predict(self, pose: np.ndarray, v: float, omega: float) -> np.ndarray:
+        """The pose ``(x, y, theta)`` after the commands in flight.
+
+        Args:
+            pose: The current estimate ``(x, y, theta)``.
+            v: The base's current forward speed (m/s), e.g. the last odometry increment / dt.
+            omega: Its current turn rate (rad/s).
+        """
+        if not self.delay or not self._sent:
+            return pose
+        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+        dt = self.dt
+        dv, dw = self.limits.max_accel * dt, self.limits.max_alpha * dt
+        for cv, cw in self._sent:
+            v += min(dv, max(-dv, cv - v))
+            omega += min(dw, max(-dw, cw - omega))
+            mid = th + 0.5 * omega * dt
+            x += v * dt * math.cos(mid)
+            y += v * dt * math.sin(mid)
+            th = wrap(th + omega * dt)
+        return np.array([x, y, th])

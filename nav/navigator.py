@@ -4,11 +4,15 @@
 `Localizer`, the `MoveExecutor` and the task-level `Navigator`, fed by `Odom`/`Scan` messages and
 answering each odometry period with a drive command. Two drivers run it:
 
-* `run_nav_node` on a bus `Transport` (memory or zenoh): subscribes ``sim/*`` and ``nav/goal``,
-  publishes ``cmd_vel`` (stamped with the odometry it answers, so a lock-stepped simulator knows
-  it is answered), ``pose``, ``nav/move`` and ``nav/result``, holds ``alive/nav``.
+* `run_nav_node` on a bus `Transport` (memory or zenoh): subscribes ``sim/odom``, ``sim/scan``
+  and ``nav/goal``, publishes ``cmd_vel`` (stamped with the odometry it answers, so a
+  lock-stepped simulator knows it is answered), ``pose``, ``nav/move`` and ``nav/result``, holds
+  ``alive/nav``. The simulator drives with each answer `COMMAND_LAG_PERIODS` periods late (so
+  the two processes run in parallel); the stack compensates by controlling on the pose
+  predicted for when the command takes effect (`nav.controller.CommandPredictor`).
 * `PhysicalNavEnvironment` in-process on a `Plant`: a `nav.protocols.NavEnvironment`, so R-Max
-  learns from physical moves exactly as from the grid simulator.
+  learns from physical moves exactly as from the grid simulator (no delay: each command drives
+  the very next period).
 
 The map arrives as plain data (free mask, cell size, region anchors); nav never reads map files.
 """
@@ -18,14 +22,27 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from bus.keys import Keys
-from bus.messages import CmdVel, Move, MoveResult, NavGoal, NavResult, NavStatus, Odom, Pose, Scan
+from bus.messages import (
+    COMMAND_LAG_PERIODS,
+    CmdVel,
+    Move,
+    MoveResult,
+    NavGoal,
+    NavResult,
+    NavStatus,
+    Odom,
+    Pose,
+    Scan,
+)
 from bus.protocols import Transport
+from nav.controller import BaseLimits, CommandPredictor
 from nav.ekf import Localizer
 from nav.executor import ExecutorSettings, MoveExecutor, MoveReport, Plant
 from nav.landmarks import MapField, ScanMatcher
@@ -152,12 +169,18 @@ class NavStack:
         policy_for: Policy provider (default: shortest paths).
         dt: Control period, seconds.
         executor: Obstacle detection and limits.
+        command_delay: Periods between the odometry a command answers and the period it
+            first drives, minus one (0: the next period, as in-process; `run_nav_node` sets
+            the bus's `COMMAND_LAG_PERIODS`). Moves are controlled on the pose predicted
+            that far ahead (`nav.controller.CommandPredictor`).
+        base: The base's acceleration limits, for that prediction.
     """
 
     def __init__(self, free: np.ndarray, cell_size: float, start: Cell,
                  regions: Mapping[str, Cell] | None = None,
                  policy_for: PolicyProvider | None = None, dt: float = 0.05,
-                 executor: ExecutorSettings | None = None) -> None:
+                 executor: ExecutorSettings | None = None, command_delay: int = 0,
+                 base: BaseLimits | None = None) -> None:
         self.cell_size = cell_size
         self.geometry = GridGeometry.from_free(np.asarray(free, dtype=bool))
         self.matcher = ScanMatcher(MapField(~self.geometry.free, cell_size))
@@ -166,7 +189,8 @@ class NavStack:
         self.executor = MoveExecutor(self.geometry, cell_size, self.matcher, executor, dt=dt)
         self.navigator = Navigator(self.geometry, policy_for or shortest_path_policies(
             self.geometry), regions or {})
-        self._pending_scan: Scan | None = None
+        self.predictor = CommandPredictor(command_delay, dt, base)
+        self._scans: deque[Scan] = deque(maxlen=8)
         self._goals: list[NavGoal] = []
         self._task_id = ""
         self.last_report: MoveReport | None = None
@@ -175,11 +199,19 @@ class NavStack:
         """Relocalise at a known cell centre (the start of an episode)."""
         x, y = (cell[0] + 0.5) * self.cell_size, (cell[1] + 0.5) * self.cell_size
         self.localizer.reset(x, y, theta)
+        self.predictor.reset()
+
+    def set_command_delay(self, periods: int) -> None:
+        """Compensate `periods` commands in flight from now on (see `CommandPredictor`)."""
+        self.predictor = CommandPredictor(periods, self.predictor.dt, self.predictor.limits)
 
     @property
     def cell(self) -> Cell:
         """The cell of the current estimate."""
         x, y, _ = self.localizer.ekf.mean
+        return self._cell_of(x, y)
+
+    def _cell_of(self, x: float, y: float) -> Cell:
         return (math.floor(x / self.cell_size), math.floor(y / self.cell_size))
 
     def submit(self, goal: NavGoal) -> None:
@@ -191,25 +223,32 @@ class NavStack:
         self.executor.begin(move, self.cell, t)
 
     def on_scan(self, scan: Scan) -> None:
-        """Keep a sweep for the next odometry period (which localises with it)."""
-        self._pending_scan = scan
+        """Keep a sweep for the odometry period it belongs to (which localises with it)."""
+        self._scans.append(scan)
 
     def on_odom(self, odom: Odom) -> StackOutput:
         """Predict, fuse a pending sweep, step the executor and the navigator."""
         t = odom.stamp
         self.localizer.on_odom(odom)
-        scan, self._pending_scan = self._pending_scan, None
+        scan = None
+        # The newest sweep up to this period's end; sweeps of later periods (taken early from
+        # a queue holding several periods) wait for their own odometry.
+        while self._scans and self._scans[0].stamp <= t + 1e-9:
+            scan = self._scans.popleft()
         if scan is not None:
             self.localizer.on_scan(scan)
         mean = self.localizer.ekf.mean
         if scan is not None and self.executor.busy:
             self.executor.observe_scan(scan, mean)
         out = StackOutput(v=0.0, omega=0.0, pose=self.localizer.pose(t, self.cell_size))
+        rate = 1.0 / odom.dt if odom.dt > 0 else 0.0
+        ahead = self.predictor.predict(mean, odom.dx * rate, odom.dtheta * rate)
+        cell = self._cell_of(float(ahead[0]), float(ahead[1]))
         if not self.executor.busy and self.navigator.task is None and self._goals:
             goal = self._goals.pop(0)
             self._task_id = goal.task_id
-            self._dispatch(self.navigator.start(goal, self.cell, t), t, out)
-        v, w, report = self.executor.tick(t, mean)
+            self._dispatch(self.navigator.start(goal, cell, t), t, out, cell)
+        v, w, report = self.executor.tick(t, ahead)
         if report is not None:
             self.last_report = report
             out.moves.append(MoveResult(
@@ -217,27 +256,36 @@ class NavStack:
                 start=report.start, end=report.end, outcome=report.outcome.value,
                 blocked=report.blocked, duration=report.duration))
             if self.navigator.task is not None:
-                self._dispatch(self.navigator.on_report(report, t), t, out)
-                v, w, _ = self.executor.tick(t, mean)
+                self._dispatch(self.navigator.on_report(report, t), t, out, report.end)
+                v, w, _ = self.executor.tick(t, ahead)
         out.v, out.omega = v, w
+        self.predictor.sent(v, w)
         return out
 
-    def _dispatch(self, nxt: Move | NavResult, t: float, out: StackOutput) -> None:
+    def _dispatch(self, nxt: Move | NavResult, t: float, out: StackOutput, cell: Cell) -> None:
         if isinstance(nxt, NavResult):
             out.results.append(nxt)
         else:
-            self.executor.begin(nxt, self.cell, t)
+            self.executor.begin(nxt, cell, t)
 
 
 async def run_nav_node(transport: Transport, keys: Keys, stack: NavStack,
-                       stop: asyncio.Event | None = None, pose_every: int = 2) -> None:
+                       stop: asyncio.Event | None = None, pose_every: int = 2,
+                       command_delay: int = COMMAND_LAG_PERIODS) -> None:
     """Serve navigation on the bus until `stop` is set or the transport closes.
 
     Each `Odom` is answered with one `CmdVel` stamped with the odometry's time. `Pose` goes out
     every `pose_every` periods (10 Hz by default), `MoveResult` and `NavResult` as they happen.
+    Only ``sim/odom`` and ``sim/scan`` are subscribed (truth, clock and walkers are not for
+    steering, so they do not cross to this process for nothing); a sweep is used with the
+    odometry of its own period. `command_delay` is how many periods late the simulator drives
+    with an answer (its `lag`; the bus protocol's `COMMAND_LAG_PERIODS` by default): the stack
+    then controls on the pose predicted that far ahead (`NavStack.set_command_delay`).
     """
     stop = stop or asyncio.Event()
-    sensors = transport.subscribe(keys.key("sim/*"), maxsize=64)
+    stack.set_command_delay(command_delay)
+    odoms = transport.subscribe(keys.odom, expected=Odom, maxsize=64)
+    scans = transport.subscribe(keys.scan, expected=Scan, maxsize=8)
     goals = transport.subscribe(keys.nav_goal, expected=NavGoal, maxsize=32)
     token = await transport.declare_token(keys.alive("nav"))
 
@@ -246,12 +294,24 @@ async def run_nav_node(transport: Transport, keys: Keys, stack: NavStack,
             if isinstance(msg, NavGoal):
                 stack.submit(msg)
 
-    async def serve() -> None:
-        n = 0
-        async for _key, msg in sensors:
+    async def take_scans() -> None:
+        # The simulator publishes a period's sweep before its odometry and both transports
+        # queue samples in arrival order, so when an odometry is served its sweep is already
+        # queued: poll (no waiting, no yielding) right before. `NavStack.on_odom` pairs the
+        # two by stamp, so sweeps taken early wait for their own period.
+        while True:
+            try:
+                _key, msg = await scans.recv(timeout=0.0)
+            except (TimeoutError, EOFError):
+                return
             if isinstance(msg, Scan):
                 stack.on_scan(msg)
-            elif isinstance(msg, Odom):
+
+    async def serve() -> None:
+        n = 0
+        async for _key, msg in odoms:
+            if isinstance(msg, Odom):
+                await take_scans()
                 out = stack.on_odom(msg)
                 await transport.publish(keys.cmd_vel,
                                         CmdVel(stamp=msg.stamp, v=out.v, omega=out.omega))
@@ -268,15 +328,17 @@ async def run_nav_node(transport: Transport, keys: Keys, stack: NavStack,
     goal_task = asyncio.create_task(take_goals(), name="nav-goals")
     serve_task = asyncio.create_task(serve(), name="nav-serve")
     stop_task = asyncio.create_task(stop.wait(), name="nav-stop")
+    tasks = (goal_task, serve_task, stop_task)
     try:
         await asyncio.wait({serve_task, stop_task}, return_when=asyncio.FIRST_COMPLETED)
     finally:
-        for task in (goal_task, serve_task, stop_task):
+        for task in tasks:
             task.cancel()
-        for task in (goal_task, serve_task, stop_task):
+        for task in tasks:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
-        await sensors.close()
+        await odoms.close()
+        await scans.close()
         await goals.close()
         await token.undeclare()
 

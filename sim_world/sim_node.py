@@ -17,15 +17,14 @@ answer arrives. Each period takes about a millisecond of CPU, run between bus I/
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from bus.keys import Keys
-from bus.messages import CmdVel
-from bus.protocols import Transport
+from bus.messages import COMMAND_LAG_PERIODS, CmdVel
+from bus.protocols import Subscription, Transport
 from sim_world.world import OfficeWorld
 
 
@@ -37,13 +36,15 @@ class SimNodeSettings:
     """Keep simulated time to the wall clock instead of stepping as fast as possible."""
     lockstep: bool = True
     """Wait for the controller's answer to each period's odometry (see the module docstring)."""
-    lag: int = 1
-    """Periods between an odometry message and the period its answer drives (lock-step only).
-    0: wait for the answer to this period before the next; 1 (default): the next period is
-    stepped while the controller answers this one, and is driven by the answer to the previous
-    one, so a simulator and a controller in two processes run in parallel, with 50 ms of
-    control latency like a real base's. Either way the command of each period is fixed, so a
-    seeded run replays exactly."""
+    lag: int = COMMAND_LAG_PERIODS
+    """Periods of actuation latency in lock-step: the answer to the odometry closing period
+    ``k`` drives period ``k + lag + 1`` (`bus.messages.COMMAND_LAG_PERIODS`, the default, is
+    what the navigation node compensates for; keep the two equal). 0: wait for the answer to
+    this period before stepping the next (the two processes take turns, never overlapping);
+    ``lag`` > 0: step ``lag`` periods ahead while the controller answers, so a simulator and a
+    controller in two processes run in parallel, the controller seeing ``lag`` commands in
+    flight (50 ms each) like a real base's latency. Either way the command of each period is
+    fixed, so a seeded run replays exactly."""
     answer_timeout: float = 0.5
     """Wall seconds to wait for an answer before free-running."""
     max_sim_time: float | None = None
@@ -70,13 +71,18 @@ class SimStats:
 
 
 class _Commands:
-    """The latest drive command, filled by a task reading ``cmd_vel``."""
+    """The drive commands answered so far, read from the ``cmd_vel`` subscription in place.
 
-    def __init__(self) -> None:
+    The simulator's own loop takes them (polling what has arrived, or waiting for an answer),
+    so an answer costs no extra task switch between the transport and the stepping loop.
+    """
+
+    def __init__(self, sub: Subscription) -> None:
+        self.sub = sub
         self.latest: CmdVel | None = None
         self.by_stamp: dict[float, CmdVel] = {}
         self.count = 0
-        self.event = asyncio.Event()
+        self.closed = False
 
     def take(self, msg: CmdVel) -> None:
         self.latest = msg
@@ -85,20 +91,35 @@ class _Commands:
             for old in sorted(self.by_stamp)[:-16]:
                 del self.by_stamp[old]
         self.count += 1
-        self.event.set()
+
+    async def _take_one(self, timeout: float) -> bool:
+        """Take one received item (waiting up to `timeout`); False when there is none."""
+        if self.closed:
+            return False
+        try:
+            _key, msg = await self.sub.recv(timeout=timeout)
+        except TimeoutError:
+            return False
+        except EOFError:
+            self.closed = True
+            return False
+        if isinstance(msg, CmdVel):
+            self.take(msg)
+        return True
+
+    async def poll(self) -> None:
+        """Take every command that has arrived, without waiting (nor yielding to the loop)."""
+        while await self._take_one(0.0):
+            pass
 
     async def wait_answer(self, stamp: float, timeout: float) -> bool:
         """Wait until a command stamped at or after `stamp` arrived; False on timeout."""
+        await self.poll()
         loop = asyncio.get_running_loop()
         deadline = loop.time() + timeout
         while self.latest is None or self.latest.stamp < stamp:
-            self.event.clear()
             left = deadline - loop.time()
-            if left <= 0:
-                return False
-            try:
-                await asyncio.wait_for(self.event.wait(), left)
-            except TimeoutError:
+            if left <= 0 or not await self._take_one(left):
                 return False
         return True
 
@@ -110,18 +131,13 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
                        on_start: Callable[[], None] | None = None) -> SimStats:
     """Run the simulator on the bus until `stop` is set (or `max_sim_time` is reached)."""
     st = settings or SimNodeSettings()
+    if st.lag < 0:
+        raise ValueError(f"lag must be at least 0 periods, not {st.lag}")
     stop = stop or asyncio.Event()
     stats = SimStats()
-    commands = _Commands()
-    sub = transport.subscribe(keys.cmd_vel, expected=CmdVel, maxsize=8)
+    sub = transport.subscribe(keys.cmd_vel, expected=CmdVel, maxsize=8 + st.lag)
+    commands = _Commands(sub)
     token = await transport.declare_token(keys.alive("sim"))
-
-    async def read_commands() -> None:
-        async for _key, msg in sub:
-            if isinstance(msg, CmdVel):
-                commands.take(msg)
-
-    reader = asyncio.create_task(read_commands(), name="sim-cmd-vel")
     answered = False
     seen_at_timeout = 0
     stamps: deque[float] = deque(maxlen=st.lag + 1)
@@ -134,7 +150,7 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
                 break
             frame = world.advance()
             stats.periods += 1
-            if frame.scan is not None:
+            if frame.scan is not None:  # before its odometry: navigation fuses it with that
                 await transport.publish(keys.scan, frame.scan)
             await transport.publish(keys.odom, frame.odom)
             if frame.truth is not None:
@@ -155,8 +171,10 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
             elif st.realtime:
                 ahead = (world.time - start_sim) - (wall_clock() - start_wall)
                 await asyncio.sleep(max(0.0, ahead))
+                await commands.poll()
             else:
                 await asyncio.sleep(0)  # let the bus and other tasks run between periods
+                await commands.poll()
             latest = commands.by_stamp.get(wanted) if wanted is not None else None
             latest = latest or commands.latest
             if latest is not None and world.time - latest.stamp <= st.command_timeout:
@@ -167,9 +185,6 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
         stats.sim_time = world.time - start_sim
         stats.wall_time = wall_clock() - start_wall
         stats.commands = commands.count
-        reader.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
-            await reader
         await sub.close()
         await token.undeclare()
     return stats

@@ -80,3 +80,40 @@ def test_watch_is_a_liveliness_watch() -> None:
             await w.recv(1)
 
     asyncio.run(asyncio.wait_for(scenario(), 5))
+
+
+def test_zero_timeout_polls_without_yielding_to_the_loop() -> None:
+    async def scenario() -> None:
+        sub = QueueSubscription("k", expected=CmdVel, maxsize=4, on_close=lambda: None)
+        ran: list[str] = []
+        loop = asyncio.get_running_loop()
+        loop.call_soon(ran.append, "other")  # would run if recv yielded
+        with pytest.raises(TimeoutError):
+            await sub.recv(timeout=0.0)
+        cmd = CmdVel(stamp=1.0, v=0.1, omega=0.0)
+        sub.deliver("k", codec.encode(cmd))
+        assert await sub.recv(timeout=0.0) == ("k", cmd)
+        assert ran == []
+        await sub.close()
+        with pytest.raises(EOFError):
+            await sub.recv(timeout=0.0)
+        watch = QueueLivelinessWatch("k/*", 2, lambda: None)
+        with pytest.raises(TimeoutError):
+            await watch.recv(timeout=0.0)
+        await watch.close()
+        with pytest.raises(EOFError):
+            await watch.recv(timeout=0.0)
+        assert ran == []
+
+    asyncio.run(asyncio.wait_for(scenario(), 5))
+
+
+def test_waiting_recv_wakes_on_delivery_before_its_timeout() -> None:
+    async def scenario() -> None:
+        sub = QueueSubscription("k", expected=CmdVel, maxsize=4, on_close=lambda: None)
+        cmd = CmdVel(stamp=2.0, v=0.0, omega=0.3)
+        asyncio.get_running_loop().call_soon(sub.deliver, "k", codec.encode(cmd))
+        assert await sub.recv(timeout=5.0) == ("k", cmd)
+        await sub.close()
+
+    asyncio.run(asyncio.wait_for(scenario(), 5))
