@@ -34,9 +34,9 @@ import numpy as np
 from bus.config import ZenohConfig
 from bus.keys import Keys
 from bus.memory import MemoryHub, MemoryTransport
-from bus.messages import COMMAND_LAG_PERIODS, Clock, NavGoal, NavResult
+from bus.messages import COMMAND_LAG_PERIODS, NavGoal, NavResult, Odom
 from bus.protocols import Transport
-from nav.navigator import NavStack, run_nav_node
+from nav.navigator import NavStack, StackOutput, run_nav_node
 from sim_world.office_map import OfficeMap, load_map
 from sim_world.sim_node import SimNodeSettings, run_sim_node
 from sim_world.world import OfficeWorld
@@ -133,6 +133,34 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+class _Probe(NavStack):
+    """The navigation stack, timing the odometry it serves (so the bench subscribes nothing
+    the production runtime does not: no extra ``sim/clock`` traffic crosses the processes)."""
+
+    child_pid = 0
+
+    def __init__(self, office: OfficeMap) -> None:
+        regions = {n: office.region(n).anchor for n in ["shop", *office.rooms]}
+        super().__init__(office.free, office.cell_size, office.shop.anchor, regions)
+        self.first: tuple[float, float, float, float] | None = None
+        self.last: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        self.n = 0
+
+    def on_odom(self, odom: Odom) -> StackOutput:
+        if self.first is None or self.n % 100 == 0:
+            mark = (odom.stamp, time.perf_counter(), time.process_time(), self._child_cpu())
+            if self.first is None:
+                self.first = mark
+            self.last = mark
+        self.n += 1
+        return super().on_odom(odom)
+
+    def _child_cpu(self) -> float:
+        with contextlib.suppress(OSError, IndexError, ValueError):
+            return _proc_cpu(self.child_pid)
+        return self.last[3]
+
+
 async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
                       ) -> dict[str, float]:
     from bus.zenoh_transport import ZenohTransport
@@ -142,35 +170,21 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
     port = _free_port()
     stop = asyncio.Event()
     done: list[NavResult] = []
+    stack = _Probe(office)
     async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
-        clock = bus.subscribe(keys.clock, expected=Clock, maxsize=4)
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         proc = subprocess.Popen(
             [sys.executable, "-m", "assistant.cli", "sim", "--robot", keys.robot, "--connect",
              f"tcp/127.0.0.1:{port}", "--sim-time", str(sim_seconds), "--seed", str(seed)],
             cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        stack.child_pid = proc.pid
         try:
             nav = asyncio.create_task(run_nav_node(
-                bus, keys, _stack(office), stop,
+                bus, keys, stack, stop,
                 command_delay=COMMAND_LAG_PERIODS if compensate else 0))
             tour = asyncio.create_task(_tour(bus, keys, office, stop, done))
-            _, first = await clock.recv(timeout=30.0)
-            t_wall, cpu0 = time.perf_counter(), time.process_time()
-            child0 = _proc_cpu(proc.pid)
-            assert isinstance(first, Clock)
-            last = first
-            cpu_sim = 0.0
-            while proc.poll() is None:
-                try:
-                    _, msg = await clock.recv(timeout=2.0)
-                except TimeoutError:
-                    continue
-                if isinstance(msg, Clock):
-                    last = msg
-                    with contextlib.suppress(OSError, IndexError, ValueError):
-                        cpu_sim = _proc_cpu(proc.pid) - child0
-            wall = time.perf_counter() - t_wall
-            cpu = time.process_time() - cpu0
+            while proc.poll() is None:  # a benchmark, not a test: polling the child is fine
+                await asyncio.sleep(0.1)
         finally:
             stop.set()
             if proc.poll() is None:
@@ -180,7 +194,10 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
         for task in (nav, tour):
             task.cancel()
         await asyncio.gather(nav, tour, return_exceptions=True)
-    sim = last.stamp - first.stamp
+    if stack.first is None:
+        raise RuntimeError("the simulator never published odometry")
+    (s0, w0, c0, k0), (s1, w1, c1, k1) = stack.first, stack.last
+    sim, wall, cpu, cpu_sim = s1 - s0, w1 - w0, c1 - c0, k1 - k0
     return {"sim_s": sim, "wall_s": wall, "cpu_s_nav_process": cpu, "cpu_s_sim_process": cpu_sim,
             "rtf_wall": sim / wall, "rtf_cpu_busiest_process": sim / max(cpu, cpu_sim),
             "rtf_cpu_both_processes": sim / (cpu + cpu_sim),

@@ -109,9 +109,14 @@ def _enum_pair(cls: type[enum.Enum]) -> tuple[_Conv, _Conv]:
     return enc, dec
 
 
+_FLOAT_ONLY = frozenset({float})
+
+
 def _all_finite_floats(value: Any) -> bool:
     """True when every element is exactly a finite float (the common case of lidar ranges)."""
-    return all(type(v) is float for v in value) and all(map(math.isfinite, value))
+    # One pass over the types in C; a sum of finite floats is finite unless it overflows
+    # (which only sends the value down the per-element path, where each is checked alone).
+    return set(map(type, value)) <= _FLOAT_ONLY and math.isfinite(sum(value))
 
 
 def _var_tuple_pair(item: Any) -> tuple[_Conv, _Conv]:
@@ -289,10 +294,70 @@ def to_json_obj(msg: Message) -> dict[str, Any]:
     return {"schema": schema, **body}
 
 
+class _ReprCache(dict[float, str]):
+    """``repr`` of floats met before: lidar ranges are rounded to millimetres, so they repeat."""
+
+    def __missing__(self, key: float) -> str:
+        if len(self) >= _REPR_CACHE_MAX:
+            self.clear()
+        text = self[key] = float.__repr__(key)
+        return text
+
+
+_REPR_CACHE_MAX = 65_536
+_REPRS = _ReprCache()
+_BULK_MIN = 32
+"""Float arrays at least this long are written through the repr cache (scans, not poses)."""
+_NUMERIC = (float, int, bool, type(None))
+
+
+@cache
+def _bulk_fields(cls: type) -> frozenset[str]:
+    """Top-level ``tuple[float, ...]`` fields of a message whose other fields are all numbers.
+
+    Only such messages take the fast path: their JSON holds no string but the schema tag, so a
+    placeholder string stands for each array unambiguously.
+    """
+    hints = typing.get_type_hints(cls)
+    bulk, others = set(), []
+    for f in dataclasses.fields(cls):
+        hint = hints[f.name]
+        if typing.get_origin(hint) is tuple and typing.get_args(hint) == (float, Ellipsis):
+            bulk.add(f.name)
+        else:
+            others.append(hint)
+    numeric = all(h in _NUMERIC or (typing.get_origin(h) in (typing.Union, types.UnionType)
+                                    and all(a in _NUMERIC for a in typing.get_args(h)))
+                  for h in others)
+    return frozenset(bulk) if numeric else frozenset()
+
+
+def _dumps(obj: Any) -> str:
+    return json.dumps(obj, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+
+
 def encode(msg: Message) -> bytes:
-    """Encode a message as compact UTF-8 JSON; raises PayloadError on a bad value (e.g. NaN)."""
+    """Encode a message as compact UTF-8 JSON; raises PayloadError on a bad value (e.g. NaN).
+
+    Long float arrays (lidar ranges) are written from a cache of float reprs, several times
+    faster than `json` formatting each float; the bytes are exactly what `json.dumps` writes.
+    """
     obj = to_json_obj(msg)
-    return json.dumps(obj, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode()
+    bulk = _bulk_fields(cast(type, type(msg)))
+    if bulk:
+        arrays = {}
+        for name in bulk:
+            value = obj[name]
+            # -0.0 == 0.0 as dict keys, and their reprs differ: arrays with a zero go by json.
+            if len(value) >= _BULK_MIN and 0.0 not in value:
+                arrays[name] = "[" + ",".join(map(_REPRS.__getitem__, value)) + "]"
+                obj[name] = "@" + name
+        if arrays:
+            text = _dumps(obj)
+            for name, array in arrays.items():
+                text = text.replace(f'"@{name}"', array, 1)
+            return text.encode()
+    return _dumps(obj).encode()
 
 
 def _reject_constant(name: str) -> Any:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import math
 from collections import deque
 from collections.abc import Callable, Mapping
@@ -271,7 +272,7 @@ class NavStack:
 
 async def run_nav_node(transport: Transport, keys: Keys, stack: NavStack,
                        stop: asyncio.Event | None = None, pose_every: int = 2,
-                       command_delay: int = COMMAND_LAG_PERIODS) -> None:
+                       command_delay: int = COMMAND_LAG_PERIODS, freeze_gc: bool = True) -> None:
     """Serve navigation on the bus until `stop` is set or the transport closes.
 
     Each `Odom` is answered with one `CmdVel` stamped with the odometry's time. `Pose` goes out
@@ -281,9 +282,15 @@ async def run_nav_node(transport: Transport, keys: Keys, stack: NavStack,
     odometry of its own period. `command_delay` is how many periods late the simulator drives
     with an answer (its `lag`; the bus protocol's `COMMAND_LAG_PERIODS` by default): the stack
     then controls on the pose predicted that far ahead (`NavStack.set_command_delay`).
+    With `freeze_gc`, every object alive at start is hidden from the cyclic garbage collector
+    (`gc.freeze`, after one collection), so its periodic full collections do not walk the
+    whole process (the knowledge base, the maps, the modules) every few hundred periods.
     """
     stop = stop or asyncio.Event()
     stack.set_command_delay(command_delay)
+    if freeze_gc:
+        gc.collect()
+        gc.freeze()
     odoms = transport.subscribe(keys.odom, expected=Odom, maxsize=64)
     scans = transport.subscribe(keys.scan, expected=Scan, maxsize=8)
     goals = transport.subscribe(keys.nav_goal, expected=NavGoal, maxsize=32)

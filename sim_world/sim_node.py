@@ -17,6 +17,7 @@ answer arrives. Each period takes about a millisecond of CPU, run between bus I/
 from __future__ import annotations
 
 import asyncio
+import gc
 import time
 from collections import deque
 from collections.abc import Callable
@@ -52,6 +53,11 @@ class SimNodeSettings:
     command_timeout: float = 0.5
     """Simulated seconds after which a command no longer refreshed is replaced by a stop (the
     base's watchdog: a dead controller does not leave the robot driving)."""
+    freeze_gc: bool = True
+    """At start, collect once and then hide every object alive (modules, the world) from the
+    cyclic garbage collector (`gc.freeze`): its periodic full collections otherwise walk all of
+    them, several percent of the loop's CPU. Process-wide; objects made later are collected as
+    usual."""
 
 
 @dataclass(slots=True)
@@ -138,6 +144,9 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
     sub = transport.subscribe(keys.cmd_vel, expected=CmdVel, maxsize=8 + st.lag)
     commands = _Commands(sub)
     token = await transport.declare_token(keys.alive("sim"))
+    if st.freeze_gc:
+        gc.collect()
+        gc.freeze()
     answered = False
     seen_at_timeout = 0
     stamps: deque[float] = deque(maxlen=st.lag + 1)

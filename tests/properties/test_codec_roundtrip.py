@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import json
+import math
 import types
 import typing
 from collections.abc import Mapping
@@ -100,3 +101,24 @@ def test_any_single_field_corruption_is_a_payload_error_or_valid(
         assert "\n" not in str(exc)
     else:
         assert dataclasses.is_dataclass(back)
+
+
+MILLIS = st.integers(min_value=0, max_value=12_000).map(lambda i: round(i / 1000, 3))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.one_of(MILLIS, FLOATS, st.sampled_from([0.0, -0.0, 1.0])),
+                min_size=0, max_size=400))
+def test_long_float_arrays_are_written_exactly_as_json_writes_them(ranges: list[float]) -> None:
+    from bus.messages import Scan
+
+    scan = Scan(stamp=1.5, angle_min=-3.0, angle_increment=0.01, range_max=12.0,
+                ranges=tuple(ranges))
+    plain = json.dumps(codec.to_json_obj(scan), separators=(",", ":"), ensure_ascii=False,
+                       allow_nan=False).encode()
+    assert codec.encode(scan) == plain
+    assert codec.encode(scan) == plain  # again, from the repr cache
+    back = codec.decode(plain, Scan)
+    assert [math.copysign(1.0, v) for v in back.ranges] == [math.copysign(1.0, v)
+                                                           for v in ranges]
+    assert back == scan
