@@ -1,17 +1,24 @@
 """The simulator process loop: steps the pybullet world and speaks the bus contract.
 
 Publishes ``sim/scan`` (10 Hz), ``sim/odom`` (every control period, 20 Hz), ``sim/truth`` and
-``sim/clock`` (10 Hz) and ``sim/walkers`` (2 Hz); applies the latest ``cmd_vel``; holds the
-liveliness token ``alive/sim``. Works over any `bus.protocols.Transport`.
+``sim/clock`` (10 Hz) and ``sim/walkers`` (2 Hz); drives with ``cmd_vel`` (see Pipelining);
+holds the liveliness token ``alive/sim``. Works over any `bus.protocols.Transport`.
 
 Pacing. With `realtime` the world keeps to the wall clock. Otherwise it steps as fast as it can,
 and *lock-steps* with its controller: once some controller has answered an odometry message
 (a `CmdVel` stamped with that odometry's time), every period waits for the answer to the
 odometry of `lag` periods before and drives with exactly that answer, so a controller that is
 slower than the simulation still closes its loop at the simulated rate and a seeded run
-replays exactly. A controller that stops
-answering costs one `answer_timeout` (wall seconds); then the world free-runs until the next
-answer arrives. Each period takes about a millisecond of CPU, run between bus I/O on the loop.
+replays exactly. A controller that stops answering costs one `answer_timeout` (wall seconds);
+then the world free-runs until the next answer arrives.
+
+Pipelining. `lag` (default `bus.messages.COMMAND_LAG_PERIODS` = 2) is an actuation latency of
+that many 50 ms periods, as on a real base, kept in every mode (the answer `lag` periods old
+drives whenever it has arrived). It is what lets the two processes overlap: while navigation
+answers period k, the simulator already steps periods k + 1 and k + 2 with the answers it holds.
+With ``lag=0`` they take turns (wall time per period = both CPUs plus two bus hops). Navigation
+compensates by controlling on the pose predicted over its commands in flight
+(`nav.controller.CommandPredictor`), so tasks end as reliably as without latency.
 """
 
 from __future__ import annotations
