@@ -7,13 +7,19 @@ walkers active. Figures: simulated seconds per wall second (the real-time factor
 second of this process (what the loop costs, independent of other load on the machine).
 
     .venv/bin/python benchmarks/bench_sim.py [--sim-seconds 300] [--bus KIND] [--json]
+        [--lag N] [--no-compensation]
 
 KIND: ``memory`` (default) joins the two nodes in one process with MemoryTransport (the codec
 runs on every message as on the wire); ``zenoh`` runs the simulator in a child process
-(`krr-assistant sim`) and navigation here, over zenoh on loopback (the real-time factor then
-counts both processes' lock-stepped round trips; CPU is this process's only); ``none`` and
-``world`` measure the parts: the same loop with no bus at all, and the world alone (physics,
-lidar, walkers; no navigation).
+(`krr-assistant sim`, the production path) and navigation here, over zenoh on loopback: the
+simulator steps `bus.messages.COMMAND_LAG_PERIODS` periods ahead of navigation, so the two
+processes overlap, and the figures are timed on the odometry navigation serves (nothing extra
+is subscribed); CPU is given per process (the child's from /proc). ``none`` and ``world``
+measure the parts: the same loop with no bus at all (no latency), and the world alone
+(physics, lidar, walkers; no navigation). ``--lag`` sets the simulator's lag on the memory bus
+(the zenoh child always runs the default); ``--no-compensation`` makes navigation ignore the
+commands in flight (with lag 2 its tasks then never finish: every move oscillates and is
+reported blocked).
 """
 
 from __future__ import annotations
