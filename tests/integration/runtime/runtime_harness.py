@@ -160,8 +160,8 @@ class TruthfulPerson:
         right = bool(named) and all(self.truth.get(k) == v for k, v in named.items())
         return "yes" if right else "no"
 
-    async def run(self) -> None:
-        seen = 0
+    async def run(self, start: int = 0) -> None:
+        seen = start
         while True:
             await asyncio.sleep(0.02)
             for doc in self.rt.lines[seen:]:
@@ -171,12 +171,14 @@ class TruthfulPerson:
             seen = len(self.rt.lines)
 
 
-def learned_state(tmp: Path, br: float, episodes: int = 400, seed: int = 1) -> Path:
+def learned_state(tmp: Path, br: float, episodes: int = 400, seed: int = 1,
+                  map_path: Path | None = None) -> Path:
     """A state folder with knowledge learned by `krr-assistant learn` under blocking rate br."""
     state = tmp / f"learned-br{br}"
+    extra = ["--map", str(map_path)] if map_path is not None else []
     subprocess.run([sys.executable, "-m", "assistant.cli", "learn", "--br", str(br),
-                    "--episodes", str(episodes), "--seed", str(seed), "--state-dir", str(state)],
-                   check=True, capture_output=True, timeout=300)
+                    "--episodes", str(episodes), "--seed", str(seed), "--state-dir", str(state),
+                    *extra], check=True, capture_output=True, timeout=300)
     return state
 
 

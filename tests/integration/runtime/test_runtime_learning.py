@@ -12,9 +12,21 @@ import pytest
 from runtime_harness import RuntimeProcess, TruthfulPerson, free_port, learned_state, open_hub
 
 from reasoning.store import KnowledgeStore
+from speech.phrases import request_sentence
 
-TRUTH = ("coffee", "room5", "john")
-REQUEST = "a coffee for john to room five"
+ROOM5 = [(item, "room5", person) for item in ("coke", "coffee", "soda")
+         for person in ("john", "bob")]
+
+
+PAPER_ROUTES = (Path(__file__).resolve().parents[3] / "assistant" / "experiments" / "maps"
+                / "office_paper_routes.toml")
+"""The office of the dialog experiments: walkers there mostly delay the robot (see its header)."""
+
+
+@pytest.fixture(scope="module")
+def low_br_state_paper_routes(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """What the robot learned in the experiments' office at br 0.1."""
+    return learned_state(tmp_path_factory.mktemp("learned-paper"), 0.1, map_path=PAPER_ROUTES)
 
 
 @pytest.fixture(scope="module")
@@ -23,42 +35,71 @@ def low_br_state(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return learned_state(tmp_path_factory.mktemp("learned"), 0.1)
 
 
-async def one_delivery(rt: RuntimeProcess, wait_learned: bool) -> dict[str, object]:
+LEARN_BUDGET = 600
+"""Idle-learning episodes at br 0.7 before the second delivery (R-Max's estimate of room5's
+route settles within about 500; see reasoning.learning's docstring)."""
+
+
+def _learned_enough(doc: dict[str, object]) -> bool:
+    text = str(doc.get("text", ""))
+    if "idle learning converged" in text:
+        return True
+    if " in all)" not in text:
+        return False
+    return int(text.split(" in all)")[0].rsplit("(", 1)[1]) >= LEARN_BUDGET
+
+
+async def room5_deliveries(rt: RuntimeProcess, wait_learned: bool) -> list[dict[str, object]]:
+    """Every request to room5, one after the other, each answered by a truthful person."""
     await rt.start(stdin=True)
     await rt.wait_event(lambda d: str(d.get("text", "")).startswith("ready"), 180)
-    if wait_learned:  # stay idle until idle learning has converged on the changed office
-        await rt.wait_event(lambda d: "idle learning converged" in str(d.get("text", "")), 300)
-    person = asyncio.create_task(TruthfulPerson(rt, TRUTH).run())
-    await rt.send(REQUEST)
-    outcome = await rt.wait_event(lambda d: d.get("event") == "outcome", 120)
-    person.cancel()
+    if wait_learned:  # stay idle until idle learning has spent its budget on the changed office
+        await rt.wait_event(_learned_enough, 600)
+    outcomes = []
+    for truth in ROOM5:
+        seen = len(rt.lines)
+        person = asyncio.create_task(TruthfulPerson(rt, truth).run(start=seen))
+        await rt.send(request_sentence(truth[0], truth[1], truth[2]))
+        outcomes.append(await rt.wait_event(
+            lambda d, n=seen: d.get("event") == "outcome" and rt.lines.index(d) >= n, 120))
+        person.cancel()
     await rt.close_stdin()
     assert await rt.wait(timeout=60) == 0, rt.stderr.decode()[-2000:]
-    return outcome
+    return outcomes
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "not reproduced robustly: after idle learning at br 0.7 on top of br 0.1 knowledge the "
-    "robot asked 6 to 8 questions for room5 against 7 before, depending on the learned rates "
-    "(the drift refresh adapts P^N(room5) only from 0.92 to about 0.84); see the README"))
 def test_after_idle_learning_under_high_br_the_robot_asks_more_before_the_hard_room(
-        tmp_path: Path, low_br_state: Path) -> None:
-    state = tmp_path / "state"
-    shutil.copytree(low_br_state, state)
+        tmp_path: Path, low_br_state_paper_routes: Path) -> None:
+    """Knowledge from br 0.1, then the office changes to br 0.7: the questions the robot asks
+    before delivering to room5, summed over the six room5 requests, with no learning vs after
+    idle learning. One dialog moves by whole questions; the sum shows the policy's shift.
 
-    async def main() -> tuple[dict[str, object], dict[str, object]]:
+    The office is the dialog experiments' (walkers trap 2 % of the moves they block). In the
+    default office (10 %) room5's success at br 0.7 is 0.19 in truth, and where R-Max's estimate
+    gets that low the value of asking falls again (being right about a delivery that fails
+    anyway is worth little): in-process, 33 questions before and 29 after with seed 0, 37 with
+    seed 3 (estimates 0.07 and 0.40). Here, in-process: 36 before, 39 (seed 0) and 51 (seed 3)
+    after, room5's estimate 0.98 -> 0.62 / 0.79 (truth 0.70).
+    """
+    state = tmp_path / "state"
+    shutil.copytree(low_br_state_paper_routes, state)
+    office = ["--sim", "grid", "--map", str(PAPER_ROUTES), "--br", "0.7"]
+
+    async def main() -> tuple[list[dict[str, object]], list[dict[str, object]]]:
         port = free_port()
         async with await open_hub(port):
-            before = await one_delivery(RuntimeProcess(
-                ["--sim", "grid", "--no-learn", "--br", "0.7"], port, state), False)
-            after = await one_delivery(RuntimeProcess(
-                ["--sim", "grid", "--br", "0.7"], port, state), True)
+            before = await room5_deliveries(RuntimeProcess(
+                [*office, "--no-learn"], port, state), False)
+            after = await room5_deliveries(RuntimeProcess(
+                [*office, "--learn-budget", str(LEARN_BUDGET)], port, state), True)
         return before, after
 
     before, after = asyncio.run(main())
-    assert before["served"] == list(TRUTH) and after["served"] == list(TRUTH)
-    assert int(after["questions"]) > int(before["questions"])  # type: ignore[call-overload]
+    assert [o["served"] for o in before] == [list(t) for t in ROOM5]
+    assert [o["served"] for o in after] == [list(t) for t in ROOM5]
+    asked_before = sum(int(o["questions"]) for o in before)  # type: ignore[call-overload]
+    asked_after = sum(int(o["questions"]) for o in after)  # type: ignore[call-overload]
+    assert asked_after > asked_before, (asked_before, asked_after)
 
 
 def test_killing_the_runtime_while_it_learns_loses_nothing(tmp_path: Path,
