@@ -24,7 +24,9 @@ class LineSource:
 
     Reading stdin blocks, so a thread does it and only `loop.call_soon_threadsafe` crosses into
     the event loop; the bounded queue makes a fast producer (a piped script) wait for the robot.
-    End of input is reported as `None` once, after every line.
+    End of input is reported as `None` after every line, and again on every later call (a
+    dialog that meets the end of a script consumes one `None`; the main loop must still see the
+    end and exit rather than wait for a line that never comes).
     """
 
     def __init__(self, stream: TextIO, maxsize: int = 64) -> None:
@@ -33,6 +35,7 @@ class LineSource:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
         self._room = threading.Semaphore(maxsize)
+        self._ended = False
 
     def start(self) -> None:
         """Start the reader thread (call from inside the running loop)."""
@@ -60,8 +63,12 @@ class LineSource:
 
     async def get(self, timeout: float | None = None) -> str | None:
         """The next line, or None at end of input (TimeoutError after `timeout` seconds)."""
+        if self._ended:
+            return None
         line = await asyncio.wait_for(self._queue.get(), timeout)
-        if line is not None:
+        if line is None:
+            self._ended = True
+        else:
             self._room.release()
         return line
 

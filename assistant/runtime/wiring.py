@@ -184,7 +184,8 @@ class Brain:
         if report is None:
             return
         episodes = sum(len(r.episodes) for r in self.reports)
-        message = (f"idle learning {report.ended} after {len(report.episodes)} episodes; "
+        message = (f"idle learning {report.ended} after {len(report.episodes)} episodes "
+                   f"({episodes} in all); "
                    f"knowledge base v{self.kb.version}"
                    + ("; dialog policy re-solved" if changed else ""))
         if console is not None:

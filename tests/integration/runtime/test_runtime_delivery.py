@@ -19,7 +19,9 @@ pytestmark = pytest.mark.sim
 
 def test_scripted_delivery_runs_end_to_end_over_zenoh(tmp_path: Path) -> None:
     script = tmp_path / "script.txt"
-    script.write_text("a coke for bob to office two\nyes\nyes\nyes\nyes\nyes\n")
+    # a request, then enough yeses for any confirmation the policy asks (the rest are typed
+    # after the delivery and answered "Sorry, I did not understand")
+    script.write_text("a coke for bob to office two\n" + "yes\n" * 12)
 
     async def main() -> tuple[int, Captured, RuntimeProcess]:
         async with watched_bus() as (port, got, _hub):

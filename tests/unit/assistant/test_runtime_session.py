@@ -137,10 +137,11 @@ def test_truth_parsing_is_strict() -> None:
             parse_truth(bad)
 
 
-def test_line_source_reports_the_end_of_input_once() -> None:
+def test_line_source_reports_the_end_of_input_after_every_line_and_keeps_reporting_it() -> None:
     async def main() -> list[str | None]:
         src = LineSource(io.StringIO("a\nb\n"))
         src.start()
-        return [await src.get(5), await src.get(5), await src.get(5)]
+        return [await src.get(5), await src.get(5), await src.get(5), await src.get(5)]
 
-    assert asyncio.run(main()) == ["a", "b", None]
+    # the second None is what the main loop sees after a dialog consumed the first
+    assert asyncio.run(main()) == ["a", "b", None, None]
