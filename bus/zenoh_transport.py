@@ -192,7 +192,11 @@ class ZenohTransport:
     async def publish_raw(self, key: str, payload: bytes) -> None:
         """Publish bytes as they are."""
         self._check_open()
-        self._publisher(check_key(key)).put(bytes(payload))
+        # A key with a publisher was checked when it was declared: check new keys only.
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self._publisher(check_key(key))
+        pub.put(bytes(payload))
 
     def subscribe(
         self, key_expr: str, *, expected: type | None = None, maxsize: int = 256
