@@ -132,7 +132,6 @@ class RMaxAgent:
         self._onehot = np.eye(J_SLOTS + 1, dtype=np.float32)[slot]  # [S, A, O, J+1]
         self._counts = np.zeros((self.n, s, N_ACTIONS, N_OUTCOMES), dtype=np.int32)
         self._recent = np.zeros_like(self._counts)
-        self._drifted = np.zeros((self.n, s, N_ACTIONS), dtype=bool)
         self._known = np.zeros((N_ACTIONS, self.n, s), dtype=bool)
         self._p = np.zeros((J_SLOTS + 1, N_ACTIONS, self.n, s), dtype=np.float32)
         self._r = np.zeros((N_ACTIONS, self.n, s), dtype=np.float32)
@@ -148,8 +147,6 @@ class RMaxAgent:
         """Number of (batched) plans computed so far."""
         self.sweeps = 0
         """Value-iteration sweeps done so far."""
-        self.drift_refreshes = 0
-        """Known pairs whose model the drift rule replaced so far (all agents together)."""
         self._goal = g.state(goal)
         if prior_counts is not None:
             self.load_counts(prior_counts)
@@ -160,11 +157,6 @@ class RMaxAgent:
     def counts(self) -> np.ndarray:
         """Samples per (state, action, outcome) of the learned model, int32 [n, S, A, O]."""
         return self._counts.copy()
-
-    @property
-    def drifted(self) -> np.ndarray:
-        """Pairs whose model the drift rule replaced, bool [n, S, A] (counts from after it)."""
-        return self._drifted.copy()
 
     @property
     def known(self) -> np.ndarray:
@@ -408,8 +400,6 @@ class RMaxAgent:
         changed = tv > float(self.config.refresh.drift_threshold or 0.0)
         if changed.any():
             cn, cs, ca = n[changed], s[changed], a[changed]
-            self.drift_refreshes += int(changed.sum())
-            self._drifted[cn, cs, ca] = True
             self._counts[cn, cs, ca] = self._recent[cn, cs, ca]
             self._refresh(cn, cs, ca)
             self._dirty[cn] = True

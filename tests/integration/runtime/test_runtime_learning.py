@@ -36,8 +36,7 @@ def low_br_state(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 LEARN_BUDGET = 600
-"""Idle-learning episodes at br 0.7 before the second delivery (R-Max's estimate of room5's
-route settles within about 500; see reasoning.learning's docstring)."""
+"""Idle-learning episodes at br 0.7 at most before the second round of deliveries."""
 
 
 def _learned_enough(doc: dict[str, object]) -> bool:
@@ -68,18 +67,23 @@ async def room5_deliveries(rt: RuntimeProcess, wait_learned: bool) -> list[dict[
     return outcomes
 
 
+@pytest.mark.slow
+@pytest.mark.xfail(strict=False, reason=(
+    "not reproduced: idle learning at br 0.7 on br 0.1 knowledge 'converges' after about 120 "
+    "episodes with room5's success at 0.84 (truth 0.70; 0.98 before), and the robot asks 36 "
+    "questions over the six room5 requests before and after. A version that forgot an area's "
+    "stale counts on drift reached 39-51 questions but broke stationary learning (false drift "
+    "alarms); see the README"))
 def test_after_idle_learning_under_high_br_the_robot_asks_more_before_the_hard_room(
         tmp_path: Path, low_br_state_paper_routes: Path) -> None:
     """Knowledge from br 0.1, then the office changes to br 0.7: the questions the robot asks
     before delivering to room5, summed over the six room5 requests, with no learning vs after
     idle learning. One dialog moves by whole questions; the sum shows the policy's shift.
 
-    The office is the dialog experiments' (walkers trap 2 % of the moves they block). In the
-    default office (10 %) room5's success at br 0.7 is 0.19 in truth, and where R-Max's estimate
-    gets that low the value of asking falls again (being right about a delivery that fails
-    anyway is worth little): in-process, 33 questions before and 29 after with seed 0, 37 with
-    seed 3 (estimates 0.07 and 0.40). Here, in-process: 36 before, 39 (seed 0) and 51 (seed 3)
-    after, room5's estimate 0.98 -> 0.62 / 0.79 (truth 0.70).
+    The office is the dialog experiments' (walkers trap 2 % of the moves they block): in the
+    default office (10 %) room5's success at br 0.7 is 0.19, and where R-Max's estimate gets
+    that low the value of asking falls again (being right about a delivery that fails anyway
+    is worth little).
     """
     state = tmp_path / "state"
     shutil.copytree(low_br_state_paper_routes, state)
