@@ -19,11 +19,11 @@ Refresh rule (plain R-Max never revisits a known pair's estimate, so a changed w
 unlearned). Two rules, both in `Refresh`:
 
 * drift: after a pair is known, its next `drift_window` samples are collected apart; when they
-  are complete, if the total-variation distance between their outcome distribution and the
-  learned one exceeds `drift_threshold`, the learned counts are *replaced* by the fresh ones
-  (and the agent replans); otherwise the fresh ones are dropped. This catches changes on the
-  route the policy uses (e.g. a raised blocking rate). A false alarm only swaps an estimate
-  for one from as many or more fresh samples.
+  are complete, if their outcome distribution differs from the learned one by a total-variation
+  distance above `drift_threshold` *and* significantly (a G-test at `drift_alpha`), the learned
+  counts are *replaced* by the fresh ones (and the agent replans); otherwise the fresh ones join
+  the learned counts. This catches changes on the route the policy uses (e.g. a raised
+  blocking rate) at a stated false-alarm rate.
 * staleness: with `max_age` set, a known pair not tried for `max_age` agent steps becomes
   unknown again (counts cleared), so R-Max's optimism re-explores places the policy avoids
   (e.g. a blocking area whose rate went down). Off by default (the paper's plain R-Max).
@@ -50,11 +50,23 @@ from nav.value_iteration import J_SLOTS, greedy_policy, neighbour_slots, q_at, s
 class Refresh:
     """How learned knowledge is refreshed when the world changes (see the module docstring)."""
 
-    drift_threshold: float | None = 0.5
+    drift_threshold: float | None = 0.25
     """Total-variation distance above which fresh samples replace a known pair's model
-    (None: plain R-Max, a known pair's model never changes)."""
-    drift_window: int = 10
-    """Fresh samples of a known pair compared with its model at a time."""
+    (None: plain R-Max, a known pair's model never changes). An effect-size floor: chance is
+    ruled out by `drift_alpha`. (0.5 before that test existed; a blocking area going from br
+    0.3 to 0.7 moves its outcomes by a TV of about 0.4.)"""
+    drift_window: int = 20
+    """Fresh samples of a known pair compared with its model at a time (20: at the 1e-3
+    false-alarm rate, 10 samples of a blocking area gone from br 0.3 to 0.7 gave G = 16 against
+    a critical 18.5; 20 double that)."""
+    drift_alpha: float | None = 1e-3
+    """False-alarm rate of the drift test: a window must also differ significantly from the
+    model (a G-test of homogeneity between the window's and the model's counts, chi-square
+    with one degree of freedom fewer than the outcomes seen). The total-variation threshold
+    alone, on 10 samples against a model from as few as M, fired by chance in stationary
+    learning. A window the test finds consistent joins the model's counts, so the estimate keeps
+    sharpening while the world stays the same. None: the threshold alone, and windows that
+    pass are dropped (the model stays the first M samples, as in plain R-Max)."""
     max_age: int | None = None
     """Agent steps after which an untried known pair becomes unknown again (None: never)."""
 
@@ -132,6 +144,7 @@ class RMaxAgent:
         self._onehot = np.eye(J_SLOTS + 1, dtype=np.float32)[slot]  # [S, A, O, J+1]
         self._counts = np.zeros((self.n, s, N_ACTIONS, N_OUTCOMES), dtype=np.int32)
         self._recent = np.zeros_like(self._counts)
+        self._drifted = np.zeros((self.n, s, N_ACTIONS), dtype=bool)
         self._known = np.zeros((N_ACTIONS, self.n, s), dtype=bool)
         self._p = np.zeros((J_SLOTS + 1, N_ACTIONS, self.n, s), dtype=np.float32)
         self._r = np.zeros((N_ACTIONS, self.n, s), dtype=np.float32)
@@ -147,6 +160,8 @@ class RMaxAgent:
         """Number of (batched) plans computed so far."""
         self.sweeps = 0
         """Value-iteration sweeps done so far."""
+        self.drift_refreshes = 0
+        """Known pairs whose model the drift rule replaced so far (all agents together)."""
         self._goal = g.state(goal)
         if prior_counts is not None:
             self.load_counts(prior_counts)
@@ -157,6 +172,11 @@ class RMaxAgent:
     def counts(self) -> np.ndarray:
         """Samples per (state, action, outcome) of the learned model, int32 [n, S, A, O]."""
         return self._counts.copy()
+
+    @property
+    def drifted(self) -> np.ndarray:
+        """Pairs whose model the drift rule replaced, bool [n, S, A] (counts from after it)."""
+        return self._drifted.copy()
 
     @property
     def known(self) -> np.ndarray:
@@ -398,11 +418,23 @@ class RMaxAgent:
         tv = 0.5 * np.abs(fresh / fresh.sum(-1, keepdims=True)
                           - learned / learned.sum(-1, keepdims=True)).sum(-1)
         changed = tv > float(self.config.refresh.drift_threshold or 0.0)
+        alpha = self.config.refresh.drift_alpha
+        if alpha is not None:
+            changed &= _homogeneity_g(fresh, learned) > _chi2_critical(fresh + learned, alpha)
         if changed.any():
             cn, cs, ca = n[changed], s[changed], a[changed]
+            self.drift_refreshes += int(changed.sum())
+            self._drifted[cn, cs, ca] = True
             self._counts[cn, cs, ca] = self._recent[cn, cs, ca]
             self._refresh(cn, cs, ca)
             self._dirty[cn] = True
+        if alpha is not None and (~changed).any():
+            # a window the test finds consistent with the model is the same world: its samples
+            # join the model, which sharpens the estimate and the power of the next tests
+            kn, ks, ka = n[~changed], s[~changed], a[~changed]
+            self._counts[kn, ks, ka] += self._recent[kn, ks, ka]
+            self._refresh(kn, ks, ka)
+            self._dirty[kn] = True
         self._recent[n, s, a] = 0
 
     def _forget_stale(self) -> None:
@@ -419,3 +451,21 @@ class RMaxAgent:
         self._p[:, a, n, s] = 0.0
         self._r[a, n, s] = 0.0
         self._dirty[n] = True
+
+
+def _homogeneity_g(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """G statistic of the hypothesis that count rows `a` and `b` share one distribution, [P]."""
+    na, nb = a.sum(-1, keepdims=True), b.sum(-1, keepdims=True)
+    pooled = (a + b) / np.maximum(na + nb, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ga = np.where(a > 0, a * np.log(a / (na * pooled)), 0.0)
+        gb = np.where(b > 0, b * np.log(b / (nb * pooled)), 0.0)
+    return np.asarray(2.0 * (ga.sum(-1) + gb.sum(-1)))
+
+
+def _chi2_critical(pooled: np.ndarray, alpha: float) -> np.ndarray:
+    """The (1 - alpha) chi-square quantile for each row's degrees of freedom, [P]."""
+    from scipy.stats import chi2
+
+    df = np.maximum((pooled > 0).sum(-1) - 1, 1)
+    return np.asarray(chi2.ppf(1.0 - alpha, df))

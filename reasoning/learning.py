@@ -5,14 +5,23 @@ exogenous factor values it practises under); the guidance functions say what the
 is (`f_v`: the robot's cell is endogenous, the factors are exogenous) and which actions matter
 (`f_a`: the four grid moves). R-Max (`nav.rmax.RMaxAgent`, one agent per setting of the
 exogenous factors, because the dynamics differ between settings) works on the task against a
-`nav.protocols.NavEnvironment` until the task converges (no pair became known in its last
-`patience` episodes) or learning is interrupted (a `threading.Event`, a step or episode
+`nav.protocols.NavEnvironment` until the task converges (its last `patience` episodes
+changed nothing: no pair became known and the drift rule refreshed none) or learning is
+interrupted (a `threading.Event`, a step or episode
 budget). Then, also when interrupted, the so-far-known counts are aggregated by the dependency
 structure of the knowledge base: per (area, values of the factors affecting the area, move),
 summed over cells (and over settings for areas no factor affects), and written to the knowledge
 base as pr-atoms plus counts (`KnowledgeBase.update`).
 
 Learning resumes: each agent starts from the per-cell counts stored with the knowledge.
+
+A changed world (the drift rule of `nav.rmax` replaced a known pair's model) makes the counts
+of its whole area stale: for every (area, factor values) with a drifted pair, the (cell, move)
+pairs that have not been re-learned since are written back with zero counts (forgotten), so
+the area's rates come from after the change only (moves with no fresh data take the area's
+pooled rate, the store's back-off), and R-Max re-explores those cells. Without this,
+the many old samples of the cells the robot had not re-tried kept the area's rate near its old
+value (room5's success stayed at 0.86 after 800 episodes at br 0.7, against 0.19 in truth).
 """
 
 from __future__ import annotations
@@ -95,8 +104,12 @@ class LearnConfig:
     """Step budget of the session (None: only the episode budget)."""
     horizon: int | None = None
     """Step limit per episode (None: 200 on 30x30, 300 on 50x50)."""
-    patience: int = 3
-    """A task has converged when none of its last `patience` episodes made a pair known."""
+    patience: int = 10
+    """A task has converged when none of its last `patience` episodes changed the model (made
+    a pair known or had the drift rule refresh one). 10, not 3: a pair's drift test needs
+    `drift_window` (20) fresh samples, several episodes' worth, so after a change of the world
+    3 quiet episodes came before the test could fire (room5's estimate stopped at 0.91 against
+    0.70 in truth; with 10: 0.59-0.75)."""
     rmax: RMaxConfig = field(default_factory=RMaxConfig)
     settings: tuple[FactorKey, ...] | None = None
     """Factor settings to practise under (None: every combination of the map's factors)."""
@@ -110,6 +123,8 @@ class EpisodeLog:
     success: bool
     steps: int
     newly_known: int
+    refreshed: int = 0
+    """Known pairs whose model the drift rule replaced in this episode."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -214,15 +229,17 @@ class IdleLearner:
                 break
             agent = self.agent(task.setting, self.office.region(task.goal).anchor)
             known_before = int(agent.known.sum())
+            drift_before = agent.drift_refreshes
             result = agent.run_episode(
                 self._envs[task.setting], self.office.region(task.start).anchor,
                 max_steps=self.horizon + 1,
                 should_stop=partial(self._should_stop, stop, steps, agent, agent.t))
             steps += result.steps
             newly = int(agent.known.sum()) - known_before
+            refreshed = agent.drift_refreshes - drift_before
             self._episodes_of[task] += 1
-            self._quiet[task] = 0 if newly > 0 else self._quiet[task] + 1
-            log = EpisodeLog(task, result.success, result.steps, newly)
+            self._quiet[task] = 0 if newly + refreshed > 0 else self._quiet[task] + 1
+            log = EpisodeLog(task, result.success, result.steps, newly, refreshed)
             logs.append(log)
             if on_episode is not None:
                 on_episode(log)
@@ -253,21 +270,41 @@ class IdleLearner:
             if c.factors not in self._agents
         }
         g = geometry(self.office)
+        drifted: set[tuple[FactorKey, tuple[int, int], str]] = set()
         for setting, agent in self._agents.items():
             counts = agent.counts[0]  # [S, A, O]
             for s, a in zip(*np.nonzero(counts.sum(axis=-1)), strict=True):
                 table[(setting, g.cell(int(s)), moves[int(a)])] = tuple(
                     int(c) for c in counts[s, a])
+            for s, a in zip(*np.nonzero(agent.drifted[0]), strict=True):
+                drifted.add((setting, g.cell(int(s)), moves[int(a)]))
         affecting = {a: sorted(f.name for f in self.office.factors if a in f.affects)
                      for a in self.office.area_names}
-        rows: list[tuple[Context, tuple[int, ...]]] = []
-        for (setting, cell, move), counts in table.items():
-            if not self.office.is_free(cell):
-                continue
+
+        def context(setting: FactorKey, cell: tuple[int, int], move: str) -> Context:
             area = self.office.area_of(cell)
             values = dict(setting)
-            key = tuple((f, values[f]) for f in affecting[area] if f in values)
-            rows.append((Context(area, key, move), counts))
+            return Context(area, tuple((f, values[f]) for f in affecting[area] if f in values),
+                           move)
+
+        # Forget the stale cells of every area the world changed in (module docstring).
+        def area_key(k: tuple[FactorKey, tuple[int, int], str]) -> tuple[str, FactorKey]:
+            c = context(*k)
+            return c.area, c.factors
+
+        changed = {area_key(k) for k in drifted if self.office.is_free(k[1])}
+        zero = (0,) * N_OUTCOMES
+        for k in list(table):
+            if k not in drifted and self.office.is_free(k[1]) and area_key(k) in changed:
+                table[k] = zero
+        rows: list[tuple[Context, tuple[int, ...]]] = []
+        for (setting, cell, move), counts in table.items():
+            if not self.office.is_free(cell) or counts == zero:
+                continue
+            rows.append((context(setting, cell, move), counts))
         cells = tuple(CellCounts(f, c, m, v) for (f, c, m), v in sorted(table.items()))
+        forgotten = tuple(sorted({context(*k) for k in table if self.office.is_free(k[1])
+                                  and area_key(k) in changed}))
         return LearnedKnowledge(self.office.name, entries_from_counts(rows), cells,
-                                self.config.rmax.m_known, meta=dict(meta or {}))
+                                self.config.rmax.m_known, meta=dict(meta or {}),
+                                forgotten=forgotten)

@@ -93,6 +93,9 @@ class LearnedKnowledge:
     version: int = 0
     meta: Mapping[str, Any] = field(default_factory=dict)
     """Free-form facts about the learning runs (episodes, steps, interrupted), for reports."""
+    forgotten: tuple[Context, ...] = ()
+    """Contexts whose stored counts a merge drops before taking this session's (the world
+    changed there: see `reasoning.learning`). Used by `merge` only; never written to disk."""
 
     def table(self) -> dict[Context, tuple[int, ...]]:
         """Context -> counts."""
@@ -110,6 +113,8 @@ class LearnedKnowledge:
     def merge(self, newer: LearnedKnowledge) -> LearnedKnowledge:
         """Combine with a newer session's counts by the refresh rule of the module docstring."""
         table = self.table()
+        for ctx in newer.forgotten:
+            table.pop(ctx, None)
         for e in newer.entries:
             if (e.total >= newer.known_threshold or e.context not in table
                     or e.total >= sum(table[e.context])):

@@ -67,13 +67,6 @@ async def room5_deliveries(rt: RuntimeProcess, wait_learned: bool) -> list[dict[
     return outcomes
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "not reproduced: idle learning at br 0.7 on br 0.1 knowledge 'converges' after about 120 "
-    "episodes with room5's success at 0.84 (truth 0.70; 0.98 before), and the robot asks 36 "
-    "questions over the six room5 requests before and after. A version that forgot an area's "
-    "stale counts on drift reached 39-51 questions but broke stationary learning (false drift "
-    "alarms); see the README"))
 def test_after_idle_learning_under_high_br_the_robot_asks_more_before_the_hard_room(
         tmp_path: Path, low_br_state_paper_routes: Path) -> None:
     """Knowledge from br 0.1, then the office changes to br 0.7: the questions the robot asks
@@ -83,7 +76,8 @@ def test_after_idle_learning_under_high_br_the_robot_asks_more_before_the_hard_r
     The office is the dialog experiments' (walkers trap 2 % of the moves they block): in the
     default office (10 %) room5's success at br 0.7 is 0.19, and where R-Max's estimate gets
     that low the value of asking falls again (being right about a delivery that fails anyway
-    is worth little).
+    is worth little). In-process with the runtime's seed: 36 questions before, 44 after, room5's
+    estimate 0.98 -> 0.75 (truth 0.70).
     """
     state = tmp_path / "state"
     shutil.copytree(low_br_state_paper_routes, state)
@@ -103,6 +97,7 @@ def test_after_idle_learning_under_high_br_the_robot_asks_more_before_the_hard_r
     assert [o["served"] for o in after] == [list(t) for t in ROOM5]
     asked_before = sum(int(o["questions"]) for o in before)  # type: ignore[call-overload]
     asked_after = sum(int(o["questions"]) for o in after)  # type: ignore[call-overload]
+    print(f"questions before room5 deliveries: {asked_before} before, {asked_after} after")
     assert asked_after > asked_before, (asked_before, asked_after)
 
 

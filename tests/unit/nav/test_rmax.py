@@ -69,7 +69,8 @@ def test_corridor_learns_the_known_optimal_policy() -> None:
     # every pair of the two non-goal cells was tried M times (R-Max explores them all)
     assert agent.known[0, :2].all()
     c = agent.counts[0]
-    assert c[0, RIGHT, Outcome.INTENDED.code] == 2
+    # at least M samples; windows consistent with the model join it (`Refresh.drift_alpha`)
+    assert c[0, RIGHT, Outcome.INTENDED.code] >= 2 and c[0, RIGHT].sum() == c[0, RIGHT, 0]
     # the planned values equal the known optimum of the corridor (V1 = 99, V0 = -1 + .9 * 99)
     agent.plan()
     v = agent.values()
@@ -132,7 +133,8 @@ def test_set_goal_reuses_the_learned_dynamics() -> None:
 
 
 def test_drift_replaces_a_known_pair_when_the_world_changes() -> None:
-    cfg = RMaxConfig(m_known=4, refresh=Refresh(drift_threshold=0.4, drift_window=4))
+    cfg = RMaxConfig(m_known=4, refresh=Refresh(drift_threshold=0.4, drift_window=4,
+                                                drift_alpha=None))
     agent = RMaxAgent(FREE, (2, 0), cfg)
     s, a = np.array([0]), np.array([RIGHT])
     for _ in range(4):
@@ -147,6 +149,22 @@ def test_drift_replaces_a_known_pair_when_the_world_changes() -> None:
     for o in (Outcome.STAY, Outcome.STAY, Outcome.STAY, Outcome.STAY):
         agent.observe(s, a, np.array([o.code]))
     assert agent.outcome_probabilities()[0, RIGHT][Outcome.STAY.code] == pytest.approx(0.75)
+
+
+def test_the_drift_test_ignores_chance_windows_and_catches_a_real_change() -> None:
+    rng = np.random.default_rng(0)
+    cfg = RMaxConfig(m_known=5)  # the defaults: TV > 0.25 and a G-test at 1e-3 on 10 samples
+    agent = RMaxAgent(FREE, (2, 0), cfg)
+    s, a = np.array([0]), np.array([RIGHT])
+    stationary = np.array([0.66, 0.02, 0.02, 0.30, 0.0])  # a blocking area at br 0.3
+    for o in rng.choice(5, size=2000, p=stationary):
+        agent.observe(s, a, np.array([o]))
+    assert agent.drift_refreshes == 0  # 200 windows of a stationary pair: no alarm
+    changed = np.array([0.28, 0.01, 0.01, 0.63, 0.07])  # the same area at br 0.7
+    for o in rng.choice(5, size=30, p=changed):
+        agent.observe(s, a, np.array([o]))
+    assert agent.drift_refreshes >= 1 and agent.drifted[0, 0, RIGHT]
+    assert agent.outcome_probabilities()[0, RIGHT][Outcome.STAY.code] > 0.4
 
 
 def test_plain_rmax_never_revisits_without_a_refresh_rule() -> None:
