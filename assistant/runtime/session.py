@@ -86,7 +86,8 @@ class DeliverySession:
             if rec is None:
                 assert action.expectation is not None  # only SERVE has no expectation
                 rec = await self.listener.listen(action.expectation)
-                if rec is None:
+                if rec is None:  # the input ended: count what was asked so far
+                    self._count(dm)
                     return None
             if rec.error:
                 self.console.warn(f"turn {dm.turn + 1}: {rec.error}")
@@ -101,10 +102,13 @@ class DeliverySession:
                 slots=dict(rec.observation.slots), belief=summary.to_dict())
             rec = None
             await self.say(action.text)
+        self._count(dm)
+        return action
+
+    def _count(self, dm: DialogManager) -> None:
         self.outcome.questions += dm.questions
         self.outcome.qa_cost += dm.qa_cost
         self.outcome.questions_per_dialog.append(dm.questions)
-        return action
 
     async def leg(self, goal: str, request: tuple[str, str, str], progress: float,
                   state: str = "navigating") -> LegResult:

@@ -145,3 +145,17 @@ def test_line_source_reports_the_end_of_input_after_every_line_and_keeps_reporti
 
     # the second None is what the main loop sees after a dialog consumed the first
     assert asyncio.run(main()) == ["a", "b", None, None]
+
+
+def test_a_cancelled_delivery_reports_the_questions_it_asked(policy) -> None:  # type: ignore[no-untyped-def]
+    cancelled = 0
+    for answers in (1, 2):
+        legs = Legs()
+        outcome, _, said = asyncio.run(_run(policy, legs, answers))
+        if outcome.state != "cancelled":  # the policy served before the input ended
+            continue
+        cancelled += 1
+        asked = sum(s.endswith("?") for s in said)
+        assert outcome.questions == asked == answers + 1  # the last one went unanswered
+        assert outcome.qa_cost > 0 and outcome.questions_per_dialog == [outcome.questions]
+    assert cancelled  # the case under test happened
