@@ -287,24 +287,16 @@ class IdleLearner:
             return Context(area, tuple((f, values[f]) for f in affecting[area] if f in values),
                            move)
 
+        ctx = {k: context(*k) for k in table if self.office.is_free(k[1])}
         # Forget the stale cells of every area the world changed in (module docstring).
-        def area_key(k: tuple[FactorKey, tuple[int, int], str]) -> tuple[str, FactorKey]:
-            c = context(*k)
-            return c.area, c.factors
-
-        changed = {area_key(k) for k in drifted if self.office.is_free(k[1])}
+        changed = {(ctx[k].area, ctx[k].factors) for k in drifted if k in ctx}
+        stale = {k for k, c in ctx.items() if (c.area, c.factors) in changed}
         zero = (0,) * N_OUTCOMES
-        for k in list(table):
-            if k not in drifted and self.office.is_free(k[1]) and area_key(k) in changed:
-                table[k] = zero
-        rows: list[tuple[Context, tuple[int, ...]]] = []
-        for (setting, cell, move), counts in table.items():
-            if not self.office.is_free(cell) or counts == zero:
-                continue
-            rows.append((context(setting, cell, move), counts))
+        for k in stale - drifted:
+            table[k] = zero
+        rows = [(ctx[k], counts) for k, counts in table.items() if k in ctx and counts != zero]
         cells = tuple(CellCounts(f, c, m, v) for (f, c, m), v in sorted(table.items()))
-        forgotten = tuple(sorted({context(*k) for k in table if self.office.is_free(k[1])
-                                  and area_key(k) in changed}))
+        forgotten = tuple(sorted({ctx[k] for k in stale}))
         return LearnedKnowledge(self.office.name, entries_from_counts(rows), cells,
                                 self.config.rmax.m_known, meta=dict(meta or {}),
                                 forgotten=forgotten)
