@@ -100,7 +100,7 @@ class PocketsphinxStream:
         try:
             owner._grammar_decoder.activate_search(owner._ensure_search(expect))
             owner._grammar_decoder.start_utt()
-            if owner.settings.phone_loop:
+            if owner._phone_decoder is not None:
                 owner._phone_decoder.start_utt()
         except BaseException:
             owner._lock.release()
@@ -113,7 +113,7 @@ class PocketsphinxStream:
             return
         t0 = time.perf_counter()
         self._owner._grammar_decoder.process_raw(samples, False, whole)
-        if self._owner.settings.phone_loop:
+        if self._owner._phone_decoder is not None:
             self._owner._phone_decoder.process_raw(samples, False, whole)
         self._samples += len(samples) // 2
         self._busy += time.perf_counter() - t0
@@ -133,7 +133,7 @@ class PocketsphinxStream:
             fsg = g.get_fsg(_search_name(self._expect))
             accepted = bool(text) and fsg is not None and bool(fsg.accept(text))
             s = owner.settings
-            if not s.phone_loop:
+            if p is None:
                 threshold = s.score_threshold
                 ratio = _raw_score(hyp) / frames if accepted else -math.inf
             else:
@@ -196,14 +196,16 @@ class PocketsphinxRecognizer:
             base["dict"] = str(self.settings.dictionary)
         try:
             self._grammar_decoder = pocketsphinx.Decoder(**base)
-            beam = self.settings.phone_beam
-            self._phone_decoder = pocketsphinx.Decoder(**base, beam=beam, pbeam=beam)
-            model = self.settings.model_dir or Path(pocketsphinx.get_model_path()) / "en-us"
-            phone_lm = Path(pocketsphinx.get_model_path()) / "en-us" / "en-us-phone.lm.bin"
-            if self.settings.model_dir is not None:
-                phone_lm = Path(model).parent / "en-us-phone.lm.bin"
-            self._phone_decoder.add_allphone_file("phones", str(phone_lm))
-            self._phone_decoder.activate_search("phones")
+            self._phone_decoder: pocketsphinx.Decoder | None = None
+            if self.settings.phone_loop:  # only then: a second model load at start-up
+                beam = self.settings.phone_beam
+                self._phone_decoder = pocketsphinx.Decoder(**base, beam=beam, pbeam=beam)
+                model = self.settings.model_dir or Path(pocketsphinx.get_model_path()) / "en-us"
+                phone_lm = Path(pocketsphinx.get_model_path()) / "en-us" / "en-us-phone.lm.bin"
+                if self.settings.model_dir is not None:
+                    phone_lm = Path(model).parent / "en-us-phone.lm.bin"
+                self._phone_decoder.add_allphone_file("phones", str(phone_lm))
+                self._phone_decoder.activate_search("phones")
         except (RuntimeError, ValueError, OSError) as exc:
             raise BackendUnavailableError(
                 f"pocketsphinx: cannot load its model ({exc}); use --asr text"
