@@ -10,7 +10,6 @@ import asyncio
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 from collections.abc import AsyncIterator, Awaitable, Callable, Coroutine
@@ -27,16 +26,11 @@ from bus.memory import MemoryHub, MemoryTransport
 from bus.messages import Belief, DeliveryRequest, Pose, RequestProbability, RequestTriple, Scan
 from bus.protocols import BadPayload, LivelinessEvent, Transport
 from bus.zenoh_transport import ZenohTransport
+from tests.fixtures.net import free_port
 
 T = 5.0  # seconds: bound on any single wait
 KEYS = Keys()
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def pose(t: float, x: float = 1.0) -> Pose:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import socket
 from pathlib import Path
 
 import pytest
@@ -13,14 +12,9 @@ from bus.errors import ConfigError
 from bus.keys import Keys
 from bus.messages import CmdVel
 from bus.zenoh_transport import ZenohTransport
+from tests.fixtures.net import free_port
 
 K = Keys()
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def test_file_config_joins_the_bus(tmp_path: Path) -> None:

@@ -3,21 +3,15 @@
 from __future__ import annotations
 
 import asyncio
-import socket
 
 from bus.config import ZenohConfig
 from bus.keys import Keys
 from bus.messages import DeliveryRequest, TaskEvent
 from bus.zenoh_transport import ZenohTransport
+from tests.fixtures.net import free_port
 
 K = Keys()
 T = 15.0  # seconds: re-joining a restarted hub takes up to one retry period (1 s)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def event(n: int) -> TaskEvent:

@@ -6,7 +6,6 @@ import asyncio
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +14,7 @@ from bus.config import ZenohConfig
 from bus.keys import Keys
 from bus.messages import Belief, RequestProbability, RequestTriple, TaskEvent
 from bus.zenoh_transport import ZenohTransport
+from tests.fixtures.net import free_port
 
 K = Keys()
 ROOT = Path(__file__).resolve().parents[2]
@@ -22,12 +22,6 @@ REQ = RequestTriple(item="coke", room="room2", person="bob")
 BELIEF = Belief(stamp=1.0, task_id="d1", turn=1, marginals={"item": {"coke": 0.9}},
                 top=(RequestProbability(request=REQ, probability=0.5),), entropy=1.0)
 TASK = TaskEvent(stamp=2.0, task_id="d1", state="serving", request=REQ, progress=0.25)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def monitor(port: int, *args: str) -> subprocess.Popen[str]:

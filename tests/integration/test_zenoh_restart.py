@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import os
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +13,7 @@ from bus.keys import Keys
 from bus.messages import CmdVel
 from bus.protocols import LivelinessEvent
 from bus.zenoh_transport import ZenohTransport
+from tests.fixtures.net import free_port
 
 K = Keys()
 ROOT = Path(__file__).resolve().parents[2]
@@ -35,12 +35,6 @@ async def main(port):
             print(msg.v, flush=True)
 asyncio.run(main(int(sys.argv[1])))
 """
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def spawn(port: int) -> subprocess.Popen[str]:
