@@ -14,6 +14,12 @@ reachable:
 * speaking is synthesis to a file plus playback by `speech.synthesis.Player`, so it can be
   cancelled (barge-in) and never depends on the driver's `aplay` call;
 * synthesised prompts are cached by (text, voice, rate).
+
+One more, a crash rather than a state bug: espeak-ng's retrieval mode calls the driver's ctypes
+callback from its own thread, and pyttsx3 frees that callback's thunk whenever a driver is
+built or collected (`SetSynthCallback` replaces a module global). Freed while espeak's thread
+is still returning through it, the process dies with SIGSEGV (seen once in CI). So each run
+waits for espeak to finish (`Synchronize`) and the last thunks are kept alive here.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ import os
 import tempfile
 import threading
 import wave
+from collections import deque
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -33,10 +40,12 @@ from speech.synthesis import Player, PromptCache, write_silent_wav
 
 try:
     import pyttsx3
+    import pyttsx3.drivers._espeak as _espeak_lib
     import pyttsx3.drivers.espeak as _espeak_driver
 except (ImportError, OSError) as exc:  # libespeak-ng missing raises OSError from ctypes
     pyttsx3 = None
     _espeak_driver = None
+    _espeak_lib = None
     _IMPORT_ERROR: str | None = " ".join(str(exc).split())
 else:
     _IMPORT_ERROR = None
@@ -46,6 +55,9 @@ else:
 
 SYNTH_ATTEMPTS = 3
 """Fresh-engine runs tried before an utterance counts as failed."""
+
+_KEPT_CALLBACKS: deque[object] = deque(maxlen=64)
+"""The ctypes thunks of recent drivers, never freed while espeak's thread may be in one."""
 
 
 def _has_frames(data: bytes) -> bool:
@@ -101,6 +113,7 @@ class Pyttsx3Synthesizer:
         # Runs on the worker thread only.
         gc.collect()  # a stale driver collected later would unhook this engine's callback
         engine = pyttsx3.Engine("espeak")
+        _KEPT_CALLBACKS.append(_espeak_lib.SynthCallback)  # this driver's thunk
         fd, tmp = tempfile.mkstemp(suffix=".wav")
         os.close(fd)
         try:
@@ -108,6 +121,7 @@ class Pyttsx3Synthesizer:
             engine.setProperty("rate", self.rate)
             engine.save_to_file(text, tmp)
             engine.runAndWait()
+            _espeak_lib.Synchronize()  # espeak's thread is out of the callback before it goes
             data = Path(tmp).read_bytes()
         finally:
             Path(tmp).unlink(missing_ok=True)

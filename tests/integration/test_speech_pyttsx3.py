@@ -106,3 +106,27 @@ def test_speaking_plays_and_can_be_cancelled(tmp_path: Path) -> None:
 def test_stdout_stays_clean(synth, tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
     synth.to_file("nothing printed please", str(tmp_path / "q.wav"))
     assert capfd.readouterr().out == ""
+
+
+def test_many_fresh_engines_in_a_row_do_not_crash_the_process() -> None:
+    """espeak-ng calls the driver's ctypes thunk from its own thread; pyttsx3 frees the thunk
+    whenever a driver is built or collected. Without the wrapper's guard this crashed a run in
+    CI with SIGSEGV, and 300 uncached utterances crashed 3 of 4 runs here. A child process, so
+    a crash is a failed assertion, not a dead test session."""
+    import subprocess
+    import sys
+
+    script = (
+        "from speech.pyttsx3_backend import Pyttsx3Synthesizer\n"
+        "from speech.synthesis import PromptCache\n"
+        "s = Pyttsx3Synthesizer(cache=PromptCache(capacity=1))\n"
+        "n = sum(len(s.synthesise(f'delivery number {i} to room five')) > 44 for i in range(200))\n"
+        "s.close()\n"
+        "print(n)\n"
+    )
+    done = subprocess.run([sys.executable, "-X", "faulthandler", "-c", script],
+                          capture_output=True, text=True, timeout=300,
+                          cwd=Path(__file__).resolve().parents[2])
+    assert done.returncode == 0, done.stderr[-1500:]
+    assert done.stdout.split() == ["200"]
+    assert "Exception ignored" not in done.stderr, done.stderr[-1500:]

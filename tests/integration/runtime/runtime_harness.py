@@ -42,7 +42,7 @@ class RuntimeProcess:
         self.port = port
         self.argv = [sys.executable, "-m", "assistant.cli", "run", "--json", "--tts", "none",
                      "--bus-port", str(port), "--state-dir", str(state_dir), *argv]
-        self.env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
+        self.env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONFAULTHANDLER": "1", **(env or {})}
         self.proc: asyncio.subprocess.Process | None = None
         self.lines: list[dict[str, Any]] = []
         self.monitor_lines: list[dict[str, Any]] = []
