@@ -89,6 +89,10 @@ class _StreamBase(Generic[T]):
         """Items lost to the bounded queue so far."""
         return self._stream.dropped
 
+    def pending(self) -> int:
+        """Items queued now and not yet received."""
+        return self._stream.pending()
+
     def _finish(self) -> None:
         """End iteration without calling back the transport (the transport is closing)."""
         self._on_close = None

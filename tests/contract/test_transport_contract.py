@@ -181,13 +181,15 @@ def test_bounded_queue_drops_oldest(bus: Bus) -> None:
     async def scenario() -> None:
         async with transports(bus, 2) as (a, b):
             small = b.subscribe(KEYS.pose, maxsize=2)
-            marker = b.subscribe("marker")
             await ready(a, KEYS.pose)
-            await ready(a, "marker")
             for i in range(5):
                 await a.publish(KEYS.pose, pose(float(i)))
-            await a.publish_raw("marker", b"end")
-            await marker.recv(T)
+            # Wait for all five rather than for a later sample on another key: under load
+            # zenoh delivered such a marker before the poses (seen: 0 dropped at the marker,
+            # 3 a moment later), so cross-key order is not part of the contract.
+            async with asyncio.timeout(T):
+                while small.dropped + small.pending() < 5:
+                    await asyncio.sleep(0.005)
             assert small.dropped == 3
             assert [(await small.recv(T))[1] for _ in range(2)] == [pose(3.0), pose(4.0)]
 
