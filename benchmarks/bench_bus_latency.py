@@ -8,6 +8,11 @@ Three ways, same message and rate:
 * ``zenoh-raw``  the floor: the same session's raw zenoh subscriber callback in the child,
                  bytes only (no hand-off, no decode).
 * ``memory``     MemoryTransport in one process (encode, hub, decode), the in-process reference.
+* ``pipe``       the machine's floor: the same paced stamps as 8 bytes over an OS pipe to a child
+                 process blocked in read() (no bus at all). No bus can beat this tail here.
+
+Beside them, the scheduling stalls of the machine itself: a busy loop in this process timing
+its own gaps (any gap over 0.5 ms is time the OS took the CPU away).
 
 It also times liveliness: how long after a child holding a token is SIGKILLed (the simulator
 dying) the parent's `watch_liveliness` reports it gone (issue 6 wants under a second).
@@ -27,6 +32,7 @@ import asyncio
 import json
 import os
 import socket
+import struct
 import subprocess
 import sys
 import time
@@ -105,6 +111,55 @@ async def child(port: int, n: int, raw: bool) -> None:
             await asyncio.wait_for(consume(), 120)
         cpu = time.process_time() - cpu0
     print(json.dumps({"lat": lat, "cpu_s": cpu}), flush=True)
+
+
+def pipe_child(fd: int, n: int) -> None:
+    lat: list[float] = []
+    with os.fdopen(fd, "rb", buffering=0) as r:
+        for _ in range(n):
+            data = r.read(8)
+            while len(data) < 8:
+                data += r.read(8 - len(data))
+            lat.append(time.perf_counter() - struct.unpack("d", data)[0])
+    print(json.dumps({"lat": lat}), flush=True)
+
+
+def run_pipe(n: int, rate: float) -> list[float]:
+    """Latencies (s) of paced 8-byte stamps over a pipe to a child process."""
+    r, w = os.pipe()
+    proc = subprocess.Popen([sys.executable, __file__, "--pipe-child", str(r), "--n", str(n)],
+                            stdout=subprocess.PIPE, text=True, pass_fds=(r,), cwd=ROOT)
+    os.close(r)
+    try:
+        time.sleep(0.3)  # the child is blocked in read() by now
+        period = 1.0 / rate
+        start = time.perf_counter()
+        with os.fdopen(w, "wb", buffering=0) as out:
+            for i in range(n):
+                delay = start + i * period - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
+                out.write(struct.pack("d", time.perf_counter()))
+        assert proc.stdout is not None
+        lat: list[float] = json.loads(proc.stdout.readline())["lat"]
+        return lat
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def stalls(seconds: float = 3.0, gap_s: float = 0.5e-3) -> dict[str, float]:
+    """Gaps in a busy loop: how often and how long the OS took this process off the CPU."""
+    gaps: list[float] = []
+    t0 = last = time.perf_counter()
+    while last - t0 < seconds:
+        now = time.perf_counter()
+        if now - last > gap_s:
+            gaps.append(now - last)
+        last = now
+    g = np.asarray(gaps or [0.0]) * 1e3
+    return {"seconds": seconds, "gaps_over_0_5ms": len(gaps), "over_2ms": int((g > 2).sum()),
+            "lost_ms": float(g.sum()), "max_ms": float(g.max())}
 
 
 async def token_child(port: int) -> None:
@@ -206,10 +261,14 @@ def main() -> int:
     p.add_argument("--child", type=int, metavar="PORT", help=argparse.SUPPRESS)
     p.add_argument("--raw", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--token-child", type=int, metavar="PORT", help=argparse.SUPPRESS)
+    p.add_argument("--pipe-child", type=int, metavar="FD", help=argparse.SUPPRESS)
     p.add_argument("--kills", type=int, default=5, help="liveliness trials (default 5)")
     args = p.parse_args()
     if args.token_child is not None:
         asyncio.run(token_child(args.token_child))
+        return 0
+    if args.pipe_child is not None:
+        pipe_child(args.pipe_child, args.n)
         return 0
     if args.child is not None:
         asyncio.run(child(args.child, args.n, args.raw))
@@ -221,6 +280,8 @@ def main() -> int:
         results[name] = {**stats(lat, args.warmup), "pub_cpu_us": pub_cpu / args.n * 1e6,
                          "sub_cpu_us": sub_cpu / args.n * 1e6}
     results["memory"] = stats(asyncio.run(run_memory(args.n, args.rate)), args.warmup)
+    results["pipe"] = stats(run_pipe(args.n, args.rate), args.warmup)
+    machine = stalls()
     gone = np.asarray(asyncio.run(run_liveliness(args.kills))) * 1e3
     liveliness = {"trials": int(gone.size), "median_ms": float(np.median(gone)),
                   "max_ms": float(gone.max())}
@@ -229,7 +290,7 @@ def main() -> int:
     if args.json:
         print(json.dumps({"benchmark": "bus_latency", "payload_bytes": size, "rate_hz": args.rate,
                           "cpus": os.cpu_count(), "load_1min": load, "results": results,
-                          "killed_process_noticed": liveliness,
+                          "killed_process_noticed": liveliness, "busy_loop_stalls": machine,
                           "target_p99_ms": 2.0, "meets_target": ok}))
         return 0
     print(f"Pose ({size} B JSON) at {args.rate:g} Hz, {args.n} messages ({args.warmup} warm-up); "
@@ -241,10 +302,15 @@ def main() -> int:
                else f"{'-':>10} {'-':>10}")
         print(f"{name:<11} {r['p50_ms']:8.3f} {r['p90_ms']:8.3f} {r['p99_ms']:8.3f} "
               f"{r['max_ms']:8.3f} {cpu}")
-    z, raw, mem = results["zenoh"], results["zenoh-raw"], results["memory"]
+    z, raw, mem, pipe = (results[k] for k in ("zenoh", "zenoh-raw", "memory", "pipe"))
     print(f"zenoh p99 / target 2 ms: {z['p99_ms'] / 2.0:.2f} ({'meets' if ok else 'MISSES'} "
           f"target); zenoh / zenoh-raw p50: {z['p50_ms'] / raw['p50_ms']:.1f}x; "
-          f"zenoh / memory p50: {z['p50_ms'] / mem['p50_ms']:.1f}x")
+          f"zenoh / memory p50: {z['p50_ms'] / mem['p50_ms']:.1f}x; "
+          f"zenoh / pipe p99: {z['p99_ms'] / pipe['p99_ms']:.1f}x")
+    print(f"machine: a busy loop lost {machine['lost_ms']:.0f} ms of {machine['seconds']:g} s to "
+          f"{machine['gaps_over_0_5ms']} stalls over 0.5 ms ({machine['over_2ms']} over 2 ms, "
+          f"longest {machine['max_ms']:.1f} ms); a bare pipe between two processes has p99 "
+          f"{pipe['p99_ms']:.2f} ms{' (above the 2 ms target itself)' if pipe['p99_ms'] >= 2 else ''}")
     print(f"liveliness: a SIGKILLed token holder is reported gone after "
           f"{liveliness['median_ms']:.1f} ms median, {liveliness['max_ms']:.1f} ms max "
           f"({liveliness['trials']} kills; target < 1000 ms)")
