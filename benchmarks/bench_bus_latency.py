@@ -307,10 +307,11 @@ def main() -> int:
           f"target); zenoh / zenoh-raw p50: {z['p50_ms'] / raw['p50_ms']:.1f}x; "
           f"zenoh / memory p50: {z['p50_ms'] / mem['p50_ms']:.1f}x; "
           f"zenoh / pipe p99: {z['p99_ms'] / pipe['p99_ms']:.1f}x")
+    above = " (above the 2 ms target itself)" if pipe["p99_ms"] >= 2 else ""
     print(f"machine: a busy loop lost {machine['lost_ms']:.0f} ms of {machine['seconds']:g} s to "
           f"{machine['gaps_over_0_5ms']} stalls over 0.5 ms ({machine['over_2ms']} over 2 ms, "
           f"longest {machine['max_ms']:.1f} ms); a bare pipe between two processes has p99 "
-          f"{pipe['p99_ms']:.2f} ms{' (above the 2 ms target itself)' if pipe['p99_ms'] >= 2 else ''}")
+          f"{pipe['p99_ms']:.2f} ms{above}")
     print(f"liveliness: a SIGKILLed token holder is reported gone after "
           f"{liveliness['median_ms']:.1f} ms median, {liveliness['max_ms']:.1f} ms max "
           f"({liveliness['trials']} kills; target < 1000 ms)")
