@@ -302,9 +302,9 @@ def main() -> int:
                else f"{'-':>10} {'-':>10}")
         print(f"{name:<11} {r['p50_ms']:8.3f} {r['p90_ms']:8.3f} {r['p99_ms']:8.3f} "
               f"{r['max_ms']:8.3f} {cpu}")
-    z, raw, mem, pipe = (results[k] for k in ("zenoh", "zenoh-raw", "memory", "pipe"))
+    z, zraw, mem, pipe = (results[k] for k in ("zenoh", "zenoh-raw", "memory", "pipe"))
     print(f"zenoh p99 / target 2 ms: {z['p99_ms'] / 2.0:.2f} ({'meets' if ok else 'MISSES'} "
-          f"target); zenoh / zenoh-raw p50: {z['p50_ms'] / raw['p50_ms']:.1f}x; "
+          f"target); zenoh / zenoh-raw p50: {z['p50_ms'] / zraw['p50_ms']:.1f}x; "
           f"zenoh / memory p50: {z['p50_ms'] / mem['p50_ms']:.1f}x; "
           f"zenoh / pipe p99: {z['p99_ms'] / pipe['p99_ms']:.1f}x")
     above = " (above the 2 ms target itself)" if pipe["p99_ms"] >= 2 else ""
