@@ -232,21 +232,27 @@ def _kb(path: str | None, kb_paths: tuple[str, ...]) -> Any:
     return KnowledgeBase.load(_office(path), [Path(p) for p in kb_paths])
 
 
-#: The dialog experiments' default office: the default map with every route through a blocking
-#: area (see the file's header); `--map` overrides it.
+#: The default map with every route through a blocking area (see the file's header).
 PAPER_ROUTES_MAP = Path(__file__).with_name("maps") / "office_paper_routes.toml"
+
+#: `PAPER_ROUTES_MAP` with a second shop door, so that some routes have a longer way round a
+#: blocking area (see the file's header).
+PAPER_DETOURS_MAP = Path(__file__).with_name("maps") / "office_paper_detours.toml"
+
+#: The dialog experiments' default office; `--map` overrides it.
+EXPERIMENTS_MAP = PAPER_DETOURS_MAP
 
 
 def office_of(ctx: Any) -> OfficeMap:
-    """The experiment's office map: `--map`, else `PAPER_ROUTES_MAP` (cached per path)."""
+    """The experiment's office map: `--map`, else `EXPERIMENTS_MAP` (cached per path)."""
     path = ctx.settings.map_path
-    return _office(str(PAPER_ROUTES_MAP if path is None else path))
+    return _office(str(EXPERIMENTS_MAP if path is None else path))
 
 
 def kb_of(ctx: Any) -> Any:
     """The experiment's knowledge base without learned state (requests and prior)."""
     path = ctx.settings.map_path
-    return _kb(str(PAPER_ROUTES_MAP if path is None else path),
+    return _kb(str(EXPERIMENTS_MAP if path is None else path),
                tuple(str(p) for p in ctx.settings.kb_paths))
 
 

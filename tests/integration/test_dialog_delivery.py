@@ -11,7 +11,10 @@ from assistant.dialog.from_kb import model_from_kb
 from assistant.dialog.person import SimulatedPerson
 from assistant.dialog.policy import compute_policy
 from assistant.experiments import dialog_world as dw
+from nav.mdp import GridMDP, success_probability
+from nav.outcomes import GridGeometry
 from reasoning.kb import KnowledgeBase
+from sim_world.grid_sim import outcome_table
 from sim_world.office_map import load_map
 
 
@@ -35,6 +38,33 @@ def test_every_route_of_the_paper_routes_map_is_risky_and_room5_is_hardest(offic
     to_room = {r: know.p("shop", r) for r in office.rooms}
     assert all(p < 1.0 for p in to_room.values())
     assert min(to_room, key=to_room.get) == "room5"
+
+
+def _true_success(office, br, policy, start, goal):
+    """P(arrive) of `policy` from region `start` to region `goal` in the true world at `br`."""
+    world = office.with_blocking_rate(br)
+    geo = GridGeometry.from_free(world.free)
+    probs = outcome_table(world)[geo.cells[:, 1], geo.cells[:, 0]]
+    mdp = GridMDP.from_outcomes(geo, probs, goal=world.region(goal).anchor)
+    return success_probability(mdp, policy, world.region(start).anchor,
+                               world.region(goal).anchor, dw.HORIZON)
+
+
+def test_the_experiments_map_has_detours_that_pay_only_above_the_static_br():
+    assert dw.EXPERIMENTS_MAP == dw.PAPER_DETOURS_MAP
+    office = load_map(dw.PAPER_DETOURS_MAP)
+    know = {br: dw.from_simulator(office, br) for br in (0.1, 0.3, 0.5, 0.7)}
+    for k in know.values():  # every route to every room still crosses a blocking area
+        assert all(k.p("shop", r) < 0.999 for r in office.rooms)
+    for br in (0.5, 0.7):  # room5 (no way round) is the hardest delivery
+        assert min(office.rooms, key=lambda r: know[br].p("shop", r)) == "room5"
+    for room in ("room1", "room2", "room3"):
+        # the br-0.3 policy's route at br 0.7 is worse than the br-0.7 policy's way round ba4
+        static = _true_success(office, 0.7, know[0.3].policies[room], "shop", room)
+        assert know[0.7].p("shop", room) > static + 0.1
+        # and at br 0.1 both policies drive the same way (as good within 0.1 %)
+        assert know[0.1].p("shop", room) == pytest.approx(
+            _true_success(office, 0.1, know[0.3].policies[room], "shop", room), abs=1e-3)
 
 
 def test_a_delivery_on_the_knowledge_base_model(office):
@@ -71,6 +101,7 @@ def test_bench_experiments_small(tmp_path, capsys, name):
     assert doc["experiment"] == name and doc["rows"]
     if name == "table1":
         assert {r["policy"] for r in doc["rows"]} == {"static", "krr-rl"}
-        assert all("p_value" in r for r in doc["rows"] if r["policy"] == "krr-rl")
+        assert all("p_value" in r and "p_paired" in r
+                   for r in doc["rows"] if r["policy"] == "krr-rl")
     if name == "cdf":
         assert (tmp_path / "cdf.png").exists()
