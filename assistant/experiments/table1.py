@@ -48,7 +48,7 @@ PAPER: list[dict[str, Any]] = [
      "p_value": 0.049},
 ]
 
-COLUMNS = ("br", "policy", "reward", "fulfilled", "qa_cost", "p_value", "identified",
+COLUMNS = ("br", "policy", "reward", "fulfilled", "qa_cost", "p_value", "p_paired", "identified",
            "nav_reward", "questions")
 
 
@@ -112,10 +112,12 @@ def run(ctx: BenchContext) -> BenchResult:
             rng = np.random.default_rng([seed, 30 + k])  # same draws for both policies
             nav = dw.GridNavigator(world, robot.knowledge, rng)
             batches[name] = deliver_batch(robot.policy, truth, nav, rng)
-        test = stats.ttest_ind(batches["krr-rl"].reward, batches["static"].reward,
-                               equal_var=False)
+        krr_r, static_r = batches["krr-rl"].reward, batches["static"].reward
+        welch = stats.ttest_ind(krr_r, static_r, equal_var=False)
+        paired = stats.ttest_rel(krr_r, static_r)  # delivery i: the same true request for both
         rows.append(_row(br, "static", batches["static"]))
-        rows.append({**_row(br, "krr-rl", batches["krr-rl"]), "p_value": float(test.pvalue)})
+        rows.append({**_row(br, "krr-rl", batches["krr-rl"]), "p_value": float(welch.pvalue),
+                     "p_paired": float(paired.pvalue)})
     return BenchResult(rows=rows, paper=PAPER, columns=COLUMNS, notes=_notes(sources),
                        extra={"sim_params": _params_dict(SIM_PARAMS),
                               "navigation_source": sorted(sources)})
@@ -141,7 +143,12 @@ def _notes(sources: set[str]) -> list[str]:
         "**fulfilled** = every leg arrived (dialog and navigation both succeeded); "
         "**identified** = the first dialog served the true request; **qa_cost** = Σ question "
         "costs (2.0 general, 1.5 confirming; the opening request is free). p_value: Welch's "
-        "t-test on the reward, KRR-RL vs static, same true requests.",
+        "t-test on the reward, KRR-RL vs static; p_paired: the paired t-test on the same "
+        "rewards, delivery i of both robots serving the same true request i with the same "
+        "seed. Welch treats the two samples as independent, which they are not (shared "
+        "requests); pairing removes the spread the requests cause, but most of the spread is "
+        "whether a delivery failed, which the request hardly predicts, so the two agree "
+        "closely.",
         f"Simulated recognition (people's channel = the robot's observation model): general "
         f"answers right {p.value_accuracy:.0%} of the time when heard (unknown "
         f"{p.value_unknown:.0%}), yes/no right {p.confirm_accuracy:.0%} (unknown "
