@@ -148,6 +148,13 @@ class OfficeMap:
         bas = tuple(dataclasses.replace(ba, blocking_rate=float(br)) for ba in self.blocking_areas)
         return dataclasses.replace(self, blocking_areas=bas)
 
+    def with_trap(self, trap: float) -> OfficeMap:
+        """The same office whose walkers trap the robot in share `trap` of their blocks."""
+        if not 0.0 <= trap <= 1.0:
+            raise MapError(f"{self._label()}: trap share {trap} is not in [0, 1]")
+        dynamics = dataclasses.replace(self.dynamics, trap=float(trap))
+        return dataclasses.replace(self, dynamics=dynamics)
+
     def blocking_grid(self) -> np.ndarray:
         """Blocking rate of each cell, float [height, width] (0 outside blocking areas)."""
         grid = np.zeros((self.height, self.width))

@@ -25,6 +25,10 @@ EXPERIMENTS: dict[str, str] = {
 }
 
 
+TRAP_EXPERIMENTS = ("table1", "table2", "cdf", "trial")
+"""The dialog experiments, whose office comes from `dialog_world.office_of`."""
+
+
 def add_parser(sub: Any) -> None:
     """Register `bench` on the top-level sub-parsers."""
     listing = "\n".join(f"  {name}" for name in EXPERIMENTS) or "  (none yet)"
@@ -41,6 +45,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--out", metavar="DIR", default="out/bench", help="output folder (default: out/bench)"
     )
+    p.add_argument(
+        "--trap", type=float, metavar="SHARE", default=None,
+        help="sensitivity run: walkers trap this share of the moves they block instead of the "
+        f"map's [dynamics] trap (only {', '.join(TRAP_EXPERIMENTS)})",
+    )
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -54,10 +63,16 @@ def run(args: argparse.Namespace) -> int:
     trials = int(args.trials if args.trials is not None else module.DEFAULT_TRIALS)
     if trials < 1:
         raise BadInputError(f"--trials must be at least 1, not {trials}")
+    if args.trap is not None:
+        if args.experiment not in TRAP_EXPERIMENTS:
+            raise BadInputError(f"--trap applies to {', '.join(TRAP_EXPERIMENTS)} only, "
+                                f"not {args.experiment}")
+        if not 0.0 <= args.trap <= 1.0:
+            raise BadInputError(f"--trap must be a share in [0, 1], not {args.trap:g}")
     settings = CommonSettings.from_args(args)
     ctx = BenchContext(
         settings=settings, trials=trials, out_dir=Path(args.out),
-        progress=(not settings.json) and sys.stderr.isatty(),
+        progress=(not settings.json) and sys.stderr.isatty(), trap=args.trap,
     )
     start = time.perf_counter()
     result = module.run(ctx)

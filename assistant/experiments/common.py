@@ -28,6 +28,8 @@ class BenchContext:
     out_dir: Path
     progress: bool
     """Show tqdm progress bars (off with --json or when stderr is not a terminal in CI)."""
+    trap: float | None = None
+    """`--trap`: the walkers' trap share instead of the map's (dialog experiments only)."""
 
 
 @dataclass(slots=True)
@@ -87,6 +89,9 @@ def write_outputs(
     }
     doc.update(result.extra)
     header = f"seed {ctx.settings.seed}, {ctx.trials} trials, wall time {wall_s:.1f} s"
+    if ctx.trap is not None:
+        doc["trap"] = ctx.trap
+        header += f", walkers trap {ctx.trap:g} of their blocks (--trap)"
     table = markdown_table(result.rows, result.columns)
     md = [f"## bench {name}", "", header, "", "### ours", "", table]
     if result.paper:

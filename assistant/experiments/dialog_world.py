@@ -244,9 +244,14 @@ EXPERIMENTS_MAP = PAPER_DETOURS_MAP
 
 
 def office_of(ctx: Any) -> OfficeMap:
-    """The experiment's office map: `--map`, else `EXPERIMENTS_MAP` (cached per path)."""
+    """The experiment's office map: `--map`, else `EXPERIMENTS_MAP` (cached per path).
+
+    With `--trap` (a sensitivity run) the walkers trap that share of their blocks instead.
+    """
     path = ctx.settings.map_path
-    return _office(str(EXPERIMENTS_MAP if path is None else path))
+    office = _office(str(EXPERIMENTS_MAP if path is None else path))
+    trap = getattr(ctx, "trap", None)
+    return office if trap is None else office.with_trap(trap)
 
 
 def kb_of(ctx: Any) -> Any:

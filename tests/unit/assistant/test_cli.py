@@ -1,3 +1,6 @@
+import dataclasses
+from pathlib import Path
+
 import pytest
 
 from assistant.cli import main
@@ -15,3 +18,31 @@ def test_unknown_experiment_is_one_line_exit_2(capsys: pytest.CaptureFixture[str
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert "unknown experiment 'no-such-experiment'" in err[0]
+
+
+@pytest.mark.parametrize(("argv", "says"), [
+    (["bench", "navigation", "--trap", "0.1"], "--trap applies to table1, table2, cdf, trial"),
+    (["bench", "table1", "--trap", "1.5"], "--trap must be a share in [0, 1], not 1.5"),
+])
+def test_bad_trap_is_one_line_exit_2(argv: list[str], says: str,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert says in err and len(err.splitlines()) == 1
+
+
+def test_trap_overrides_only_the_maps_trap_share() -> None:
+    from assistant.experiments import dialog_world as dw
+    from assistant.experiments.common import BenchContext
+
+    class Settings:
+        map_path = None
+
+    base = dw.office_of(BenchContext(settings=Settings(), trials=1, out_dir=Path("."),  # type: ignore[arg-type]
+                                     progress=False))
+    tuned = dw.office_of(BenchContext(settings=Settings(), trials=1, out_dir=Path("."),  # type: ignore[arg-type]
+                                      progress=False, trap=0.1))
+    assert (base.dynamics.trap, tuned.dynamics.trap) == (0.02, 0.1)
+    assert tuned.dynamics == dataclasses.replace(base.dynamics, trap=0.1)
+    assert (tuned.name, tuned.blocking_areas, tuned.rooms) == (base.name, base.blocking_areas,
+                                                               base.rooms)
