@@ -10,6 +10,7 @@ Three ways, same message and rate:
 * ``memory``     MemoryTransport in one process (encode, hub, decode), the in-process reference.
 * ``pipe``       the machine's floor: the same paced stamps as 8 bytes over an OS pipe to a child
                  process blocked in read() (no bus at all). No bus can beat this tail here.
+* ``tcp``        the same over a bare TCP loopback socket (TCP_NODELAY), what zenoh's link is.
 
 Beside them, the scheduling stalls of the machine itself: a busy loop in this process timing
 its own gaps (any gap over 0.5 ms is time the OS took the CPU away).
@@ -113,39 +114,64 @@ async def child(port: int, n: int, raw: bool) -> None:
     print(json.dumps({"lat": lat, "cpu_s": cpu}), flush=True)
 
 
-def pipe_child(fd: int, n: int) -> None:
+def floor_child(kind: str, where: int, n: int) -> None:
+    """Read n 8-byte stamps from a pipe fd or a TCP port on loopback; print the latencies."""
+    if kind == "pipe":
+        read = os.fdopen(where, "rb", buffering=0).read
+    else:
+        conn = socket.create_connection(("127.0.0.1", where))
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        read = conn.recv
     lat: list[float] = []
-    with os.fdopen(fd, "rb", buffering=0) as r:
-        for _ in range(n):
-            data = r.read(8)
-            while len(data) < 8:
-                data += r.read(8 - len(data))
-            lat.append(time.perf_counter() - struct.unpack("d", data)[0])
+    buf = b""
+    while len(lat) < n:
+        chunk = read(4096)
+        if not chunk:
+            break
+        buf += chunk
+        now = time.perf_counter()
+        while len(buf) >= 8:
+            lat.append(now - struct.unpack("d", buf[:8])[0])
+            buf = buf[8:]
     print(json.dumps({"lat": lat}), flush=True)
 
 
-def run_pipe(n: int, rate: float) -> list[float]:
-    """Latencies (s) of paced 8-byte stamps over a pipe to a child process."""
-    r, w = os.pipe()
-    proc = subprocess.Popen([sys.executable, __file__, "--pipe-child", str(r), "--n", str(n)],
-                            stdout=subprocess.PIPE, text=True, pass_fds=(r,), cwd=ROOT)
-    os.close(r)
+def run_floor(kind: str, n: int, rate: float) -> list[float]:
+    """Latencies (s) of paced 8-byte stamps over a pipe or TCP loopback to a child process."""
+    srv = None
+    if kind == "pipe":
+        r, w = os.pipe()
+        where, fds = r, (r,)
+    else:
+        srv = socket.create_server(("127.0.0.1", 0))
+        where, fds = int(srv.getsockname()[1]), ()
+    proc = subprocess.Popen([sys.executable, __file__, "--floor-child", kind, str(where),
+                             "--n", str(n)], stdout=subprocess.PIPE, text=True, pass_fds=fds,
+                            cwd=ROOT)
     try:
-        time.sleep(0.3)  # the child is blocked in read() by now
+        if srv is not None:
+            conn, _ = srv.accept()
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            write = conn.sendall
+        else:
+            os.close(r)
+            write = os.fdopen(w, "wb", buffering=0).write
+        time.sleep(0.3)  # the child is blocked reading by now
         period = 1.0 / rate
         start = time.perf_counter()
-        with os.fdopen(w, "wb", buffering=0) as out:
-            for i in range(n):
-                delay = start + i * period - time.perf_counter()
-                if delay > 0:
-                    time.sleep(delay)
-                out.write(struct.pack("d", time.perf_counter()))
+        for i in range(n):
+            delay = start + i * period - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            write(struct.pack("d", time.perf_counter()))
         assert proc.stdout is not None
         lat: list[float] = json.loads(proc.stdout.readline())["lat"]
         return lat
     finally:
         proc.kill()
         proc.wait()
+        if srv is not None:
+            srv.close()
 
 
 def stalls(seconds: float = 3.0, gap_s: float = 0.5e-3) -> dict[str, float]:
@@ -261,14 +287,14 @@ def main() -> int:
     p.add_argument("--child", type=int, metavar="PORT", help=argparse.SUPPRESS)
     p.add_argument("--raw", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--token-child", type=int, metavar="PORT", help=argparse.SUPPRESS)
-    p.add_argument("--pipe-child", type=int, metavar="FD", help=argparse.SUPPRESS)
+    p.add_argument("--floor-child", nargs=2, metavar=("KIND", "WHERE"), help=argparse.SUPPRESS)
     p.add_argument("--kills", type=int, default=5, help="liveliness trials (default 5)")
     args = p.parse_args()
     if args.token_child is not None:
         asyncio.run(token_child(args.token_child))
         return 0
-    if args.pipe_child is not None:
-        pipe_child(args.pipe_child, args.n)
+    if args.floor_child is not None:
+        floor_child(args.floor_child[0], int(args.floor_child[1]), args.n)
         return 0
     if args.child is not None:
         asyncio.run(child(args.child, args.n, args.raw))
@@ -280,7 +306,8 @@ def main() -> int:
         results[name] = {**stats(lat, args.warmup), "pub_cpu_us": pub_cpu / args.n * 1e6,
                          "sub_cpu_us": sub_cpu / args.n * 1e6}
     results["memory"] = stats(asyncio.run(run_memory(args.n, args.rate)), args.warmup)
-    results["pipe"] = stats(run_pipe(args.n, args.rate), args.warmup)
+    for kind in ("pipe", "tcp"):
+        results[kind] = stats(run_floor(kind, args.n, args.rate), args.warmup)
     machine = stalls()
     gone = np.asarray(asyncio.run(run_liveliness(args.kills))) * 1e3
     liveliness = {"trials": int(gone.size), "median_ms": float(np.median(gone)),
@@ -302,16 +329,17 @@ def main() -> int:
                else f"{'-':>10} {'-':>10}")
         print(f"{name:<11} {r['p50_ms']:8.3f} {r['p90_ms']:8.3f} {r['p99_ms']:8.3f} "
               f"{r['max_ms']:8.3f} {cpu}")
-    z, zraw, mem, pipe = (results[k] for k in ("zenoh", "zenoh-raw", "memory", "pipe"))
+    z, zraw, mem, pipe, tcp = (results[k] for k in ("zenoh", "zenoh-raw", "memory", "pipe", "tcp"))
     print(f"zenoh p99 / target 2 ms: {z['p99_ms'] / 2.0:.2f} ({'meets' if ok else 'MISSES'} "
           f"target); zenoh / zenoh-raw p50: {z['p50_ms'] / zraw['p50_ms']:.1f}x; "
           f"zenoh / memory p50: {z['p50_ms'] / mem['p50_ms']:.1f}x; "
-          f"zenoh / pipe p99: {z['p99_ms'] / pipe['p99_ms']:.1f}x")
-    above = " (above the 2 ms target itself)" if pipe["p99_ms"] >= 2 else ""
+          f"zenoh-raw / tcp p99: {zraw['p99_ms'] / tcp['p99_ms']:.1f}x")
+    floor = min(pipe["p99_ms"], tcp["p99_ms"])
+    above = " (above the 2 ms target itself)" if floor >= 2 else ""
     print(f"machine: a busy loop lost {machine['lost_ms']:.0f} ms of {machine['seconds']:g} s to "
           f"{machine['gaps_over_0_5ms']} stalls over 0.5 ms ({machine['over_2ms']} over 2 ms, "
-          f"longest {machine['max_ms']:.1f} ms); a bare pipe between two processes has p99 "
-          f"{pipe['p99_ms']:.2f} ms{above}")
+          f"longest {machine['max_ms']:.1f} ms); between two processes with no bus, a pipe has "
+          f"p99 {pipe['p99_ms']:.2f} ms and TCP on loopback {tcp['p99_ms']:.2f} ms{above}")
     print(f"liveliness: a SIGKILLed token holder is reported gone after "
           f"{liveliness['median_ms']:.1f} ms median, {liveliness['max_ms']:.1f} ms max "
           f"({liveliness['trials']} kills; target < 1000 ms)")
