@@ -20,11 +20,9 @@ import numpy as np
 from assistant.delivery import SHOP
 from assistant.experiments import dialog_world as dw
 from nav.mdp import GridMDP, success_probability
-from nav.outcomes import GridGeometry
+from nav.outcomes import ACTIONS, GridGeometry
 from sim_world.grid_sim import outcome_table
 from sim_world.office_map import OfficeMap, load_map
-
-STEP = {0: (0, 1), 1: (0, -1), 2: (-1, 0), 3: (1, 0)}  # nav action index -> (dx, dy)
 
 
 def route(office: OfficeMap, geo: GridGeometry, policy: np.ndarray, a: tuple[int, int],
@@ -35,7 +33,7 @@ def route(office: OfficeMap, geo: GridGeometry, policy: np.ndarray, a: tuple[int
         area = office.area_of(cur)
         if any(ba.name == area for ba in office.blocking_areas) and area not in areas[-1:]:
             areas.append(area)
-        dx, dy = STEP[int(policy[geo.state(cur)])]
+        dx, dy = ACTIONS[int(policy[geo.state(cur)])].delta
         cur, n = (cur[0] + dx, cur[1] + dy), n + 1
     return n, "+".join(areas) or "-"
 
