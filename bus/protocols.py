@@ -83,6 +83,14 @@ class Subscription(Protocol):
         """The next item; raises StopAsyncIteration once closed and drained."""
         ...
 
+    def pending(self) -> int:
+        """Items queued now and not yet received."""
+        ...
+
+    def take_ready(self) -> list[Received]:
+        """Every item queued now, oldest first, without waiting or yielding (maybe none)."""
+        ...
+
     async def recv(self, timeout: float | None = None) -> Received:
         """The next item within ``timeout`` seconds (TimeoutError); EOFError once closed."""
         ...

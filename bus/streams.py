@@ -146,6 +146,13 @@ class QueueSubscription(_StreamBase[tuple[str, bytes]]):
             raise StopAsyncIteration from None
         return self._decode(key, payload)
 
+    def take_ready(self) -> list[Received]:
+        """Every item queued now, oldest first, without waiting or yielding (maybe none)."""
+        out = []
+        while self._stream.pending():
+            out.append(self._decode(*self._stream.get_nowait()))
+        return out
+
     async def recv(self, timeout: float | None = None) -> Received:
         """The next item within ``timeout`` seconds (TimeoutError); EOFError once closed.
 

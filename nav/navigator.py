@@ -301,16 +301,12 @@ async def run_nav_node(transport: Transport, keys: Keys, stack: NavStack,
             if isinstance(msg, NavGoal):
                 stack.submit(msg)
 
-    async def take_scans() -> None:
+    def take_scans() -> None:
         # The simulator publishes a period's sweep before its odometry and both transports
         # queue samples in arrival order, so when an odometry is served its sweep is already
-        # queued: poll (no waiting, no yielding) right before. `NavStack.on_odom` pairs the
-        # two by stamp, so sweeps taken early wait for their own period.
-        while True:
-            try:
-                _key, msg = await scans.recv(timeout=0.0)
-            except (TimeoutError, EOFError):
-                return
+        # queued: take what is there (no waiting, no yielding) right before. `NavStack.on_odom`
+        # pairs the two by stamp, so sweeps taken early wait for their own period.
+        for _key, msg in scans.take_ready():
             if isinstance(msg, Scan):
                 stack.on_scan(msg)
 
@@ -318,7 +314,7 @@ async def run_nav_node(transport: Transport, keys: Keys, stack: NavStack,
         n = 0
         async for _key, msg in odoms:
             if isinstance(msg, Odom):
-                await take_scans()
+                take_scans()
                 out = stack.on_odom(msg)
                 await transport.publish(keys.cmd_vel,
                                         CmdVel(stamp=msg.stamp, v=out.v, omega=out.omega))

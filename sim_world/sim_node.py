@@ -120,14 +120,15 @@ class _Commands:
             self.take(msg)
         return True
 
-    async def poll(self) -> None:
+    def poll(self) -> None:
         """Take every command that has arrived, without waiting (nor yielding to the loop)."""
-        while await self._take_one(0.0):
-            pass
+        for _key, msg in self.sub.take_ready():
+            if isinstance(msg, CmdVel):
+                self.take(msg)
 
     async def wait_answer(self, stamp: float, timeout: float) -> bool:
         """Wait until a command stamped at or after `stamp` arrived; False on timeout."""
-        await self.poll()
+        self.poll()
         loop = asyncio.get_running_loop()
         deadline = loop.time() + timeout
         while self.latest is None or self.latest.stamp < stamp:
@@ -187,10 +188,10 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
             elif st.realtime:
                 ahead = (world.time - start_sim) - (wall_clock() - start_wall)
                 await asyncio.sleep(max(0.0, ahead))
-                await commands.poll()
+                commands.poll()
             else:
                 await asyncio.sleep(0)  # let the bus and other tasks run between periods
-                await commands.poll()
+                commands.poll()
             latest = commands.by_stamp.get(wanted) if wanted is not None else None
             latest = latest or commands.latest
             if latest is not None and world.time - latest.stamp <= st.command_timeout:

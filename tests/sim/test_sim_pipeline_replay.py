@@ -57,13 +57,10 @@ async def _drive(seed: int) -> tuple[list[tuple[float, float, float]], list[Trut
 
 async def _queued(sub: Subscription, kind: type[T]) -> list[T]:
     out: list[T] = []
-    while True:
-        try:
-            _, msg = await sub.recv(timeout=0.0)
-        except TimeoutError:
-            return out
+    for _, msg in sub.take_ready():
         assert isinstance(msg, kind)
         out.append(msg)
+    return out
 
 
 def test_pipelined_loop_replays_exactly_and_reaches_the_goal() -> None:

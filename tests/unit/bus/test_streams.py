@@ -117,3 +117,22 @@ def test_waiting_recv_wakes_on_delivery_before_its_timeout() -> None:
         await sub.close()
 
     asyncio.run(asyncio.wait_for(scenario(), 5))
+
+
+def test_take_ready_returns_what_is_queued_without_yielding() -> None:
+    async def scenario() -> None:
+        sub = QueueSubscription("k", expected=CmdVel, maxsize=4, on_close=lambda: None)
+        ran: list[str] = []
+        asyncio.get_running_loop().call_soon(ran.append, "other")  # would run on a yield
+        assert sub.take_ready() == []
+        cmds = [CmdVel(stamp=float(i), v=0.1, omega=0.0) for i in range(3)]
+        for c in cmds:
+            sub.deliver("k", codec.encode(c))
+        sub.deliver("k", b"not json")
+        got = sub.take_ready()
+        assert [m for _, m in got[:3]] == cmds and isinstance(got[3][1], BadPayload)
+        assert sub.pending() == 0 and sub.take_ready() == [] and ran == []
+        await sub.close()
+        assert sub.take_ready() == []
+
+    asyncio.run(asyncio.wait_for(scenario(), 5))
