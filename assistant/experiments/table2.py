@@ -56,8 +56,8 @@ def run(ctx: BenchContext) -> BenchResult:
     seed = ctx.settings.seed
     rows: list[dict[str, Any]] = []
     sources = set()
+    n = len(dw.kb_of(ctx).requests())
     for k, br in enumerate(progress(ctx, BLOCKING_RATES, "table2 br", len(BLOCKING_RATES))):
-        n = len(dw.kb_of(ctx).requests())
         points = random_beliefs(n, SOLVER_POINTS, np.random.default_rng([seed, 50 + k]))
         robot = robot_for(ctx, knowledge_for(ctx, br), np.random.default_rng([seed, 10 + k]),
                           extra_points=points)
