@@ -420,7 +420,7 @@ class RMaxAgent:
         changed = tv > float(self.config.refresh.drift_threshold or 0.0)
         alpha = self.config.refresh.drift_alpha
         if alpha is not None:
-            changed &= _homogeneity_g(fresh, learned) > _chi2_critical(fresh + learned, alpha)
+            changed &= homogeneity_g(fresh, learned) > chi2_critical(fresh + learned, alpha)
         if changed.any():
             cn, cs, ca = n[changed], s[changed], a[changed]
             self.drift_refreshes += int(changed.sum())
@@ -453,7 +453,7 @@ class RMaxAgent:
         self._dirty[n] = True
 
 
-def _homogeneity_g(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def homogeneity_g(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """G statistic of the hypothesis that count rows `a` and `b` share one distribution, [P]."""
     na, nb = a.sum(-1, keepdims=True), b.sum(-1, keepdims=True)
     pooled = (a + b) / np.maximum(na + nb, 1.0)
@@ -463,7 +463,7 @@ def _homogeneity_g(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.asarray(2.0 * (ga.sum(-1) + gb.sum(-1)))
 
 
-def _chi2_critical(pooled: np.ndarray, alpha: float) -> np.ndarray:
+def chi2_critical(pooled: np.ndarray, alpha: float) -> np.ndarray:
     """The (1 - alpha) chi-square quantile for each row's degrees of freedom, [P]."""
     from scipy.stats import chi2
 

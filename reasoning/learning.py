@@ -15,13 +15,14 @@ base as pr-atoms plus counts (`KnowledgeBase.update`).
 
 Learning resumes: each agent starts from the per-cell counts stored with the knowledge.
 
-A changed world (the drift rule of `nav.rmax` replaced a known pair's model) makes the counts
-of its whole area stale: for every (area, factor values) with a drifted pair, the (cell, move)
-pairs that have not been re-learned since are written back with zero counts (forgotten), so
-the area's rates come from after the change only (moves with no fresh data take the area's
-pooled rate, the store's back-off), and R-Max re-explores those cells. Without this,
-the many old samples of the cells the robot had not re-tried kept the area's rate near its old
-value (room5's success stayed at 0.86 after 800 episodes at br 0.7, against 0.19 in truth).
+A changed world (the drift rule of `nav.rmax` replaced a known pair's model, and the area's
+other counts confirm the change: `confirmed_changes`) makes the counts of its whole area
+stale: for every such (area, factor values), the (cell, move) pairs that have not been
+re-learned since are written back with zero counts (forgotten), so the area's rates come from
+after the change only (moves with no fresh data take the area's pooled rate, the store's
+back-off), and R-Max re-explores those cells. Without this, the many old samples of the cells
+the robot had not re-tried kept the area's rate near its old value (room5's success stayed at
+0.86 after 800 episodes at br 0.7, against 0.19 in truth).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ import numpy as np
 
 from nav.outcomes import ACTIONS, N_OUTCOMES
 from nav.protocols import NavEnvironment
-from nav.rmax import RMaxAgent, RMaxConfig
+from nav.rmax import RMaxAgent, RMaxConfig, chi2_critical, homogeneity_g
 from reasoning.construction import default_horizon, geometry
 from reasoning.kb import KnowledgeBase
 from reasoning.store import CellCounts, Context, FactorKey, LearnedKnowledge, entries_from_counts
@@ -44,6 +45,8 @@ from sim_world.grid_sim import GridSimulator
 from sim_world.office_map import OfficeMap
 
 EnvFactory = Callable[[Mapping[str, str], np.random.Generator, int], NavEnvironment]
+CellKey = tuple[FactorKey, tuple[int, int], str]
+"""(factor setting, cell, move): one row of the per-cell counts."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,6 +114,16 @@ class LearnConfig:
     3 quiet episodes came before the test could fire (room5's estimate stopped at 0.91 against
     0.70 in truth; with 10: 0.59-0.75)."""
     rmax: RMaxConfig = field(default_factory=RMaxConfig)
+    area_drift_alpha: float = 1e-6
+    """False-alarm rate of the area test that must confirm a drift before an area's stale
+    counts are forgotten: the drifted pairs' fresh counts, pooled, against the area's other
+    counts, pooled (a G-test of homogeneity). One pair's drift test runs at 1e-3 on every
+    20-sample window, about a thousand windows a session, so a session expects about one false
+    alarm; without this test one such window (20 stays in a row in ba4 at br 0.7, where a stay
+    has probability .72) made the whole of ba4 a wall, in every setting (`bench table1 --trap
+    0`: room4 planned at 82 moves instead of 13, KRR-RL losing 24 reward at br 0.7). A real
+    change (br 0.1 to 0.7) gives G of about 40 on a single window; the critical value here is
+    24-28 (1-2 degrees of freedom)."""
     settings: tuple[FactorKey, ...] | None = None
     """Factor settings to practise under (None: every combination of the map's factors)."""
 
@@ -265,12 +278,12 @@ class IdleLearner:
         stored ones.
         """
         moves = [m.value for m in ACTIONS]
-        table: dict[tuple[FactorKey, tuple[int, int], str], tuple[int, ...]] = {
+        table: dict[CellKey, tuple[int, ...]] = {
             (c.factors, c.cell, c.move): c.counts for c in self.kb.learned().cells
             if c.factors not in self._agents
         }
         g = geometry(self.office)
-        drifted: set[tuple[FactorKey, tuple[int, int], str]] = set()
+        drifted: set[CellKey] = set()
         for setting, agent in self._agents.items():
             counts = agent.counts[0]  # [S, A, O]
             for s, a in zip(*np.nonzero(counts.sum(axis=-1)), strict=True):
@@ -289,7 +302,7 @@ class IdleLearner:
 
         ctx = {k: context(*k) for k in table if self.office.is_free(k[1])}
         # Forget the stale cells of every area the world changed in (module docstring).
-        changed = {(ctx[k].area, ctx[k].factors) for k in drifted if k in ctx}
+        changed = confirmed_changes(table, ctx, drifted, self.config.area_drift_alpha)
         stale = {k for k, c in ctx.items() if (c.area, c.factors) in changed}
         zero = (0,) * N_OUTCOMES
         for k in stale - drifted:
@@ -300,3 +313,32 @@ class IdleLearner:
         return LearnedKnowledge(self.office.name, entries_from_counts(rows), cells,
                                 self.config.rmax.m_known, meta=dict(meta or {}),
                                 forgotten=forgotten)
+
+
+def confirmed_changes(table: Mapping[CellKey, tuple[int, ...]], ctx: Mapping[CellKey, Context],
+                      drifted: set[CellKey], alpha: float) -> set[tuple[str, FactorKey]]:
+    """The (area, factor values) whose drift the area's own counts confirm.
+
+    A candidate is an (area, factor values) with a drifted (cell, move) pair. It is confirmed
+    when the drifted pairs' counts (fresh, from after the drift), pooled over the area's cells
+    and moves, differ from the area's other counts, pooled, by a G-test of homogeneity at false-
+    alarm rate `alpha` (or when there are no other counts, so there is nothing to forget). See
+    `LearnConfig.area_drift_alpha` for why one pair's drift is not enough.
+    """
+    fresh: dict[tuple[str, FactorKey], np.ndarray] = {}
+    for k in drifted:
+        if k in ctx:
+            group = (ctx[k].area, ctx[k].factors)
+            fresh[group] = fresh.get(group, np.zeros(N_OUTCOMES)) + np.asarray(table[k])
+    old = {group: np.zeros(N_OUTCOMES) for group in fresh}
+    for k, c in ctx.items():
+        group = (c.area, c.factors)
+        if group in old and k not in drifted:
+            old[group] += np.asarray(table[k])
+    confirmed = set()
+    for group, f in fresh.items():
+        o = old[group]
+        if o.sum() == 0 or float(homogeneity_g(f[None], o[None])[0]) > float(
+                chi2_critical((f + o)[None], alpha)[0]):
+            confirmed.add(group)
+    return confirmed

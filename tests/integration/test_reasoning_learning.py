@@ -120,3 +120,20 @@ def test_learn_command_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[s
                  "time=midnight"]) == 2
     assert "time=morning|noon|afternoon" in capsys.readouterr().err
     assert main(["learn", "--map", str(MAP), "--state-dir", str(tmp_path), "--episodes", "0"]) == 2
+
+
+def test_one_unlucky_drift_window_does_not_wall_off_an_area() -> None:
+    """Regression: seed 0 at br 0.7 with walkers that never trap (`bench table1 --trap 0`).
+
+    One 20-sample window of a ba4 pair drew 20 stays (p ~ .72 each); the drift rule replaced
+    that pair's model, and the area's stale counts (every other ba4 cell, in every setting)
+    were forgotten, so ba4 was learned as a wall: room4 planned at 82 moves, not 13. The area
+    test (`confirmed_changes`) now keeps a lone pair's alarm from erasing the area.
+    """
+    from assistant.experiments import dialog_world as dw
+
+    office = load_map(dw.EXPERIMENTS_MAP).with_trap(0.0)
+    learned = dw.learned_knowledge(office, 0.7, 0)
+    exact = dw.from_simulator(office, 0.7)
+    for task, steps in exact.steps.items():
+        assert learned.steps[task] == pytest.approx(steps, rel=0.25), task
