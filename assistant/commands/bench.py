@@ -20,12 +20,13 @@ EXPERIMENTS: dict[str, str] = {
     "table2": "assistant.experiments.table2",
     "cdf": "assistant.experiments.cdf",
     "trial": "assistant.experiments.trial",
+    "caution": "assistant.experiments.caution",
     "adaptive": "assistant.experiments.adaptive",
     "navigation": "assistant.experiments.navigation",
 }
 
 
-TRAP_EXPERIMENTS = ("table1", "table2", "cdf", "trial")
+TRAP_EXPERIMENTS = ("table1", "table2", "cdf", "trial", "caution")
 """The dialog experiments, whose office comes from `dialog_world.office_of`."""
 
 

@@ -94,7 +94,7 @@ def test_bench_trial_writes_text_and_png(tmp_path, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["table1", "table2", "cdf"])
+@pytest.mark.parametrize("name", ["table1", "table2", "cdf", "caution"])
 def test_bench_experiments_small(tmp_path, capsys, name):
     assert main(["bench", name, "--trials", "200", "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / f"{name}.json").read_text())
@@ -105,3 +105,9 @@ def test_bench_experiments_small(tmp_path, capsys, name):
                    for r in doc["rows"] if r["policy"] == "krr-rl")
     if name == "cdf":
         assert (tmp_path / "cdf.png").exists()
+    if name == "caution":
+        assert [r["model_br"] for r in doc["rows"]] == sorted(r["model_br"] for r in doc["rows"])
+        assert len(doc["claims"]) == 7 and (tmp_path / "caution.png").exists()
+        # a robot that learned a riskier world believes its correct serves succeed less often
+        td = [r["td_correct"] for r in doc["rows"]]
+        assert td[0] > td[-1]
