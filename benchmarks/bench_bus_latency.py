@@ -40,6 +40,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _loopback import free_port
 
 from bus import codec
 from bus.config import ZenohConfig
@@ -55,12 +56,6 @@ ROOT = Path(__file__).resolve().parents[1]
 def pose(stamp: float, i: int) -> Pose:
     return Pose(stamp=stamp, x=float(i % 30), y=2.0, theta=0.1, cell=(i % 30, 2),
                 covariance=(1e-4, 0.0, 0.0, 0.0, 1e-4, 0.0, 0.0, 0.0, 1e-3))
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def stats(lat_s: list[float], warmup: int) -> dict[str, float]:

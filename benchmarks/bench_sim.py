@@ -29,13 +29,13 @@ import asyncio
 import contextlib
 import json
 import os
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from _loopback import free_port
 
 from bus.config import ZenohConfig
 from bus.keys import Keys
@@ -133,12 +133,6 @@ def _proc_cpu(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 class _Probe(NavStack):
     """The navigation stack, timing the odometry it serves (so the bench subscribes nothing
     the production runtime does not: no extra ``sim/clock`` traffic crosses the processes)."""
@@ -173,7 +167,7 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
 
     office = load_map()
     keys = Keys("bench")
-    port = _free_port()
+    port = free_port()
     stop = asyncio.Event()
     done: list[NavResult] = []
     stack = _Probe(office)

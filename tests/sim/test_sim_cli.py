@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -13,20 +12,15 @@ from pathlib import Path
 import pytest
 
 from assistant.cli import main
+from tests.fixtures.net import free_port
 
 pytestmark = pytest.mark.sim
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _zenoh_file(tmp_path: Path) -> Path:
-    cfg = {"mode": "peer", "listen": {"endpoints": [f"tcp/127.0.0.1:{_free_port()}"]},
+    cfg = {"mode": "peer", "listen": {"endpoints": [f"tcp/127.0.0.1:{free_port()}"]},
            "scouting": {"multicast": {"enabled": False}}}
     path = tmp_path / "zenoh.json5"
     path.write_text(json.dumps(cfg))

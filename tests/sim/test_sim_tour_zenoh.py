@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import os
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -18,22 +17,17 @@ from bus.messages import NavGoal, NavResult, NavStatus, Truth
 from bus.zenoh_transport import ZenohTransport
 from nav.navigator import NavStack, run_nav_node
 from sim_world.office_map import load_map
+from tests.fixtures.net import free_port
 
 pytestmark = pytest.mark.sim
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 async def _tour(goals: list[str], robot: str) -> list[tuple[NavResult, tuple[int, int]]]:
     office = load_map()
     keys = Keys(robot)
-    port = _free_port()
+    port = free_port()
     regions = {n: office.region(n).anchor for n in ["shop", *office.rooms]}
     stop = asyncio.Event()
     async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
