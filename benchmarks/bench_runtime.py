@@ -1,8 +1,13 @@
-"""Runtime speed and memory: `krr-assistant run --sim grid --script` with N deliveries.
+"""Runtime speed and memory: `krr-assistant run --sim grid` with N typed deliveries.
 
-Prints (1) the latency from taking a typed answer to printing the robot's next question, read
-off the runtime's own JSON stamps (target < 50 ms), and (2) the runtime's resident memory after
-the first 100 deliveries and after all N (target: growth under 10 %).
+A truthful typed person (this script, on the runtime's stdin) asks for a request, answers every
+question the robot asks, and asks for the next when a delivery ends. Requests cycle through the
+30 of the default office, a quarter each naming all three slots, the item only, item and room,
+and room and person, so the robot has questions to ask. Prints (1) the latency from writing a
+typed answer to the runtime's stdin to the runtime printing its next question (its JSON stamps
+and this script share `time.monotonic`; an answer the robot follows with a serve is not
+counted; target < 50 ms), and (2) the runtime's resident memory after the first 100 deliveries and
+after all N (target: growth under 10 %).
 
     .venv/bin/python benchmarks/bench_runtime.py [--deliveries 1000]
 
@@ -31,7 +36,43 @@ def rss_mib(pid: int) -> float:
     return float("nan")
 
 
-ANSWERS = ["a coke for bob to office two"] + ["yes"] * 10
+ITEMS, ROOMS, PERSONS = ("coke", "coffee", "soda"), tuple(f"room{i}" for i in range(1, 6)), (
+    "john", "bob")
+ASK = {"Which item is it?": "item", "Which room should I deliver it to?": "room",
+       "Who is it for?": "person"}
+
+
+def requests(n: int) -> list[tuple[tuple[str, str, str], str]]:
+    """N (truth, opening sentence) pairs: the 30 requests in turn, four ways of naming them."""
+    from speech.phrases import request_sentence
+
+    every = [(i, r, p) for i in ITEMS for r in ROOMS for p in PERSONS]
+    out = []
+    for k in range(n):
+        i, r, p = every[k % len(every)]
+        named = ((i, r, p), (i, None, None), (i, r, None), (None, r, p))[k % 4]
+        out.append(((i, r, p), request_sentence(*named, template=k)))
+    return out
+
+
+class Person:
+    """Answers the robot truthfully (its question text, the phrase index of the vocabulary)."""
+
+    def __init__(self) -> None:
+        from speech.phrases import PhraseIndex, say
+        from speech.protocols import Vocabulary
+
+        self.say = say
+        self.index = PhraseIndex.build(Vocabulary(ITEMS, ROOMS, PERSONS))
+        self.truth: dict[str, str] = {}
+
+    def answer(self, question: str) -> str:
+        if question in ASK:
+            slot = ASK[question]
+            return self.say(slot, self.truth[slot])
+        named = self.index.parse(question)
+        right = bool(named) and all(self.truth.get(k) == v for k, v in named.items())
+        return "yes" if right else "no"
 
 
 def main() -> int:
@@ -39,19 +80,34 @@ def main() -> int:
     ap.add_argument("--deliveries", type=int, default=1000)
     args = ap.parse_args()
     n = args.deliveries
+    todo = requests(n)
+    person = Person()
     with tempfile.TemporaryDirectory() as tmp:
         state = Path(tmp) / "state"
         subprocess.run([sys.executable, "-m", "assistant.cli", "learn", "--episodes", "300",
                         "--state-dir", str(state)], check=True, capture_output=True)
-        script = Path(tmp) / "script.txt"
-        script.write_text("\n".join(ANSWERS * n) + "\n")
         proc = subprocess.Popen(
             [sys.executable, "-m", "assistant.cli", "run", "--json", "--sim", "grid",
-             "--script", str(script), "--tts", "none", "--no-learn", "--state-dir", str(state),
+             "--tts", "none", "--no-learn", "--state-dir", str(state),
              "--bus-port", str(free_port())],
-            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-        assert proc.stdout is not None
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        assert proc.stdout is not None and proc.stdin is not None
+        stdin = proc.stdin
+
+        def send(line: str) -> None:
+            stdin.write(line + "\n")
+            stdin.flush()
+
+        def next_request() -> None:
+            if todo:
+                truth, sentence = todo.pop(0)
+                person.truth = dict(zip(("item", "room", "person"), truth, strict=True))
+                send(sentence)
+            else:
+                stdin.close()
+
         outcomes = 0
+        questions = 0
         rss: dict[int, float] = {}
         typed_t: float | None = None
         latencies: list[float] = []
@@ -61,12 +117,18 @@ def main() -> int:
                 doc = json.loads(raw)
             except ValueError:
                 continue
-            ev = doc.get("event")
-            if ev == "typed":
-                typed_t = float(doc["t"])
-            elif ev == "say" and typed_t is not None and str(doc.get("text", "")).endswith("?"):
-                latencies.append(float(doc["t"]) - typed_t)
+            ev, text = doc.get("event"), str(doc.get("text", ""))
+            if ev == "say" and text.endswith("?") and "help you" not in text:
+                if typed_t is not None:
+                    latencies.append(float(doc["t"]) - typed_t)
+                    typed_t = None
+                questions += 1
+                send(person.answer(text))
+                typed_t = time.monotonic()  # the runtime stamps with the same clock
+            elif ev == "say":  # the answer led to a serve, not to another question
                 typed_t = None
+            elif ev == "info" and text.startswith("ready"):
+                next_request()
             elif ev == "outcome":
                 outcomes += 1
                 if outcomes in (1, 100, n):
@@ -74,10 +136,12 @@ def main() -> int:
                 if outcomes % 100 == 0:
                     print(f"  {outcomes} deliveries, RSS {rss_mib(proc.pid):.1f} MiB",
                           file=sys.stderr)
+                next_request()
         proc.wait()
         wall = time.perf_counter() - start
     lat = np.array(latencies) * 1000
-    print(f"deliveries: {outcomes} in {wall:.1f} s ({outcomes / wall:.1f} per s)")
+    print(f"deliveries: {outcomes} in {wall:.1f} s ({outcomes / wall:.1f} per s), "
+          f"{questions / max(outcomes, 1):.2f} questions each")
     print(f"typed answer -> next question: median {np.median(lat):.2f} ms, "
           f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms "
           f"(target < 50 ms; {len(lat)} turns)")
