@@ -74,13 +74,25 @@ def sample_beliefs(
             total += int(alive.sum())
             if not alive.any():
                 break
-    pts = np.unique(np.round(np.vstack(out), 10), axis=0)
-    if len(pts) > n_points:
-        keep = np.concatenate([np.arange(min(len(starts), n_points)),
-                               rng.choice(np.arange(len(starts), len(pts)),
-                                          size=max(0, n_points - len(starts)), replace=False)])
-        pts = pts[np.unique(keep)]
-    return np.asarray(pts, dtype=np.float64)
+    return _keep_starts(np.vstack(out), len(starts), n_points, rng)
+
+
+def _keep_starts(found: FloatArray, n_starts: int, n_points: int, rng: np.random.Generator
+                 ) -> FloatArray:
+    """`n_points` distinct beliefs of `found`: every start (its first rows), then random others.
+
+    (np.unique sorts its rows, so the starts must be told apart before it: keeping "the first
+    len(starts) rows" of the sorted set kept arbitrary beliefs and dropped starts, the prior
+    and the partial openings among them.)
+    """
+    rounded = np.round(found, 10)
+    _, first = np.unique(rounded, axis=0, return_index=True)
+    first = np.sort(first)
+    starts, others = first[first < n_starts], first[first >= n_starts]
+    room = max(0, n_points - len(starts))
+    if len(others) > room:
+        others = np.sort(rng.choice(others, size=room, replace=False))
+    return np.asarray(rounded[np.concatenate([starts[:n_points], others])], dtype=np.float64)
 
 
 def _sample_rows(prob: FloatArray, rng: np.random.Generator) -> IntArray:

@@ -128,3 +128,15 @@ def test_last_decision_opens_long_horizon_listens():
     batch = plan.actions_batch(np.array([_belief(1), _belief(1)]), np.array([1, 20]))
     assert batch.tolist() == [OPEN_RIGHT, LISTEN]
     assert horizon_bound(pomdp, 0.1, 20) > 0
+
+
+def test_sampled_belief_sets_keep_every_start_belief():
+    # the start beliefs (the prior, the openings) must survive the subsampling; np.unique sorts
+    # its rows, and keeping "the first len(starts)" of the sorted set once dropped them
+    pomdp = tiger()
+    starts = np.array([_belief(d) for d in (-4, -2, 0, 2, 4)])[::-1]  # not in sorted order
+    for seed in range(5):
+        pts = sample_beliefs(pomdp, starts, 12, np.random.default_rng(seed))
+        assert len(pts) == 12
+        for b in starts:
+            assert np.abs(pts - b).sum(axis=1).min() < 1e-9
