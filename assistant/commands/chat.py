@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from typing import IO, Any
@@ -13,7 +14,7 @@ from assistant.dialog.belief import BeliefSummary
 from assistant.dialog.from_kb import delivery_success_matrix, model_from_kb
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.policy import compute_policy
-from assistant.dialog.pomdp import ObservationParams
+from assistant.dialog.pomdp import TYPED, ObservationParams
 from assistant.settings import CommonSettings, add_common_options
 from bus.errors import BadInputError, KnowledgeError
 
@@ -38,9 +39,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--points", type=int, default=250, metavar="N",
                    help="belief points of the policy solver per round (fewer: faster start, "
                    "coarser policy; default: %(default)s)")
-    p.add_argument("--accuracy", type=float, default=ObservationParams().value_accuracy,
-                   metavar="P", help="recogniser accuracy the robot assumes for answers "
-                   "(default: %(default)s)")
+    p.add_argument("--accuracy", type=float, default=TYPED.value_accuracy,
+                   metavar="P", help="share of heard slot values the robot assumes right "
+                   "(default: %(default)s, a person typing; the speech recogniser's is "
+                   f"{ObservationParams().value_accuracy})")
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -76,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     settings = CommonSettings.from_args(args)
     if not 0.0 < args.accuracy <= 1.0:
         raise BadInputError(f"--accuracy must be in (0, 1], not {args.accuracy}")
-    params = ObservationParams(value_accuracy=float(args.accuracy))
+    params = dataclasses.replace(TYPED, value_accuracy=float(args.accuracy))
     office = load_map(settings.map_path)
     kb = KnowledgeBase.load(office, settings.kb_paths, settings.state_dir)
     if args.points < 10:
@@ -94,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         note = (f"navigation success assumed {ASSUMED_NAV_SUCCESS} everywhere (nothing learned "
                 "yet; run `krr-assistant learn`)")
     policy = compute_policy(model, np.random.default_rng(settings.seed), n_points=args.points,
-                            refine_points=args.points, probe_points=0)
+                            refine_points=args.points, probe_points=0, partial_openings=True)
     recognizer = TextRecognizer(kb.vocabulary)
     out, inp = sys.stdout, sys.stdin
     as_json = settings.json

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +62,25 @@ def opening_beliefs(model: DialogModel, m: int, rng: np.random.Generator
     heard = opening_observations(model.obs_prob, model, truth, rng)
     b = model.prior[None, :] * opening_likelihood(model, heard)
     return truth, b / b.sum(axis=1, keepdims=True)
+
+
+def partial_opening_beliefs(model: DialogModel) -> FloatArray:
+    """The belief after every opening that names some slots right and leaves the rest out.
+
+    One per distinct (subset of slots, values named): 72 for 3 items, 5 rooms and 2 persons.
+    "bring a coke" names the item only, which a sharp channel's `value_unknown` (1 % a slot
+    for a person typing) makes rare among the sampled openings; `run` and `chat` add these so
+    their policy has a point at every such belief.
+    """
+    n_slots = len(model.slots)
+    heard = set()
+    for i in range(model.n):
+        for named in itertools.product((False, True), repeat=n_slots):
+            heard.add(tuple(model.slot_offset(slot) + int(model.value_index[i, k]) if named[k]
+                            else model.unknown for k, slot in enumerate(model.slots)))
+    rows = np.array(sorted(heard), dtype=np.int64)
+    b = model.prior[None, :] * opening_likelihood(model, rows)
+    return np.asarray(b / b.sum(axis=1, keepdims=True))
 
 
 def _explorer(model: DialogModel, eps: float = 0.3) -> ExplorePolicy:
@@ -154,6 +174,7 @@ def compute_policy(
     starts: int = 150,
     probe_points: int = 100,
     extra_points: FloatArray | None = None,
+    partial_openings: bool = False,
 ) -> DialogPolicy:
     """Solve the dialog POMDP with finite-horizon PBVI on beliefs reachable from openings.
 
@@ -172,12 +193,17 @@ def compute_policy(
         extra_points: [k, n] beliefs added to the belief set of both rounds, for callers that
             will query the policy far from the reachable beliefs (`bench table2`'s random
             beliefs): PBVI's backups are exact only at its points.
+        partial_openings: Also start from every partial opening (`partial_opening_beliefs`),
+            for people who name fewer slots than the channel model expects (`run`, `chat`; the
+            experiments' simulated people follow the model, so they leave it off).
 
     Returns:
         The policy.
     """
     _, b0 = opening_beliefs(model, starts, rng)
     start = np.vstack([model.prior[None, :], b0, np.eye(model.n)])
+    if partial_openings:
+        start = np.vstack([start, partial_opening_beliefs(model)])
     pomdp = model.pomdp
     h = model.max_turns
     pts = sample_beliefs(pomdp, start, n_points + len(start), rng, depth=h,

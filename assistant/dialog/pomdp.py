@@ -87,6 +87,16 @@ class ObservationParams:
         return cls(vr / (vr + vw), vu / (vr + vw + vu), cr / (cr + cw), cu / (cr + cw + cu))
 
 
+TYPED = ObservationParams(value_accuracy=0.99, value_unknown=0.01, confirm_accuracy=0.999,
+                          confirm_unknown=0.005)
+"""The channel of a person typing (`run` with typed or `--script` input, `chat`): an
+assumption, not a calibration. A typed word of the grammar is parsed exactly, so what remains
+is a typo or a slip that lands on another value (1 %) or on no word of the grammar (`unknown`,
+1 %); a typed yes or no is one word (0.1 %, 0.5 %). With the speech rates (the defaults: 70 %
+of heard values right) a truthful typed person answered 7.7 questions a delivery, and the robot
+asked the same confirmation again after a "yes" (`benchmarks/bench_runtime.py`)."""
+
+
 class ActionKind(enum.Enum):
     """The three kinds of POMDP action (the opening request is not a policy action)."""
 

@@ -15,7 +15,7 @@ from assistant.runtime.listeners import LiveListener, RecordingListener, TextLis
 from assistant.runtime.session import Listener
 from assistant.runtime.settings import RunSettings
 from assistant.runtime.voice import Voice
-from assistant.runtime.wiring import Brain
+from assistant.runtime.wiring import Brain, channel_of
 from bus.config import ZenohConfig
 from bus.errors import BackendUnavailableError, BadInputError
 from bus.zenoh_transport import ZenohTransport
@@ -96,6 +96,8 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
     listener: Listener
     say: Callable[[str], object]
     mic = _microphone(settings, brain, console) if settings.input == "mic" else None
+    if settings.input == "mic" and mic is None:
+        await asyncio.to_thread(brain.set_channel, channel_of("text"))
     if settings.input == "audio":
         listener, openings, asr = _recorded(settings, brain, console)
         voice = Voice.create(settings.tts, console, settings.out_dir)

@@ -16,7 +16,7 @@ import numpy as np
 
 from assistant.dialog.from_kb import model_from_kb
 from assistant.dialog.policy import DialogPolicy, compute_policy
-from assistant.dialog.pomdp import DialogModel, ObservationParams
+from assistant.dialog.pomdp import TYPED, DialogModel, ObservationParams
 from assistant.experiments.dialog_world import from_kb
 from assistant.runtime.console import Console
 from assistant.runtime.publish import RuntimePublisher
@@ -49,6 +49,15 @@ def dialog_model(kb: KnowledgeBase, office: OfficeMap, params: ObservationParams
     extra = nav.serve_extra(reqs)
     return model_from_kb(kb, params, delivery_success=nav.delivery_success(reqs),
                          serve_extra=extra)
+
+
+def channel_of(input_mode: str) -> ObservationParams:
+    """The recognition channel the dialog model assumes for `RunSettings.input`.
+
+    Typed input ("text", "script") is parsed exactly (`assistant.dialog.pomdp.TYPED`); speech
+    ("audio", "mic") has the recogniser's error rates (`ObservationParams()`'s defaults).
+    """
+    return TYPED if input_mode in ("text", "script") else ObservationParams()
 
 
 class Brain:
@@ -84,12 +93,20 @@ class Brain:
         if settings.br is not None:
             office = office.with_blocking_rate(settings.br)
         kb = KnowledgeBase.load(office, c.kb_paths, c.state_dir)
-        brain = cls(settings, office, kb)
+        brain = cls(settings, office, kb, channel_of(settings.input))
         brain.rebuild_policy()
         if settings.learn:
             brain.learner = IdleLearner(kb, np.random.default_rng(c.seed),
                                         LearnConfig(episodes=LEARN_CHUNK))
         return brain
+
+    def set_channel(self, params: ObservationParams) -> None:
+        """Talk through another channel from now on (typed after the microphone failed)."""
+        if params != self.params:
+            self.params = params
+            with self._lock:
+                self._policy_version = -1
+            self.rebuild_policy()
 
     def rebuild_policy(self) -> bool:
         """Re-solve the dialog policy if the knowledge base version changed; True if it did."""
@@ -97,7 +114,8 @@ class Brain:
             if self.kb.version == self._policy_version:
                 return False
             model = dialog_model(self.kb, self.office, self.params)
-            self.policy = compute_policy(model, np.random.default_rng(self.settings.common.seed))
+            self.policy = compute_policy(model, np.random.default_rng(self.settings.common.seed),
+                                         partial_openings=True)
             self._policy_version = self.kb.version
             return True
 

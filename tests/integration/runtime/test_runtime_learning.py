@@ -76,8 +76,10 @@ def test_after_idle_learning_under_high_br_the_robot_asks_more_before_the_hard_r
     The office is the dialog experiments' (walkers trap 2 % of the moves they block): in the
     default office (10 %) room5's success at br 0.7 is 0.19, and where R-Max's estimate gets
     that low the value of asking falls again (being right about a delivery that fails anyway
-    is worth little). In-process with the runtime's seed: 36 questions before, 44 after, room5's
-    estimate 0.98 -> 0.75 (truth 0.70).
+    is worth little). The person types, so the robot assumes the typed channel
+    (`assistant.dialog.pomdp.TYPED`): it printed 0 questions before (it serves a fully named
+    request at once) and 18 after (it confirms before every room5 delivery). With the speech
+    rates the same test printed 32 and 40.
     """
     state = tmp_path / "state"
     shutil.copytree(low_br_state_paper_routes, state)

@@ -140,3 +140,16 @@ def test_sampled_belief_sets_keep_every_start_belief():
         assert len(pts) == 12
         for b in starts:
             assert np.abs(pts - b).sum(axis=1).min() < 1e-9
+
+
+def test_partial_openings_cover_every_subset_of_named_slots():
+    from assistant.dialog.policy import partial_opening_beliefs
+
+    model = build_model(
+        [(i, r, p) for i in ("coke", "coffee", "soda") for r in ("room1", "room2", "room5")
+         for p in ("john", "bob")], np.full(18, 1 / 18), np.ones((18, 18)) * 0.5 + np.eye(18) * 0.5,
+        ObservationParams(0.99, 0.01, 0.999, 0.005))
+    b = partial_opening_beliefs(model)
+    assert b.shape == (1 + 3 + 3 + 2 + 9 + 6 + 6 + 18, 18)  # every subset of named slots
+    assert np.allclose(b.sum(axis=1), 1.0)
+    assert any(np.allclose(row, model.prior) for row in b)  # nothing named: the prior
