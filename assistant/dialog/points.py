@@ -24,6 +24,7 @@ def sample_beliefs(
     *,
     depth: int = 20,
     explore: ExplorePolicy | None = None,
+    include_starts: bool = True,
 ) -> FloatArray:
     """Collect reachable beliefs by simulating trajectories from start beliefs.
 
@@ -31,6 +32,8 @@ def sample_beliefs(
         pomdp: The POMDP.
         starts: [k, n] start beliefs over the live states.
         n_points: How many beliefs to return (starts included, duplicates removed).
+        include_starts: False: only beliefs met along the trajectories, none equal to a start
+            (fresh probes for the error-bound estimate).
         rng: Source of every draw.
         depth: Steps per trajectory.
         explore: Chooses actions from beliefs ([m, n] -> [m]); default uniform among the
@@ -45,7 +48,7 @@ def sample_beliefs(
     if looping.size == 0:
         return np.unique(starts, axis=0)[:n_points]
     out = [starts]
-    total = len(starts)
+    total = len(starts) if include_starts else 0
     n = live.size
     while total < n_points:
         m = min(256, max(16, n_points - total))
@@ -74,11 +77,11 @@ def sample_beliefs(
             total += int(alive.sum())
             if not alive.any():
                 break
-    return _keep_starts(np.vstack(out), len(starts), n_points, rng)
+    return _keep_starts(np.vstack(out), len(starts), n_points, rng, include_starts)
 
 
-def _keep_starts(found: FloatArray, n_starts: int, n_points: int, rng: np.random.Generator
-                 ) -> FloatArray:
+def _keep_starts(found: FloatArray, n_starts: int, n_points: int, rng: np.random.Generator,
+                 include_starts: bool = True) -> FloatArray:
     """`n_points` distinct beliefs of `found`: every start (its first rows), then random others.
 
     (np.unique sorts its rows, so the starts must be told apart before it: keeping "the first
@@ -89,6 +92,8 @@ def _keep_starts(found: FloatArray, n_starts: int, n_points: int, rng: np.random
     _, first = np.unique(rounded, axis=0, return_index=True)
     first = np.sort(first)
     starts, others = first[first < n_starts], first[first >= n_starts]
+    if not include_starts:
+        starts = starts[:0]
     room = max(0, n_points - len(starts))
     if len(others) > room:
         others = np.sort(rng.choice(others, size=room, replace=False))

@@ -219,7 +219,8 @@ def compute_policy(
     eps_b = bound = float("nan")
     if probe_points > 0:
         probe = sample_beliefs(pomdp, start, probe_points, rng, depth=h,
-                               explore=_policy_explorer(model, plan.stages[-1]))
+                               explore=_policy_explorer(model, plan.stages[-1]),
+                               include_starts=False)
         eps_b = density(pts, probe)
         bound = horizon_bound(pomdp, eps_b, h)
     result = SolveResult(plan.stages[-1], h, True, 0.0, len(pts), eps_b, bound)

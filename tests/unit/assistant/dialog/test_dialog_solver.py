@@ -153,3 +153,12 @@ def test_partial_openings_cover_every_subset_of_named_slots():
     assert b.shape == (1 + 3 + 3 + 2 + 9 + 6 + 6 + 18, 18)  # every subset of named slots
     assert np.allclose(b.sum(axis=1), 1.0)
     assert any(np.allclose(row, model.prior) for row in b)  # nothing named: the prior
+
+
+def test_probe_beliefs_are_fresh():
+    pomdp = tiger()
+    starts = np.array([_belief(d) for d in (-4, -2, 0, 2, 4)])
+    probe = sample_beliefs(pomdp, starts, 3, np.random.default_rng(0), include_starts=False)
+    assert 0 < len(probe) <= 3
+    for b in starts:
+        assert np.abs(probe - b).sum(axis=1).min() > 1e-9
