@@ -145,6 +145,8 @@ class DeliverySession:
                 result = await self.leg(goal, served, progress)
                 if not result.success:
                     out.state = "failed"
+                    self.console.warn(f"delivery {self.task_id}: the leg to {goal} failed "
+                                      f"({result.status.value}: {result.message})")
                     await self.say(f"Sorry, I could not get to {say('room', goal)}.")
                     await self._return_to_shop(served)
                     await self.pub.task(self.task_id, "failed", served, 1.0,
