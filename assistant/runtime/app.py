@@ -227,7 +227,8 @@ class Runtime:
                 outcome = await session.run(incoming.recognition)
                 self.console.event(
                     "outcome", f"  [delivery {task_id}: {outcome.state}, "
-                    f"{outcome.questions} questions, QA cost {outcome.qa_cost:.1f}]",
+                    f"{outcome.questions} question{'' if outcome.questions == 1 else 's'}, "
+                    f"QA cost {outcome.qa_cost:.1f}]",
                     task_id=task_id, state=outcome.state, fulfilled=outcome.fulfilled,
                     served=outcome.served, questions=outcome.questions,
                     qa_cost=outcome.qa_cost)
