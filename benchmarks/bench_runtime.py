@@ -38,10 +38,6 @@ def rss_mib(pid: int) -> float:
 
 ITEMS, ROOMS, PERSONS = ("coke", "coffee", "soda"), tuple(f"room{i}" for i in range(1, 6)), (
     "john", "bob")
-ASK = {"Which item is it?": "item", "Which room should I deliver it to?": "room",
-       "Who is it for?": "person"}
-
-
 def requests(n: int) -> list[tuple[tuple[str, str, str], str]]:
     """N (truth, opening sentence) pairs: the 30 requests in turn, four ways of naming them."""
     from speech.phrases import request_sentence
@@ -56,23 +52,19 @@ def requests(n: int) -> list[tuple[tuple[str, str, str], str]]:
 
 
 class Person:
-    """Answers the robot truthfully (its question text, the phrase index of the vocabulary)."""
+    """Answers the robot truthfully (`assistant.dialog.actions.truthful_typed_answer`)."""
 
     def __init__(self) -> None:
-        from speech.phrases import PhraseIndex, say
+        from speech.phrases import PhraseIndex
         from speech.protocols import Vocabulary
 
-        self.say = say
         self.index = PhraseIndex.build(Vocabulary(ITEMS, ROOMS, PERSONS))
         self.truth: dict[str, str] = {}
 
     def answer(self, question: str) -> str:
-        if question in ASK:
-            slot = ASK[question]
-            return self.say(slot, self.truth[slot])
-        named = self.index.parse(question)
-        right = bool(named) and all(self.truth.get(k) == v for k, v in named.items())
-        return "yes" if right else "no"
+        from assistant.dialog.actions import truthful_typed_answer
+
+        return truthful_typed_answer(question, self.truth, self.index)
 
 
 def main() -> int:

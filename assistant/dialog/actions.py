@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from assistant.dialog.pomdp import ActionKind, DialogModel
-from speech.phrases import item_phrase, say
+from speech.phrases import PhraseIndex, item_phrase, say
 from speech.protocols import Expectation, PromptKind
 
 
@@ -100,3 +101,18 @@ def from_index(model: DialogModel, index: int, truncated: bool = False) -> Dialo
     req = model.requests[spec.request]
     return DialogAction(DialogActionKind.SERVE, serve_text(req), None, index, request=req,
                         truncated=truncated)
+
+
+def truthful_typed_answer(question: str, truth: Mapping[str, str], index: PhraseIndex) -> str:
+    """What a truthful person types to one of the robot's questions (`truth`: slot -> value).
+
+    A general question gets the value's spoken form ("room two"); any other question (a
+    confirmation, "Here is ... Is that right?") gets "yes" when every value it names is true,
+    else "no". For test people and benchmarks that read the robot's lines.
+    """
+    for slot, text in _ASK_TEXT.items():
+        if question == text:
+            return say(slot, truth[slot])
+    named = index.parse(question)
+    right = bool(named) and all(truth.get(k) == v for k, v in named.items())
+    return "yes" if right else "no"

@@ -129,30 +129,22 @@ async def capture(bus: Transport, robot: str, into: Captured, stop: asyncio.Even
     await asyncio.gather(*(one(s) for s in suffixes))
 
 
-ASK = {"Which item is it?": "item", "Which room should I deliver it to?": "room",
-       "Who is it for?": "person"}
-
-
 class TruthfulPerson:
     """Answers the robot's questions (read off its JSON lines) truthfully, by typing."""
 
     def __init__(self, rt: RuntimeProcess, truth: tuple[str, str, str]) -> None:
-        from speech.phrases import PhraseIndex, say
+        from speech.phrases import PhraseIndex
         from speech.protocols import Vocabulary
 
         self.rt = rt
         self.truth = dict(zip(("item", "room", "person"), truth, strict=True))
-        self.say = say
         self.index = PhraseIndex.build(Vocabulary(("coke", "coffee", "soda"), tuple(
             f"room{i}" for i in range(1, 6)), ("john", "bob")))
 
     def answer(self, question: str) -> str:
-        if question in ASK:
-            slot = ASK[question]
-            return self.say(slot, self.truth[slot])
-        named = self.index.parse(question)
-        right = bool(named) and all(self.truth.get(k) == v for k, v in named.items())
-        return "yes" if right else "no"
+        from assistant.dialog.actions import truthful_typed_answer
+
+        return truthful_typed_answer(question, self.truth, self.index)
 
     async def run(self, start: int = 0) -> None:
         seen = start
