@@ -214,6 +214,15 @@ class BulletSession:
             forces=[max_force] * len(joints), physicsClientId=self._cid,
         )
 
+    def hold_joint_positions(
+        self, body: int, joints: tuple[int, ...], positions: tuple[float, ...], max_force: float
+    ) -> None:
+        """Position-controlled motors holding joints at `positions` (rad), at most `max_force`."""
+        pb.setJointMotorControlArray(
+            body, list(joints), pb.POSITION_CONTROL, targetPositions=list(positions),
+            forces=[max_force] * len(joints), physicsClientId=self._cid,
+        )
+
     def joint_positions(self, body: int, joints: tuple[int, ...]) -> FloatArray:
         """Joint angles, radians (continuous joints are not wrapped)."""
         states = pb.getJointStates(body, list(joints), physicsClientId=self._cid)

@@ -205,6 +205,7 @@ class Robot:
         self.lidar = Lidar(spec, rng)
         self._target = (0.0, 0.0)
         self._current = (0.0, 0.0)
+        self._hold: tuple[float, ...] | None = None
         self.drive(0.0, 0.0)
         self.update_motors(0.0)
         self.odometry.reset(session.joint_positions(self.body, WHEEL_JOINTS))
@@ -214,6 +215,7 @@ class Robot:
         self.session.set_pose2d(self.body, x, y, BASE_Z, theta)
         self.session.reset_joints(self.body, WHEEL_JOINTS)
         self._current = (0.0, 0.0)
+        self._hold = None
         self.drive(0.0, 0.0)
         self.update_motors(0.0)
         self.odometry.reset(self.session.joint_positions(self.body, WHEEL_JOINTS))
@@ -233,6 +235,17 @@ class Robot:
         cv += min(dv, max(-dv, tv - cv))
         cw += min(dw, max(-dw, tw - cw))
         self._current = (cv, cw)
+        if (tv, tw) == (0.0, 0.0) and (cv, cw) == (0.0, 0.0):
+            # At rest the driver holds the wheels where they are (a brake): velocity motors at
+            # zero let the base creep (-0.09 mm/s, 19 cm in 2,000 idle simulated seconds, and
+            # the next move then clipped the shop door's jamb).
+            if self._hold is None:
+                self._hold = tuple(float(a) for a in self.session.joint_positions(
+                    self.body, WHEEL_JOINTS))
+            self.session.hold_joint_positions(self.body, WHEEL_JOINTS, self._hold,
+                                              self.spec.wheel_torque)
+            return
+        self._hold = None
         left, right = wheel_speeds(self.spec, cv, cw)
         self.session.set_joint_velocities(self.body, WHEEL_JOINTS, (left, right),
                                           self.spec.wheel_torque)

@@ -91,6 +91,24 @@ def test_driving_odometry_follows_truth(office) -> None:  # type: ignore[no-unty
         assert abs(math.atan2(math.sin(tth - th), math.cos(tth - th))) < 0.03
 
 
+def test_a_robot_at_rest_stays_put(office) -> None:  # type: ignore[no-untyped-def]
+    # The wheels are held when the base is at rest: with zero-velocity motors alone it crept
+    # 9 cm in 1,000 s (and 16 cm after the runtime's practice time clipped the shop door's jamb)
+    with OfficeWorld(office, np.random.default_rng(1)) as world:
+        world.command(0.3, 0.0)
+        for _ in range(20):
+            world.advance()
+        world.command(0.0, 0.0)
+        for _ in range(40):  # ramp down to rest
+            world.advance()
+        x0, y0, th0 = world.robot.truth()
+        for _ in range(20_000):  # 1,000 simulated seconds
+            world.advance()
+        x, y, th = world.robot.truth()
+        assert math.hypot(x - x0, y - y0) < 0.005
+        assert abs(th - th0) < 0.01
+
+
 def test_reset_moves_bodies_without_reloading(office) -> None:  # type: ignore[no-untyped-def]
     with OfficeWorld(office, np.random.default_rng(3)) as world:
         bodies = world.session.body_count()
