@@ -97,7 +97,8 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
     say: Callable[[str], object]
     mic = _microphone(settings, brain, console) if settings.input == "mic" else None
     if settings.input == "mic" and mic is None:
-        await asyncio.to_thread(brain.set_channel, channel_of("text"))
+        brain.params = channel_of("text")  # the fallback to typed input, before the first solve
+    await asyncio.to_thread(brain.rebuild_policy)
     if settings.input == "audio":
         listener, openings, asr = _recorded(settings, brain, console)
         voice = Voice.create(settings.tts, console, settings.out_dir)

@@ -87,26 +87,17 @@ class Brain:
 
     @classmethod
     def load(cls, settings: RunSettings) -> Brain:
-        """Load map and knowledge base and solve the first dialog policy (blocking)."""
+        """Load map and knowledge base (blocking); `rebuild_policy` solves the first policy."""
         c = settings.common
         office = load_map(c.map_path)
         if settings.br is not None:
             office = office.with_blocking_rate(settings.br)
         kb = KnowledgeBase.load(office, c.kb_paths, c.state_dir)
         brain = cls(settings, office, kb, channel_of(settings.input))
-        brain.rebuild_policy()
         if settings.learn:
             brain.learner = IdleLearner(kb, np.random.default_rng(c.seed),
                                         LearnConfig(episodes=LEARN_CHUNK))
         return brain
-
-    def set_channel(self, params: ObservationParams) -> None:
-        """Talk through another channel from now on (typed after the microphone failed)."""
-        if params != self.params:
-            self.params = params
-            with self._lock:
-                self._policy_version = -1
-            self.rebuild_policy()
 
     def rebuild_policy(self) -> bool:
         """Re-solve the dialog policy if the knowledge base version changed; True if it did."""
