@@ -1,8 +1,9 @@
 """Runtime speed and memory: `krr-assistant run --sim grid` with N typed deliveries.
 
-A truthful typed person (this script, on the runtime's stdin) asks for a request, answers every
-question the robot asks, and asks for the next when a delivery ends. Requests cycle through the
-30 of the default office, a quarter each naming all three slots, the item only, item and room,
+A truthful typed person (this script, on the runtime's stdin,
+`assistant.dialog.actions.truthful_typed_answer`) asks for a request, answers every question the
+robot asks, and asks for the next when a delivery ends. Requests cycle through the 30 of the
+default office, a quarter each naming all three slots, the item only, item and room,
 and room and person, so the robot has questions to ask. Prints (1) the latency from writing a
 typed answer to the runtime's stdin to the runtime printing its next question (its JSON stamps
 and this script share `time.monotonic`; an answer the robot follows with a serve is not
@@ -23,10 +24,16 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 from _loopback import free_port
+
+from assistant.dialog.actions import truthful_typed_answer
+from reasoning.kb import KnowledgeBase
+from sim_world.office_map import load_map
+from speech.phrases import PhraseIndex, request_sentence
 
 
 def rss_mib(pid: int) -> float:
@@ -36,35 +43,14 @@ def rss_mib(pid: int) -> float:
     return float("nan")
 
 
-ITEMS, ROOMS, PERSONS = ("coke", "coffee", "soda"), tuple(f"room{i}" for i in range(1, 6)), (
-    "john", "bob")
-def requests(n: int) -> list[tuple[tuple[str, str, str], str]]:
-    """N (truth, opening sentence) pairs: the 30 requests in turn, four ways of naming them."""
-    from speech.phrases import request_sentence
-
-    every = [(i, r, p) for i in ITEMS for r in ROOMS for p in PERSONS]
-    out = []
+def requests(kb: KnowledgeBase, n: int) -> Iterator[tuple[dict[str, str], str]]:
+    """N (truth, opening sentence) pairs: the knowledge base's requests in turn, named four ways
+    (all three slots, the item only, item and room, room and person)."""
+    every = [(r.item, r.room, r.person) for r in kb.requests()]
     for k in range(n):
         i, r, p = every[k % len(every)]
         named = ((i, r, p), (i, None, None), (i, r, None), (None, r, p))[k % 4]
-        out.append(((i, r, p), request_sentence(*named, template=k)))
-    return out
-
-
-class Person:
-    """Answers the robot truthfully (`assistant.dialog.actions.truthful_typed_answer`)."""
-
-    def __init__(self) -> None:
-        from speech.phrases import PhraseIndex
-        from speech.protocols import Vocabulary
-
-        self.index = PhraseIndex.build(Vocabulary(ITEMS, ROOMS, PERSONS))
-        self.truth: dict[str, str] = {}
-
-    def answer(self, question: str) -> str:
-        from assistant.dialog.actions import truthful_typed_answer
-
-        return truthful_typed_answer(question, self.truth, self.index)
+        yield {"item": i, "room": r, "person": p}, request_sentence(*named, template=k)
 
 
 def main() -> int:
@@ -72,8 +58,10 @@ def main() -> int:
     ap.add_argument("--deliveries", type=int, default=1000)
     args = ap.parse_args()
     n = args.deliveries
-    todo = requests(n)
-    person = Person()
+    kb = KnowledgeBase.load(load_map())  # the default office `run` talks about
+    index = PhraseIndex.build(kb.vocabulary)
+    todo = requests(kb, n)
+    truth: dict[str, str] = {}
     with tempfile.TemporaryDirectory() as tmp:
         state = Path(tmp) / "state"
         subprocess.run([sys.executable, "-m", "assistant.cli", "learn", "--episodes", "300",
@@ -91,12 +79,12 @@ def main() -> int:
             stdin.flush()
 
         def next_request() -> None:
-            if todo:
-                truth, sentence = todo.pop(0)
-                person.truth = dict(zip(("item", "room", "person"), truth, strict=True))
-                send(sentence)
-            else:
+            nxt = next(todo, None)
+            if nxt is None:
                 stdin.close()
+                return
+            truth.update(nxt[0])
+            send(nxt[1])
 
         outcomes = 0
         questions = 0
@@ -115,7 +103,7 @@ def main() -> int:
                     latencies.append(float(doc["t"]) - typed_t)
                     typed_t = None
                 questions += 1
-                send(person.answer(text))
+                send(truthful_typed_answer(text, truth, index))
                 typed_t = time.monotonic()  # the runtime stamps with the same clock
             elif ev == "say":  # the answer led to a serve, not to another question
                 typed_t = None

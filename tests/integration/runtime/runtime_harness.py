@@ -134,12 +134,11 @@ class TruthfulPerson:
 
     def __init__(self, rt: RuntimeProcess, truth: tuple[str, str, str]) -> None:
         from speech.phrases import PhraseIndex
-        from speech.protocols import Vocabulary
+        from tests.fixtures.audio import VOCAB
 
         self.rt = rt
         self.truth = dict(zip(("item", "room", "person"), truth, strict=True))
-        self.index = PhraseIndex.build(Vocabulary(("coke", "coffee", "soda"), tuple(
-            f"room{i}" for i in range(1, 6)), ("john", "bob")))
+        self.index = PhraseIndex.build(VOCAB)
 
     def answer(self, question: str) -> str:
         from assistant.dialog.actions import truthful_typed_answer

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from assistant.dialog.actions import GREETING, confirm_text, truthful_typed_answer
 from speech.phrases import PhraseIndex
-from speech.protocols import Vocabulary
+from tests.fixtures.audio import VOCAB
 
-INDEX = PhraseIndex.build(Vocabulary(("coke", "coffee", "soda"),
-                                     tuple(f"room{i}" for i in range(1, 6)), ("john", "bob")))
+INDEX = PhraseIndex.build(VOCAB)
 TRUTH = {"item": "coke", "room": "room2", "person": "bob"}
 
 
