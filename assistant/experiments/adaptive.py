@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from assistant.experiments.common import BenchContext, BenchResult, progress
+from assistant.experiments.common import BenchContext, BenchResult, progress, pyplot, save_figure
 from bus.errors import BadInputError
 from nav.mdp import GridMDP, success_probability, value_iteration
 from reasoning.construction import GAMMA, geometry
@@ -225,13 +225,8 @@ def _mean(x: np.ndarray) -> float:
 
 
 def _boxplot(ctx: BenchContext, results: dict[str, tuple[np.ndarray, np.ndarray]]) -> Path:
-    import matplotlib
+    plt = pyplot()
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ctx.out_dir.mkdir(parents=True, exist_ok=True)
-    path = ctx.out_dir / f"{NAME}_costs.png"
     fig, ax = plt.subplots(figsize=(4.5, 3.5))
     names = list(results)
     ax.boxplot([results[n][1] for n in names], whis=(0, 100))
@@ -239,6 +234,4 @@ def _boxplot(ctx: BenchContext, results: dict[str, tuple[np.ndarray, np.ndarray]
     ax.set_ylabel("navigation cost (moves)")
     ax.set_title("adaptive control in new circumstances")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(ctx, fig, f"{NAME}_costs.png", dpi=120)

@@ -19,7 +19,13 @@ import numpy as np
 
 from assistant.dialog.policy import sample_requests
 from assistant.dialog.simulate import run_dialogs
-from assistant.experiments.common import BenchContext, BenchResult, progress
+from assistant.experiments.common import (
+    BenchContext,
+    BenchResult,
+    progress,
+    pyplot,
+    save_figure,
+)
 from assistant.experiments.table1 import (
     BLOCKING_RATES,
     STATIC_BR,
@@ -122,10 +128,7 @@ def _notes(claims: list[dict[str, Any]]) -> list[str]:
 
 
 def _plot(ctx: BenchContext, rows: list[dict[str, Any]]) -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     br = [r["model_br"] for r in rows]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
@@ -148,8 +151,4 @@ def _plot(ctx: BenchContext, rows: list[dict[str, Any]]) -> Any:
     axes[0].legend(fontsize=8, loc="upper left")
     fig.suptitle("The dialog's caution follows the learned blocking rate")
     fig.tight_layout()
-    ctx.out_dir.mkdir(parents=True, exist_ok=True)
-    path = ctx.out_dir / "caution.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(ctx, fig, "caution.png")

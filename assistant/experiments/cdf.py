@@ -11,7 +11,13 @@ from typing import Any
 import numpy as np
 
 from assistant.dialog.simulate import run_dialogs
-from assistant.experiments.common import BenchContext, BenchResult, progress
+from assistant.experiments.common import (
+    BenchContext,
+    BenchResult,
+    progress,
+    pyplot,
+    save_figure,
+)
 from assistant.experiments.table1 import STATIC_BR, knowledge_for, robot_for
 
 NAME = "cdf"
@@ -58,10 +64,7 @@ def run(ctx: BenchContext) -> BenchResult:
 
 
 def _plot(ctx: BenchContext, curves: dict[str, dict[str, list[float]]]) -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(2, 2, figsize=(9, 7), sharex=True, sharey=True)
     for i, br in enumerate(RATES):
@@ -78,8 +81,4 @@ def _plot(ctx: BenchContext, curves: dict[str, dict[str, list[float]]]) -> Any:
                 ax.set_ylabel("dialog completions (CDF)")
             ax.legend(loc="lower right")
     fig.tight_layout()
-    ctx.out_dir.mkdir(parents=True, exist_ok=True)
-    path = ctx.out_dir / "cdf.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(ctx, fig, "cdf.png")

@@ -120,3 +120,22 @@ def progress(ctx: BenchContext, iterable: Iterable[Any], desc: str, total: int |
 
     bar: Iterable[Any] = tqdm(iterable, desc=desc, total=total, leave=False, dynamic_ncols=True)
     return bar
+
+
+def pyplot() -> Any:
+    """Matplotlib's pyplot on the file-only Agg backend (experiments write PNGs, never windows)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(ctx: BenchContext, fig: Any, name: str, dpi: int = 110) -> Path:
+    """Write a pyplot figure to `ctx.out_dir / name`, close it and return the path."""
+    ctx.out_dir.mkdir(parents=True, exist_ok=True)
+    path = ctx.out_dir / name
+    fig.savefig(path, dpi=dpi)
+    pyplot().close(fig)
+    return path

@@ -250,8 +250,7 @@ def office_of(ctx: Any) -> OfficeMap:
     """
     path = ctx.settings.map_path
     office = _office(str(EXPERIMENTS_MAP if path is None else path))
-    trap = getattr(ctx, "trap", None)
-    return office if trap is None else office.with_trap(trap)
+    return office if ctx.trap is None else office.with_trap(ctx.trap)
 
 
 def kb_of(ctx: Any) -> Any:

@@ -10,7 +10,7 @@ from assistant.dialog.belief import marginals
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.person import SimulatedPerson
 from assistant.dialog.pomdp import ObservationParams
-from assistant.experiments.common import BenchContext, BenchResult
+from assistant.experiments.common import BenchContext, BenchResult, pyplot, save_figure
 from assistant.experiments.table1 import STATIC_BR, knowledge_for, robot_for
 from speech.protocols import SLOTS
 
@@ -73,10 +73,7 @@ def _belief_text(title: str, marg: dict[str, dict[str, float]]) -> str:
 
 def _plot(ctx: BenchContext, beliefs: list[dict[str, dict[str, float]]],
           values: tuple[tuple[str, ...], ...]) -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     order = ("item", "person", "room")  # the paper's left-to-right order per turn
     fig, ax = plt.subplots(figsize=(2.2 + 1.6 * len(beliefs), 4.2))
@@ -96,8 +93,4 @@ def _plot(ctx: BenchContext, beliefs: list[dict[str, dict[str, float]]],
     ax.set_ylabel("belief (bars: item, person, room)")
     ax.set_ylim(0, 1)
     fig.tight_layout()
-    ctx.out_dir.mkdir(parents=True, exist_ok=True)
-    path = ctx.out_dir / "trial.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(ctx, fig, "trial.png")
