@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bus.errors import MapError
-from bus.messages import Move
+from bus.messages import Move, NavGoal, NavResult, NavStatus
 from nav.navigator import NavStack, PhysicalNavEnvironment
 from sim_world.office_map import load_map, parse_map
 from sim_world.robot import RobotSpec
@@ -107,6 +107,39 @@ def test_a_robot_at_rest_stays_put(office) -> None:  # type: ignore[no-untyped-d
         x, y, th = world.robot.truth()
         assert math.hypot(x - x0, y - y0) < 0.005
         assert abs(th - th0) < 0.01
+
+
+def test_the_first_leg_after_a_long_idle_leaves_the_shop(office) -> None:  # type: ignore[no-untyped-def]
+    # The bug end to end: the robot waits at the shop with its navigation stack localising all
+    # along (as while the runtime practises), then its first leg leaves by the shop door. With
+    # zero-velocity motors alone the base crept back ~9 cm in 1,000 s and the first move "up"
+    # clipped the door's left jamb: every move of the leg was then reported blocked.
+    regions = {n: office.region(n).anchor for n in ["shop", *office.rooms]}
+    with OfficeWorld(office, np.random.default_rng(0)) as world:
+        stack = NavStack(office.free, office.cell_size, office.shop.anchor, regions)
+
+        def period() -> list[NavResult]:
+            frame = world.advance()
+            if frame.scan is not None:
+                stack.on_scan(frame.scan)
+            out = stack.on_odom(frame.odom)
+            world.command(out.v, out.omega)
+            return out.results
+
+        hz = world.settings.control_hz
+        for _ in range(1_000 * hz):  # 1,000 simulated seconds idle
+            assert not period()
+        stack.submit(NavGoal(stamp=world.time, task_id="first", goal="room2", max_steps=60))
+        results: list[NavResult] = []
+        for _ in range(300 * hz):  # 60 moves take far less; the budget ends a wedged leg first
+            results = period()
+            if results:
+                break
+        assert len(results) == 1, "the leg neither arrived nor used up its step budget"
+        (res,) = results
+        assert (res.status, res.message) == (NavStatus.SUCCEEDED, "")
+        assert res.success and res.steps <= 60
+        assert world.truth_cell() == office.region("room2").anchor
 
 
 def test_reset_moves_bodies_without_reloading(office) -> None:  # type: ignore[no-untyped-def]
