@@ -92,6 +92,11 @@ class GridMDP:
         return _finish(self.geometry, self.next_idx, self.prob, goal_state,
                        self.step_cost, self.rmax)
 
+    def with_rmax(self, rmax: float) -> GridMDP:
+        """The same dynamics and goal with another arrival bonus and trap penalty."""
+        return _finish(self.geometry, self.next_idx, self.prob, self.goal, self.step_cost,
+                       rmax)
+
     def transition_matrix(self, policy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Next states and probabilities [S, K] when following `policy` ([S] action indices)."""
         s = np.arange(self.n_states)
@@ -153,6 +158,23 @@ def value_iteration(
     policy = q.argmax(axis=1).astype(np.int64)
     policy[mdp.terminal] = 0
     return v, policy
+
+
+@dataclass(frozen=True, slots=True)
+class TaskObjective:
+    """What a navigation policy is planned for: arrival bonus and trap penalty, and discount.
+
+    The MDP's own `rmax` is the task's reward (what R-Max and the navigation experiments
+    score); a caller that stakes more or less on arriving plans with another one.
+    """
+
+    rmax: float = DEFAULT_RMAX
+    gamma: float = 0.99
+
+    def policy(self, mdp: GridMDP, tol: float = 1e-3) -> np.ndarray:
+        """The optimal policy of `mdp` under this objective (value iteration)."""
+        task = mdp if mdp.rmax == self.rmax else mdp.with_rmax(self.rmax)
+        return value_iteration(task, gamma=self.gamma, tol=tol)[1]
 
 
 def success_probability(

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bus.messages import Move
-from nav.mdp import GridMDP, q_values, success_probability, value_iteration
+from nav.mdp import GridMDP, TaskObjective, q_values, success_probability, value_iteration
 from nav.outcomes import ACTIONS, OUTCOMES, GridGeometry, Outcome, target
 
 RIGHT = ACTIONS.index(Move.RIGHT)
@@ -123,3 +123,26 @@ def test_success_probability_known_answers() -> None:
     assert success_probability(trap, right, (0, 0), (2, 0), 10) == pytest.approx(0.64)
     assert success_probability(trap, right, (0, 0), (1, 0), 10) == pytest.approx(0.8)
     assert success_probability(trap, right, (2, 0), (2, 0), 0) == 1.0
+
+
+def test_a_larger_stake_buys_the_safe_detour() -> None:
+    """Known answer: 4 moves through three cells that trap 0.5 % of moves, or 8 safe moves.
+
+    Undiscounted, the short way is worth R(2 * 0.995^3 - 1) - 4 and the detour R - 8: at
+    R = 100 (the task's reward) 93.0 against 92, at R = 180 (a delivery's stake) 170.6
+    against 172.
+    """
+    free = np.ones((3, 5), dtype=bool)
+    free[1, 1:4] = False  # a block between the bottom row (short) and the top row (detour)
+    g = GridGeometry.from_free(free)
+    probs = _probs(g.n_cells, intended=1.0)
+    for x in (1, 2, 3):
+        probs[g.state((x, 0))] = _probs(1, intended=0.995, trapped=0.005)[0]
+    mdp = GridMDP.from_outcomes(g, probs, goal=(4, 0))
+    start = g.state((0, 0))
+    assert ACTIONS[int(TaskObjective(100.0, 0.99).policy(mdp)[start])] is Move.RIGHT
+    assert ACTIONS[int(TaskObjective(180.0, 0.999).policy(mdp)[start])] is Move.UP
+    staked = mdp.with_rmax(180.0)
+    assert staked.goal == mdp.goal and staked.rmax == 180.0
+    s3 = g.state((3, 0))
+    assert staked.reward[s3, RIGHT] == pytest.approx(-1 + 0.995 * 180 - 0.005 * 180)
