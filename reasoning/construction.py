@@ -26,7 +26,7 @@ then shop to the right room):
               = P^N(shop, g_j) * P^N(g_j, shop) * P^N(shop, g_i)   otherwise
 
 where g_i is request i's room and P^N the probability of reaching the goal within the horizon
-under the optimal policy of the task MDP (`nav.mdp.success_probability`).
+under the policy a delivery leg is planned with (`DELIVERY_LEG`; `nav.mdp.success_probability`).
 """
 
 from __future__ import annotations
@@ -39,12 +39,24 @@ from typing import Protocol
 
 import numpy as np
 
-from nav.mdp import GridMDP, success_probability, value_iteration
+from nav.mdp import GridMDP, TaskObjective, success_probability
 from nav.outcomes import ACTIONS, GridGeometry
 from reasoning.requests import Request
 from sim_world.office_map import OfficeMap
 
 GAMMA = 0.99
+"""Discount of R-Max's planning and of the navigation experiments (their task reward, +-100)."""
+
+DELIVERY_LEG = TaskObjective(rmax=180.0, gamma=0.999)
+"""How a leg of a delivery is planned, so P^N is the success of the route a delivery drives.
+
+A delivery's reported reward (`assistant.delivery`) loses 360 when one of its legs fails: the
+navigation's +100 becomes -100 and the dialog's +80 becomes -80. So a leg plans for arriving
+at +180 and being trapped at -180, one move costing 1, and nearly undiscounted: at the task's
+own 0.99, never arriving cost the planner at most 100 moves' worth, less than a trap at 180, so
+a risky leg was planned never to start. Before this, legs were planned at the navigation task's
++-100: a route that traps 1 % more often was worth 2 moves to the planner and 3.6 to the
+delivery, and the robots of `bench table1` took the same routes at br 0.1 and 0.3."""
 
 
 class OutcomeModelLike(Protocol):
@@ -116,21 +128,26 @@ class NavigationTable:
 
 
 def navigation_success(mdp: GridMDP, start: tuple[int, int], goal: tuple[int, int],
-                       horizon: int) -> float:
-    """P^N(start, goal): the optimal policy's probability of reaching `goal` within `horizon`."""
+                       horizon: int, objective: TaskObjective = DELIVERY_LEG) -> float:
+    """P^N(start, goal): P(reach `goal` within `horizon`) under the policy for `objective`.
+
+    The objective is a delivery leg's by default (`DELIVERY_LEG`).
+    """
     task = mdp.with_goal(goal)
-    _, policy = value_iteration(task, gamma=GAMMA, tol=1e-3)
+    policy = objective.policy(task)
     return float(success_probability(task, policy, start, goal, horizon))
 
 
 def navigation_table(office: OfficeMap, mdp: GridMDP, rooms: Sequence[str],
-                     horizon: int | None = None) -> NavigationTable:
+                     horizon: int | None = None,
+                     objective: TaskObjective = DELIVERY_LEG) -> NavigationTable:
     """P^N(shop, room) and P^N(room, shop) for each room (one value iteration per goal)."""
     h = default_horizon(office) if horizon is None else int(horizon)
     shop = office.shop.anchor
-    to_room = {r: navigation_success(mdp, shop, office.region(r).anchor, h) for r in rooms}
+    to_room = {r: navigation_success(mdp, shop, office.region(r).anchor, h, objective)
+               for r in rooms}
     back = mdp.with_goal(shop)
-    _, policy = value_iteration(back, gamma=GAMMA, tol=1e-3)
+    policy = objective.policy(back)
     to_shop = {r: float(success_probability(back, policy, office.region(r).anchor, shop, h))
                for r in rooms}
     return NavigationTable(to_room, to_shop, h)

@@ -344,7 +344,7 @@ class KnowledgeBase:
 
     def navigation_success(self, start: str, goal: str, factors: FactorEvidence | None = None
                            ) -> float:
-        """P^N(start, goal) between two regions ("shop" or a room) under the optimal policy.
+        """P^N(start, goal) between two regions ("shop" or a room) under a delivery leg's policy.
 
         Raises:
             MapError: unknown region.

@@ -24,14 +24,14 @@ import numpy.typing as npt
 
 from assistant.delivery import SHOP, NavBatch, NavOutcome
 from assistant.dialog.from_kb import delivery_success_matrix
-from nav.mdp import GridMDP, success_probability, value_iteration
+from nav.mdp import GridMDP, success_probability
 from nav.outcomes import GridGeometry
+from reasoning.construction import DELIVERY_LEG
 from sim_world.grid_sim import GridSimulator, outcome_table
 from sim_world.office_map import OfficeMap
 
 FloatArray = npt.NDArray[np.float64]
 
-NAV_GAMMA = 0.99
 HORIZON = 200
 """Steps a navigation task may take (the paper's small-domain limit)."""
 
@@ -109,7 +109,12 @@ def _tasks(office: OfficeMap) -> list[tuple[str, str]]:
 
 def from_mdp(office: OfficeMap, mdp_of_goal: Mapping[str, GridMDP], source: str,
              horizon: int = HORIZON) -> NavKnowledge:
-    """Plan every shop<->room task on the given MDPs (one per goal region) and score it."""
+    """Plan every shop<->room task on the given MDPs (one per goal region) and score it.
+
+    The legs are planned for what a delivery stakes on them (`reasoning.construction.DELIVERY_LEG`),
+    the same policies as the knowledge base's P^N; `rmax` and `step_cost` stay the task's own,
+    the navigation reward that `bench table1` reports.
+    """
     geometry = next(iter(mdp_of_goal.values())).geometry
     policies: dict[str, npt.NDArray[np.int64]] = {}
     success: dict[tuple[str, str], float] = {}
@@ -117,8 +122,7 @@ def from_mdp(office: OfficeMap, mdp_of_goal: Mapping[str, GridMDP], source: str,
     for start, goal in _tasks(office):
         mdp = mdp_of_goal[goal]
         if goal not in policies:
-            _, policy = value_iteration(mdp, gamma=NAV_GAMMA, tol=1e-4)
-            policies[goal] = policy.astype(np.int64)
+            policies[goal] = DELIVERY_LEG.policy(mdp, tol=1e-4).astype(np.int64)
         a, b = office.region(start).anchor, office.region(goal).anchor
         success[(start, goal)] = success_probability(mdp, policies[goal], a, b, horizon)
         steps[(start, goal)] = expected_moves(mdp, policies[goal], a, b, horizon)
@@ -239,8 +243,12 @@ PAPER_ROUTES_MAP = Path(__file__).with_name("maps") / "office_paper_routes.toml"
 #: blocking area (see the file's header).
 PAPER_DETOURS_MAP = Path(__file__).with_name("maps") / "office_paper_detours.toml"
 
+#: `PAPER_DETOURS_MAP` with detours of different lengths, so that route switches lie on both
+#: sides of the static robot's br 0.3 (see the file's header).
+PAPER_SWITCHES_MAP = Path(__file__).with_name("maps") / "office_paper_switches.toml"
+
 #: The dialog experiments' default office; `--map` overrides it.
-EXPERIMENTS_MAP = PAPER_DETOURS_MAP
+EXPERIMENTS_MAP = PAPER_SWITCHES_MAP
 
 
 def office_of(ctx: Any) -> OfficeMap:

@@ -21,8 +21,8 @@ from assistant.experiments.dialog_world import from_kb
 from assistant.runtime.console import Console
 from assistant.runtime.publish import RuntimePublisher
 from assistant.runtime.settings import RunSettings
-from nav.mdp import value_iteration
 from nav.navigator import NavStack
+from reasoning.construction import DELIVERY_LEG
 from reasoning.kb import KnowledgeBase
 from reasoning.learning import IdleLearner, LearnConfig, LearnReport
 from sim_world.map_model import OfficeMap
@@ -121,7 +121,7 @@ class Brain:
         if cached is None:
             evidence = {k: [v] for k, v in factors.items()} or None
             mdp = self.kb.navigation_model(evidence).with_goal(goal)
-            cached = value_iteration(mdp, gamma=0.99, tol=1e-3)[1]
+            cached = DELIVERY_LEG.policy(mdp)
             if len(self._policies) > 64:
                 self._policies.clear()
             self._policies[key] = cached

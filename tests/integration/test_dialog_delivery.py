@@ -13,6 +13,7 @@ from assistant.dialog.policy import compute_policy
 from assistant.experiments import dialog_world as dw
 from nav.mdp import GridMDP, success_probability
 from nav.outcomes import GridGeometry
+from reasoning.construction import DELIVERY_LEG
 from reasoning.kb import KnowledgeBase
 from sim_world.grid_sim import outcome_table
 from sim_world.office_map import load_map
@@ -50,21 +51,41 @@ def _true_success(office, br, policy, start, goal):
                                world.region(goal).anchor, dw.HORIZON)
 
 
-def test_the_experiments_map_has_detours_that_pay_only_above_the_static_br():
-    assert dw.EXPERIMENTS_MAP == dw.PAPER_DETOURS_MAP
-    office = load_map(dw.PAPER_DETOURS_MAP)
+def _true_steps(office, br, policy, start, goal):
+    """Expected moves of `policy` from region `start` to region `goal` at `br`."""
+    world = office.with_blocking_rate(br)
+    geo = GridGeometry.from_free(world.free)
+    probs = outcome_table(world)[geo.cells[:, 1], geo.cells[:, 0]]
+    mdp = GridMDP.from_outcomes(geo, probs, goal=world.region(goal).anchor)
+    return dw.expected_moves(mdp, policy, world.region(start).anchor, world.region(goal).anchor,
+                             dw.HORIZON)
+
+
+def test_the_experiments_map_has_route_switches_on_both_sides_of_the_static_br():
+    assert dw.EXPERIMENTS_MAP == dw.PAPER_SWITCHES_MAP
+    office = load_map(dw.PAPER_SWITCHES_MAP)
     know = {br: dw.from_simulator(office, br) for br in (0.1, 0.3, 0.5, 0.7)}
-    for k in know.values():  # every route to every room still crosses a blocking area
-        assert all(k.p("shop", r) < 0.999 for r in office.rooms)
-    for br in (0.5, 0.7):  # room5 (no way round) is the hardest delivery
+    for k in know.values():  # every route but room4's service way crosses a blocking area
+        assert all(k.p("shop", r) < 0.999 for r in office.rooms if r != "room4")
+    for br in (0.5, 0.7):  # room5 is the hardest delivery
         assert min(office.rooms, key=lambda r: know[br].p("shop", r)) == "room5"
-    for room in ("room1", "room2", "room3"):
-        # the br-0.3 policy's route at br 0.7 is worse than the br-0.7 policy's way round ba4
-        static = _true_success(office, 0.7, know[0.3].policies[room], "shop", room)
-        assert know[0.7].p("shop", room) > static + 0.1
-        # and at br 0.1 both policies drive the same way (as good within 0.1 %)
-        assert know[0.1].p("shop", room) == pytest.approx(
-            _true_success(office, 0.1, know[0.3].policies[room], "shop", room), abs=1e-3)
+
+    def gain(br, room):  # what KRR-RL's leg earns over the static robot's, at the stake
+        p = {k: _true_success(office, br, know[k].policies[room], "shop", room) for k in (0.3, br)}
+        steps = {k: _true_steps(office, br, know[k].policies[room], "shop", room)
+                 for k in (0.3, br)}
+        stake = 2 * DELIVERY_LEG.rmax
+        return (stake * p[br] - steps[br]) - (stake * p[0.3] - steps[0.3])
+
+    for room in ("room1", "room2", "room3"):  # below 0.3: shorter ways the static robot avoids
+        assert gain(0.1, room) > 2.0
+        assert know[0.1].p("shop", room) < _true_success(office, 0.1, know[0.3].policies[room],
+                                                          "shop", room)
+    for room in ("room4", "room5"):  # above 0.3: ways round that the static robot does not take
+        for br in (0.5, 0.7):
+            assert gain(br, room) > 5.0
+            assert know[br].p("shop", room) > _true_success(
+                office, br, know[0.3].policies[room], "shop", room) + 0.02
 
 
 def test_a_delivery_on_the_knowledge_base_model(office):

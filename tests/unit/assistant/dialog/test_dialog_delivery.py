@@ -77,3 +77,14 @@ def test_batch_groups_legs_and_composes_the_reward(toy_policy):
     expected = (-b.dialog.qa_cost + np.where(b.fulfilled, 180, -180) - 5 * legs)
     np.testing.assert_allclose(b.reward, expected)
     assert all(len(c) == 3 for c in nav.calls)  # every call is a batch
+
+
+def test_a_leg_is_planned_for_what_the_delivery_loses_when_it_fails(toy_policy):
+    from reasoning.construction import DELIVERY_LEG
+
+    ok = deliver(toy_policy, _served(toy_policy, 0), FakeNav())
+    nav = FakeNav(fail={("shop", r) for r in ("room1", "room2", "room3", "room4", "room5")})
+    failed = deliver(toy_policy, _served(toy_policy, 0), nav)
+    assert ok.qa_cost == failed.qa_cost and ok.fulfilled and not failed.fulfilled
+    lost = (ok.reward + 10 * len(ok.legs)) - (failed.reward + 10 * len(failed.legs))
+    assert lost == pytest.approx(2 * DELIVERY_LEG.rmax)  # goal +180 against trap -180
