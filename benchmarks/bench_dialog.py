@@ -5,7 +5,15 @@ robot's model at br=0.3 on the paper-routes map), same simulated dialogs (true r
 sentence and person seed per dialog), the same 20-question truncation (forced serve of the most
 likely request). Reports average reward, decision time per turn and time to (re)compute.
 
-    .venv/bin/python benchmarks/bench_dialog.py [--dialogs 20] [--pouct-time 0.25]
+Then the runtime's own re-solve after a knowledge update, as `run` does it: the default office
+and knowledge base after its first practice (300 R-Max episodes in a fresh state directory),
+`assistant.runtime.wiring.dialog_model`, and `compute_policy` with a point at every partial
+opening, for the speech channel and the typed one (`--no-runtime` skips it). Every solve here
+runs on one BLAS thread (set below) unless OPENBLAS_NUM_THREADS says otherwise; the runtime
+itself runs with numpy's default (one thread per core).
+
+    .venv/bin/python benchmarks/bench_dialog.py [--dialogs 20] [--pouct-time 0.25] [--no-runtime]
+    OPENBLAS_NUM_THREADS=2 .venv/bin/python benchmarks/bench_dialog.py --dialogs 1 --vi-dialogs 0
 """
 
 from __future__ import annotations
@@ -174,6 +182,8 @@ def main() -> None:
     ap.add_argument("--ours-dialogs", type=int, default=5000)
     ap.add_argument("--vi-dialogs", type=int, default=3, help="dialogs for pomdp-py's VI")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-runtime", action="store_true",
+                    help="skip timing the runtime's re-solve on the default knowledge base")
     args = ap.parse_args()
     random.seed(args.seed)
     model = the_model()
@@ -273,6 +283,34 @@ def main() -> None:
     diff = np.array(results["ours (same dialogs)"][0]) - np.array(pouct_r)
     print(f"paired reward difference ours - POUCT on the same {len(diff)} dialogs: "
           f"{diff.mean():.2f} ± {diff.std() / np.sqrt(len(diff)):.2f}")
+    if not args.no_runtime:
+        runtime_resolve(args.seed)
+
+
+def runtime_resolve(seed: int, practice: int = 300) -> None:
+    """Time the runtime's dialog re-solve after its first practice (module docstring)."""
+    import tempfile
+    from pathlib import Path
+
+    from assistant.dialog.pomdp import TYPED, ObservationParams
+    from assistant.runtime.wiring import dialog_model
+    from reasoning.learning import IdleLearner, LearnConfig
+    from sim_world.office_map import load_map
+
+    office = load_map(None)
+    with tempfile.TemporaryDirectory(prefix="krr-bench-dialog-") as tmp:
+        kb = KnowledgeBase.load(office, [], Path(tmp))
+        IdleLearner(kb, np.random.default_rng(seed), LearnConfig(episodes=practice)).run(None)
+        print()
+        print(f"runtime re-solve (default office, knowledge base v{kb.version} after {practice} "
+              "practice episodes, partial openings):")
+        for name, params in (("speech", ObservationParams()), ("typed", TYPED)):
+            model = dialog_model(kb, office, params)
+            t0, w0 = time.process_time(), time.perf_counter()
+            pol = compute_policy(model, np.random.default_rng(seed), partial_openings=True)
+            cpu, wall = time.process_time() - t0, time.perf_counter() - w0
+            print(f"  {name:<6} channel: {wall:.2f} s wall, {cpu:.2f} s CPU, "
+                  f"{pol.result.n_points} beliefs (target < 2 s on 2 cores)")
 
 
 if __name__ == "__main__":
