@@ -56,7 +56,7 @@ at +180 and being trapped at -180, one move costing 1, and nearly undiscounted: 
 own 0.99, never arriving cost the planner at most 100 moves' worth, less than a trap at 180, so
 a risky leg was planned never to start. Before this, legs were planned at the navigation task's
 +-100: a route that traps 1 % more often was worth 2 moves to the planner and 3.6 to the
-delivery, and the robots of `bench table1` took the same routes at br 0.1 and 0.3."""
+delivery, so a leg drove a risky short way that cost its delivery more than it saved."""
 
 
 class OutcomeModelLike(Protocol):
