@@ -23,7 +23,10 @@ from assistant.experiments.table1 import BLOCKING_RATES, knowledge_for, robot_fo
 
 NAME = "table2"
 SUMMARY = "entropy of the belief when delivery is chosen, per room and blocking rate"
-DEFAULT_TRIALS = 20_000
+DEFAULT_TRIALS = 100_000
+"""Random beliefs evaluated per br. The policy serves a given room at only 1-1.7 % of them, so at
+20,000 each mean rested on 150-330 beliefs (standard error about .009, as large as some of the
+differences between blocking rates); 100,000 costs little more, since the solve dominates."""
 ROOMS: tuple[str, ...] = ("room1", "room2", "room5")
 SOLVER_POINTS = 2000
 """Random beliefs added to the solver's point set (see the module docstring)."""
