@@ -44,9 +44,6 @@ from nav.outcomes import ACTIONS, GridGeometry
 from reasoning.requests import Request
 from sim_world.office_map import OfficeMap
 
-GAMMA = 0.99
-"""Discount of R-Max's planning and of the navigation experiments (their task reward, +-100)."""
-
 DELIVERY_LEG = TaskObjective(rmax=180.0, gamma=0.999)
 """How a leg of a delivery is planned, so P^N is the success of the route a delivery drives.
 

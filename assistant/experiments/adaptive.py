@@ -34,8 +34,8 @@ import numpy as np
 
 from assistant.experiments.common import BenchContext, BenchResult, progress, pyplot, save_figure
 from bus.errors import BadInputError
-from nav.mdp import GridMDP, success_probability, value_iteration
-from reasoning.construction import GAMMA, geometry
+from nav.mdp import GridMDP, TaskObjective, success_probability
+from reasoning.construction import geometry
 from reasoning.kb import KnowledgeBase
 from reasoning.learning import IdleLearner, LearnConfig, Task
 from sim_world.grid_sim import GridSimulator, outcome_table
@@ -98,8 +98,7 @@ def world(office: OfficeMap, setting: str) -> OfficeMap:
 
 def _policy(kb: KnowledgeBase, times: list[str], goal: tuple[int, int]) -> np.ndarray:
     mdp: GridMDP = kb.navigation_model({"time": times}).with_goal(goal)
-    _, policy = value_iteration(mdp, gamma=GAMMA, tol=1e-3)
-    return policy
+    return TaskObjective().policy(mdp)  # the navigation task's own reward, what this scores
 
 
 def _run(office: OfficeMap, setting: str, policy: np.ndarray, n: int,
