@@ -7,8 +7,8 @@ likely request). Reports average reward, decision time per turn and time to (re)
 
 Then the runtime's own re-solve after a knowledge update, as `run` does it: the default office
 and knowledge base after its first practice (300 R-Max episodes in a fresh state directory),
-`assistant.runtime.wiring.dialog_model`, and `compute_policy` with a point at every partial
-opening, for the speech channel and the typed one (`--no-runtime` skips it). Every solve here
+`assistant.runtime.wiring.runtime_policy` (a point at every partial opening), for the speech
+channel and the typed one (`--no-runtime` skips it). Every solve here
 runs on one BLAS thread (set below) unless OPENBLAS_NUM_THREADS says otherwise; the runtime
 itself runs with numpy's default (one thread per core).
 
@@ -293,7 +293,7 @@ def runtime_resolve(seed: int, practice: int = 300) -> None:
     from pathlib import Path
 
     from assistant.dialog.pomdp import TYPED, ObservationParams
-    from assistant.runtime.wiring import dialog_model
+    from assistant.runtime.wiring import runtime_policy
     from reasoning.learning import IdleLearner, LearnConfig
     from sim_world.office_map import load_map
 
@@ -305,9 +305,8 @@ def runtime_resolve(seed: int, practice: int = 300) -> None:
         print(f"runtime re-solve (default office, knowledge base v{kb.version} after {practice} "
               "practice episodes, partial openings):")
         for name, params in (("speech", ObservationParams()), ("typed", TYPED)):
-            model = dialog_model(kb, office, params)
             t0, w0 = time.process_time(), time.perf_counter()
-            pol = compute_policy(model, np.random.default_rng(seed), partial_openings=True)
+            pol = runtime_policy(kb, office, params, seed)
             cpu, wall = time.process_time() - t0, time.perf_counter() - w0
             print(f"  {name:<6} channel: {wall:.2f} s wall, {cpu:.2f} s CPU, "
                   f"{pol.result.n_points} beliefs (target < 2 s on 2 cores)")

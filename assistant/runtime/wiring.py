@@ -51,6 +51,17 @@ def dialog_model(kb: KnowledgeBase, office: OfficeMap, params: ObservationParams
                          serve_extra=extra)
 
 
+def runtime_policy(kb: KnowledgeBase, office: OfficeMap, params: ObservationParams,
+                   seed: int) -> DialogPolicy:
+    """The dialog policy `run` solves after every knowledge update (`Brain.rebuild_policy`).
+
+    The solver also starts from every partial opening ("bring a coke"): people name fewer
+    slots than the channel model expects.
+    """
+    return compute_policy(dialog_model(kb, office, params), np.random.default_rng(seed),
+                          partial_openings=True)
+
+
 def channel_of(input_mode: str) -> ObservationParams:
     """The recognition channel the dialog model assumes for `RunSettings.input`.
 
@@ -104,9 +115,8 @@ class Brain:
         with self._lock:
             if self.kb.version == self._policy_version:
                 return False
-            model = dialog_model(self.kb, self.office, self.params)
-            self.policy = compute_policy(model, np.random.default_rng(self.settings.common.seed),
-                                         partial_openings=True)
+            self.policy = runtime_policy(self.kb, self.office, self.params,
+                                         self.settings.common.seed)
             self._policy_version = self.kb.version
             return True
 
