@@ -102,7 +102,6 @@ def main() -> int:
                 if typed_t is not None:
                     latencies.append(float(doc["t"]) - typed_t)
                     typed_t = None
-                questions += 1
                 send(truthful_typed_answer(text, truth, index))
                 typed_t = time.monotonic()  # the runtime stamps with the same clock
             elif ev == "say":  # the answer led to a serve, not to another question
@@ -111,6 +110,7 @@ def main() -> int:
                 next_request()
             elif ev == "outcome":
                 outcomes += 1
+                questions += int(doc["questions"])  # the runtime's count: no arrival check
                 if outcomes in (1, 100, n):
                     rss[outcomes] = rss_mib(proc.pid)
                 if outcomes % 100 == 0:

@@ -93,8 +93,9 @@ TYPED = ObservationParams(value_accuracy=0.99, value_unknown=0.01, confirm_accur
 assumption, not a calibration. A typed word of the grammar is parsed exactly, so what remains
 is a typo or a slip that lands on another value (1 %) or on no word of the grammar (`unknown`,
 1 %); a typed yes or no is one word (0.1 %, 0.5 %). With the speech rates (the defaults: 70 %
-of heard values right) a truthful typed person answered 7.7 questions a delivery, and the robot
-asked the same confirmation again after a "yes" (`benchmarks/bench_runtime.py`)."""
+of heard values right) a truthful typed person answered 7.7 question lines a delivery (the
+arrival check included), and the robot asked the same confirmation again after a "yes"
+(`benchmarks/bench_runtime.py`)."""
 
 
 class ActionKind(enum.Enum):
