@@ -18,10 +18,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from assistant.dialog.actions import truthful_typed_answer
 from bus.config import ZenohConfig
 from bus.keys import Keys
 from bus.protocols import Transport
 from bus.zenoh_transport import ZenohTransport
+from speech.phrases import PhraseIndex
+from tests.fixtures.audio import VOCAB
 from tests.fixtures.net import free_port
 
 
@@ -133,16 +136,11 @@ class TruthfulPerson:
     """Answers the robot's questions (read off its JSON lines) truthfully, by typing."""
 
     def __init__(self, rt: RuntimeProcess, truth: tuple[str, str, str]) -> None:
-        from speech.phrases import PhraseIndex
-        from tests.fixtures.audio import VOCAB
-
         self.rt = rt
         self.truth = dict(zip(("item", "room", "person"), truth, strict=True))
         self.index = PhraseIndex.build(VOCAB)
 
     def answer(self, question: str) -> str:
-        from assistant.dialog.actions import truthful_typed_answer
-
         return truthful_typed_answer(question, self.truth, self.index)
 
     async def run(self, start: int = 0) -> None:
