@@ -41,24 +41,20 @@ def test_every_route_of_the_paper_routes_map_is_risky_and_room5_is_hardest(offic
     assert min(to_room, key=to_room.get) == "room5"
 
 
+def _true_leg(office, br, policy, start, goal):
+    """(P(arrive), expected moves) of `policy` from region `start` to `goal` at `br`."""
+    world = office.with_blocking_rate(br)
+    geo = GridGeometry.from_free(world.free)
+    probs = outcome_table(world)[geo.cells[:, 1], geo.cells[:, 0]]
+    a, b = world.region(start).anchor, world.region(goal).anchor
+    mdp = GridMDP.from_outcomes(geo, probs, goal=b)
+    return (success_probability(mdp, policy, a, b, dw.HORIZON),
+            dw.expected_moves(mdp, policy, a, b, dw.HORIZON))
+
+
 def _true_success(office, br, policy, start, goal):
     """P(arrive) of `policy` from region `start` to region `goal` in the true world at `br`."""
-    world = office.with_blocking_rate(br)
-    geo = GridGeometry.from_free(world.free)
-    probs = outcome_table(world)[geo.cells[:, 1], geo.cells[:, 0]]
-    mdp = GridMDP.from_outcomes(geo, probs, goal=world.region(goal).anchor)
-    return success_probability(mdp, policy, world.region(start).anchor,
-                               world.region(goal).anchor, dw.HORIZON)
-
-
-def _true_steps(office, br, policy, start, goal):
-    """Expected moves of `policy` from region `start` to region `goal` at `br`."""
-    world = office.with_blocking_rate(br)
-    geo = GridGeometry.from_free(world.free)
-    probs = outcome_table(world)[geo.cells[:, 1], geo.cells[:, 0]]
-    mdp = GridMDP.from_outcomes(geo, probs, goal=world.region(goal).anchor)
-    return dw.expected_moves(mdp, policy, world.region(start).anchor, world.region(goal).anchor,
-                             dw.HORIZON)
+    return _true_leg(office, br, policy, start, goal)[0]
 
 
 def test_the_experiments_map_has_route_switches_on_both_sides_of_the_static_br():
@@ -71,11 +67,11 @@ def test_the_experiments_map_has_route_switches_on_both_sides_of_the_static_br()
         assert min(office.rooms, key=lambda r: know[br].p("shop", r)) == "room5"
 
     def gain(br, room):  # what KRR-RL's leg earns over the static robot's, at the stake
-        p = {k: _true_success(office, br, know[k].policies[room], "shop", room) for k in (0.3, br)}
-        steps = {k: _true_steps(office, br, know[k].policies[room], "shop", room)
-                 for k in (0.3, br)}
-        stake = 2 * DELIVERY_LEG.rmax
-        return (stake * p[br] - steps[br]) - (stake * p[0.3] - steps[0.3])
+        value = {}
+        for k in (0.3, br):
+            p, steps = _true_leg(office, br, know[k].policies[room], "shop", room)
+            value[k] = 2 * DELIVERY_LEG.rmax * p - steps
+        return value[br] - value[0.3]
 
     for room in ("room1", "room2", "room3"):  # below 0.3: shorter ways the static robot avoids
         assert gain(0.1, room) > 2.0
