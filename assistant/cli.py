@@ -1,8 +1,11 @@
 """The `krr-assistant` command line: the composition root that wires the packages together.
 
-Each sub-command lives in its own module under `assistant/commands/` with two functions,
-`add_parser(subparsers)` and `run(args) -> int`. The list below is explicit on purpose (no
-registry filled at import time): a newcomer reads it and knows every command.
+Each sub-command lives in its own module with two functions, `add_parser(subparsers)` and
+`run(args) -> int`. The product's commands (`assistant/commands/`) are listed below, explicitly,
+so a newcomer reads them off one tuple. Packages layered above the product add theirs through
+the ``krr_assistant.commands`` entry-point group of their distribution (`bench` comes from
+`experiments.command` that way): the product never imports the experiments, and a command
+appears exactly when its package is installed.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from importlib.metadata import entry_points
 from types import ModuleType
 
 from bus.errors import KrrError
@@ -18,7 +22,6 @@ from bus.errors import KrrError
 #: Sub-command modules in the order `--help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
     "assistant.commands.run",
-    "assistant.commands.bench",
     "assistant.commands.chat",
     "assistant.commands.learn",
     "assistant.commands.monitor",
@@ -37,8 +40,19 @@ examples:
 """
 
 
+COMMAND_GROUP = "krr_assistant.commands"
+"""Entry-point group through which other installed packages add sub-commands."""
+
+
 def _load(name: str) -> ModuleType:
     return importlib.import_module(name)
+
+
+def command_modules() -> list[ModuleType]:
+    """The product's command modules, then those of the ``krr_assistant.commands`` group."""
+    modules = [_load(name) for name in COMMAND_MODULES]
+    extra = sorted(entry_points(group=COMMAND_GROUP), key=lambda ep: ep.name)
+    return modules + [ep.load() for ep in extra if ep.value not in COMMAND_MODULES]
 
 
 def build_parser(modules: Sequence[ModuleType]) -> argparse.ArgumentParser:
@@ -60,8 +74,7 @@ def build_parser(modules: Sequence[ModuleType]) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; exit code 0 on success, 2 on bad usage or bad input (one line, no trace)."""
-    modules = [_load(name) for name in COMMAND_MODULES]
-    parser = build_parser(modules)
+    parser = build_parser(command_modules())
     args = parser.parse_args(argv)
     try:
         code = int(args.func(args))

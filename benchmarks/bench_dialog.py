@@ -30,15 +30,15 @@ import numpy as np
 import pomdp_py
 
 from assistant.dialog.belief import update
-from assistant.dialog.person import PersonChannel
 from assistant.dialog.policy import (
     compute_policy,
     opening_likelihood,
     opening_observations,
 )
 from assistant.dialog.pomdp import ActionKind, DialogModel, build_model
-from assistant.experiments import dialog_world as dw
-from assistant.experiments.table1 import SIM_PARAMS
+from experiments import dialog_world as dw
+from experiments.person import PersonChannel
+from experiments.table1 import SIM_PARAMS
 from reasoning.kb import KnowledgeBase
 from sim_world.office_map import load_map
 

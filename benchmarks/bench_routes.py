@@ -17,8 +17,9 @@ import argparse
 
 import numpy as np
 
-from assistant.delivery import SHOP
-from assistant.experiments import dialog_world as dw
+from assistant.dialog import serve_model
+from experiments import dialog_world as dw
+from experiments.delivery import SHOP
 from nav.mdp import GridMDP, success_probability
 from nav.outcomes import ACTIONS, GridGeometry
 from sim_world.grid_sim import outcome_table
@@ -46,7 +47,7 @@ def main() -> None:
     args = ap.parse_args()
     office = load_map(args.map)
 
-    def knowledge(br: float) -> dw.NavKnowledge:
+    def knowledge(br: float) -> serve_model.NavKnowledge:
         if args.converged:
             return dw.from_simulator(office, br)
         return dw.learned_knowledge(office, br, args.seed)
@@ -67,8 +68,8 @@ def main() -> None:
                 for name, k in (("static", static), ("krr-rl", krr)):
                     pol = k.policies[g]
                     n, areas = route(world, geo, pol, a, b)
-                    p = success_probability(mdp, pol, a, b, dw.HORIZON)
-                    e = dw.expected_moves(mdp, pol, a, b, dw.HORIZON)
+                    p = success_probability(mdp, pol, a, b, serve_model.HORIZON)
+                    e = serve_model.expected_moves(mdp, pol, a, b, serve_model.HORIZON)
                     cols.append((name, n, areas, p, e))
                 same = cols[0][1:3] == cols[1][1:3]
                 differ += not same

@@ -47,7 +47,7 @@ from sim_world.office_map import OfficeMap
 DELIVERY_LEG = TaskObjective(rmax=180.0, gamma=0.999)
 """How a leg of a delivery is planned, so P^N is the success of the route a delivery drives.
 
-A delivery's reported reward (`assistant.delivery`) loses 360 when one of its legs fails: the
+A delivery's reported reward (`experiments.delivery`) loses 360 when one of its legs fails: the
 navigation's +100 becomes -100 and the dialog's +80 becomes -80. So a leg plans for arriving
 at +180 and being trapped at -180, one move costing 1, and nearly undiscounted: at the task's
 own 0.99, never arriving cost the planner at most 100 moves' worth, less than a trap at 180, so

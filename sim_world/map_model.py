@@ -22,6 +22,8 @@ Cell = tuple[int, int]
 Rect = tuple[int, int, int, int]
 OPEN = "open"
 """The area name of a cell in no named area."""
+SHOP = "shop"
+"""The region name of the shop, where every delivery starts (the map's ``[shop]`` table)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,13 +127,22 @@ class OfficeMap:
             raise ValueError(f"cell {cell} is outside the {self.width}x{self.height} grid")
         return self._area_names[int(self._area_index[y, x])]
 
+    @property
+    def region_names(self) -> tuple[str, ...]:
+        """`SHOP`, then every room in the map's order."""
+        return (SHOP, *self.rooms)
+
+    def anchors(self) -> dict[str, Cell]:
+        """Region name -> its anchor cell, for the shop and every room."""
+        return {name: self.region(name).anchor for name in self.region_names}
+
     def region(self, name: str) -> Region:
-        """The shop (``"shop"``) or the room of that name."""
-        if name == "shop":
+        """The shop (`SHOP`) or the room of that name."""
+        if name == SHOP:
             return self.shop
         if name in self.rooms:
             return self.rooms[name]
-        known = ", ".join(["shop", *self.rooms])
+        known = ", ".join(self.region_names)
         raise MapError(f"{self._label()}: no region {name!r} (known: {known})")
 
     def blocking_area(self, name: str) -> BlockingArea:

@@ -66,6 +66,7 @@ import numpy as np
 from bus.errors import MapError
 from sim_world.map_model import (
     OPEN,
+    SHOP,
     BlockingArea,
     Cell,
     Factor,
@@ -79,6 +80,7 @@ from sim_world.map_model import (
 
 __all__ = [
     "OPEN",
+    "SHOP",
     "BlockingArea",
     "Cell",
     "Factor",

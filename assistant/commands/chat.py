@@ -11,7 +11,7 @@ from typing import IO, Any
 import numpy as np
 
 from assistant.dialog.belief import BeliefSummary
-from assistant.dialog.from_kb import delivery_success_matrix, model_from_kb
+from assistant.dialog.kb_model import delivery_success_matrix, model_from_kb
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.policy import compute_policy
 from assistant.dialog.pomdp import TYPED, ObservationParams

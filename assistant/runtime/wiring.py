@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from assistant.dialog.from_kb import model_from_kb
+from assistant.dialog.kb_model import model_from_kb
 from assistant.dialog.policy import DialogPolicy, compute_policy
 from assistant.dialog.pomdp import TYPED, DialogModel, ObservationParams
-from assistant.experiments.dialog_world import from_kb
+from assistant.dialog.serve_model import from_knowledge_base
 from assistant.runtime.console import Console
 from assistant.runtime.publish import RuntimePublisher
 from assistant.runtime.settings import RunSettings
@@ -40,11 +40,11 @@ def dialog_model(kb: KnowledgeBase, office: OfficeMap, params: ObservationParams
 
     The serve reward also counts the expected moves of every leg, so a wrong serve to an easy
     room is not free (with T^D alone it costs nothing when that room's legs always succeed, and
-    the policy happily serves it), and a wrong serve costs `dialog_world.WRONG_SERVE_PENALTY`:
+    the policy happily serves it), and a wrong serve costs `serve_model.WRONG_SERVE_PENALTY`:
     a person handed the wrong item waits for a second trip (the experiments use the same
     reward).
     """
-    nav = from_kb(kb, office, "knowledge base")
+    nav = from_knowledge_base(kb, office, "knowledge base")
     reqs = kb.requests()
     extra = nav.serve_extra(reqs)
     return model_from_kb(kb, params, delivery_success=nav.delivery_success(reqs),

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 from assistant.cli import main
-from assistant.delivery import deliver, deliver_batch
-from assistant.dialog.from_kb import model_from_kb
-from assistant.dialog.person import SimulatedPerson
+from assistant.dialog import serve_model
+from assistant.dialog.kb_model import model_from_kb
 from assistant.dialog.policy import compute_policy
-from assistant.experiments import dialog_world as dw
+from experiments import dialog_world as dw
+from experiments.delivery import deliver, deliver_batch
+from experiments.person import SimulatedPerson
 from nav.mdp import GridMDP, success_probability
 from nav.outcomes import GridGeometry
 from reasoning.construction import DELIVERY_LEG
@@ -48,8 +49,8 @@ def _true_leg(office, br, policy, start, goal):
     probs = outcome_table(world)[geo.cells[:, 1], geo.cells[:, 0]]
     a, b = world.region(start).anchor, world.region(goal).anchor
     mdp = GridMDP.from_outcomes(geo, probs, goal=b)
-    return (success_probability(mdp, policy, a, b, dw.HORIZON),
-            dw.expected_moves(mdp, policy, a, b, dw.HORIZON))
+    return (success_probability(mdp, policy, a, b, serve_model.HORIZON),
+            serve_model.expected_moves(mdp, policy, a, b, serve_model.HORIZON))
 
 
 def _true_success(office, br, policy, start, goal):

@@ -4,10 +4,10 @@ from pathlib import Path
 
 import pytest
 
-from assistant.experiments import adaptive
-from assistant.experiments.common import BenchContext
 from assistant.settings import CommonSettings
 from bus.errors import BadInputError
+from experiments import adaptive
+from experiments.common import BenchContext
 
 DATA = Path(__file__).resolve().parents[1] / "unit" / "reasoning" / "data"
 

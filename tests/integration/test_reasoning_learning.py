@@ -130,7 +130,7 @@ def test_one_unlucky_drift_window_does_not_wall_off_an_area() -> None:
     were forgotten, so ba4 was learned as a wall: room4 planned at 82 moves, not 13. The area
     test (`confirmed_changes`) now keeps a lone pair's alarm from erasing the area.
     """
-    from assistant.experiments import dialog_world as dw
+    from experiments import dialog_world as dw
 
     office = load_map(dw.EXPERIMENTS_MAP).with_trap(0.0)
     learned = dw.learned_knowledge(office, 0.7, 0)

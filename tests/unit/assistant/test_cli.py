@@ -32,8 +32,8 @@ def test_bad_trap_is_one_line_exit_2(argv: list[str], says: str,
 
 
 def test_trap_overrides_only_the_maps_trap_share() -> None:
-    from assistant.experiments import dialog_world as dw
-    from assistant.experiments.common import BenchContext
+    from experiments import dialog_world as dw
+    from experiments.common import BenchContext
 
     class Settings:
         map_path = None

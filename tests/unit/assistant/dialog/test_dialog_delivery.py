@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from assistant.delivery import NavBatch, NavOutcome, deliver, deliver_batch
-from assistant.dialog.person import SimulatedPerson
+from experiments.delivery import NavBatch, NavOutcome, deliver, deliver_batch
+from experiments.person import SimulatedPerson
 
 
 class FakeNav:

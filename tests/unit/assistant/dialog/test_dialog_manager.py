@@ -2,8 +2,8 @@ import numpy as np
 
 from assistant.dialog.actions import DialogActionKind, confirm_text, serve_text
 from assistant.dialog.manager import DialogManager
-from assistant.dialog.person import SimulatedPerson
 from assistant.dialog.policy import DialogPolicy
+from experiments.person import SimulatedPerson
 from speech.protocols import Observation, PromptKind
 
 

@@ -6,8 +6,8 @@ import pytest
 from assistant.dialog.finite import horizon_bound, pbvi_horizon
 from assistant.dialog.policy import compute_policy, opening_beliefs
 from assistant.dialog.pomdp import ActionKind, ObservationParams, build_model
-from assistant.dialog.simulate import run_dialogs
 from assistant.dialog.solver import Pomdp, sample_beliefs, solve
+from experiments.simulate import run_dialogs
 
 LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
 HEAR_LEFT, HEAR_RIGHT, NONE = 0, 1, 2
@@ -85,7 +85,7 @@ def test_dialog_where_the_prior_decides_the_person_never_asks_about_the_person()
 def _actions_used(policy, model, rng):
     """Every action the policy takes along 200 simulated dialogs."""
     from assistant.dialog.belief import update
-    from assistant.dialog.person import PersonChannel
+    from experiments.person import PersonChannel
 
     used = set()
     channel = PersonChannel.of(model)

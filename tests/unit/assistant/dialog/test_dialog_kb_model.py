@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from assistant.dialog.from_kb import delivery_success_matrix, model_from_kb
+from assistant.dialog.kb_model import delivery_success_matrix, model_from_kb
 from bus.errors import KnowledgeError
 from speech.protocols import Vocabulary
 

@@ -8,9 +8,9 @@ import numpy as np
 import numpy.typing as npt
 
 from assistant.dialog.belief import entropy_batch, update_batch
-from assistant.dialog.person import PersonChannel
 from assistant.dialog.policy import DialogPolicy, opening_likelihood, opening_observations
 from assistant.dialog.pomdp import ActionKind
+from experiments.person import PersonChannel
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]

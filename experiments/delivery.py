@@ -6,7 +6,7 @@ re-identifies the request (assumed correct the second time, as in the paper) and
 right room. The delivery is fulfilled only if the dialog and every navigation leg succeed.
 
 Navigation is anything that satisfies `Navigator` (one task) or `BatchNavigator` (many tasks
-at once, for experiments): the grid simulator with a learned policy (`assistant.experiments`),
+at once, for experiments): the grid simulator with a learned policy (`experiments`),
 or the pybullet world at run time.
 
 Overall reward of one delivery (what `bench table1` reports):
@@ -25,9 +25,9 @@ import numpy as np
 import numpy.typing as npt
 
 from assistant.dialog.manager import DialogManager
-from assistant.dialog.person import PersonChannel, SimulatedPerson
 from assistant.dialog.policy import DialogPolicy
-from assistant.dialog.simulate import DialogBatch, run_dialogs
+from experiments.person import PersonChannel, SimulatedPerson
+from experiments.simulate import DialogBatch, run_dialogs
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

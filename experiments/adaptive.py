@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from assistant.experiments.common import BenchContext, BenchResult, progress, pyplot, save_figure
 from bus.errors import BadInputError
+from experiments.common import BenchContext, BenchResult, progress, pyplot, save_figure
 from nav.mdp import GridMDP, TaskObjective, success_probability
 from reasoning.construction import geometry
 from reasoning.kb import KnowledgeBase

@@ -8,10 +8,10 @@ import numpy as np
 
 from assistant.dialog.belief import marginals
 from assistant.dialog.manager import DialogManager
-from assistant.dialog.person import SimulatedPerson
 from assistant.dialog.pomdp import ObservationParams
-from assistant.experiments.common import BenchContext, BenchResult, pyplot, save_figure
-from assistant.experiments.table1 import STATIC_BR, knowledge_for, robot_for
+from experiments.common import BenchContext, BenchResult, pyplot, save_figure
+from experiments.person import SimulatedPerson
+from experiments.table1 import STATIC_BR, knowledge_for, robot_for
 from speech.protocols import SLOTS
 
 NAME = "trial"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from assistant.experiments.caution import check_claims
+from experiments.caution import check_claims
 
 
 def _rows(qa: dict[float, float], ident: dict[float, float]) -> list[dict[str, float]]:

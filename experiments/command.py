@@ -10,19 +10,19 @@ import time
 from pathlib import Path
 from typing import Any
 
-from assistant.experiments.common import BenchContext, write_outputs
 from assistant.settings import CommonSettings, add_common_options
 from bus.errors import BadInputError
+from experiments.common import BenchContext, write_outputs
 
 #: Experiment name -> module (each defines NAME, SUMMARY, DEFAULT_TRIALS and run(ctx)).
 EXPERIMENTS: dict[str, str] = {
-    "table1": "assistant.experiments.table1",
-    "table2": "assistant.experiments.table2",
-    "cdf": "assistant.experiments.cdf",
-    "trial": "assistant.experiments.trial",
-    "caution": "assistant.experiments.caution",
-    "adaptive": "assistant.experiments.adaptive",
-    "navigation": "assistant.experiments.navigation",
+    "table1": "experiments.table1",
+    "table2": "experiments.table2",
+    "cdf": "experiments.cdf",
+    "trial": "experiments.trial",
+    "caution": "experiments.caution",
+    "adaptive": "experiments.adaptive",
+    "navigation": "experiments.navigation",
 }
 
 

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 
 from assistant.dialog.belief import entropy_batch
-from assistant.experiments import dialog_world as dw
-from assistant.experiments.common import BenchContext, BenchResult, progress
-from assistant.experiments.table1 import BLOCKING_RATES, knowledge_for, robot_for
+from experiments import dialog_world as dw
+from experiments.common import BenchContext, BenchResult, progress
+from experiments.table1 import BLOCKING_RATES, knowledge_for, robot_for
 
 NAME = "table2"
 SUMMARY = "entropy of the belief when delivery is chosen, per room and blocking rate"

@@ -15,11 +15,12 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats
 
-from assistant.delivery import DeliveryBatch, deliver_batch
 from assistant.dialog.policy import DialogPolicy, compute_policy, sample_requests
 from assistant.dialog.pomdp import ObservationParams, build_model
-from assistant.experiments import dialog_world as dw
-from assistant.experiments.common import BenchContext, BenchResult, progress
+from assistant.dialog.serve_model import NavKnowledge
+from experiments import dialog_world as dw
+from experiments.common import BenchContext, BenchResult, progress
+from experiments.delivery import DeliveryBatch, deliver_batch
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -56,18 +57,18 @@ COLUMNS = ("br", "policy", "reward", "fulfilled", "qa_cost", "p_value", "p_paire
 class Robot:
     """One robot configuration: its navigation knowledge and the dialog policy built on it."""
 
-    knowledge: dw.NavKnowledge
+    knowledge: NavKnowledge
     policy: DialogPolicy
 
 
-def knowledge_for(ctx: BenchContext, br: float) -> dw.NavKnowledge:
+def knowledge_for(ctx: BenchContext, br: float) -> NavKnowledge:
     """The navigation model learned under blocking rate `br` (see `dialog_world`)."""
     office = dw.office_of(ctx)
     return dw.learned_knowledge(office, br, ctx.settings.seed,
                                 tuple(str(p) for p in ctx.settings.kb_paths))
 
 
-def robot_for(ctx: BenchContext, knowledge: dw.NavKnowledge, rng: np.random.Generator,
+def robot_for(ctx: BenchContext, knowledge: NavKnowledge, rng: np.random.Generator,
               params: ObservationParams | None = None,
               extra_points: FloatArray | None = None) -> Robot:
     """Build the dialog model on `knowledge`'s T^D and solve it.

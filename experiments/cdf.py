@@ -10,15 +10,15 @@ from typing import Any
 
 import numpy as np
 
-from assistant.dialog.simulate import run_dialogs
-from assistant.experiments.common import (
+from experiments.common import (
     BenchContext,
     BenchResult,
     progress,
     pyplot,
     save_figure,
 )
-from assistant.experiments.table1 import STATIC_BR, knowledge_for, robot_for
+from experiments.simulate import run_dialogs
+from experiments.table1 import STATIC_BR, knowledge_for, robot_for
 
 NAME = "cdf"
 SUMMARY = "CDF of dialog completions vs QA cost (room2, room4; br 0.1, 0.5; static vs KRR-RL)"

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from assistant.experiments import navigation as nav_bench
-from assistant.experiments.common import BenchContext, write_outputs
 from assistant.settings import CommonSettings
+from experiments import navigation as nav_bench
+from experiments.common import BenchContext, write_outputs
 from sim_world.office_map import default_map_path, load_map
 
 

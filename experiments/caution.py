@@ -18,21 +18,21 @@ from typing import Any
 import numpy as np
 
 from assistant.dialog.policy import sample_requests
-from assistant.dialog.simulate import run_dialogs
-from assistant.experiments.common import (
+from experiments.common import (
     BenchContext,
     BenchResult,
     progress,
     pyplot,
     save_figure,
 )
-from assistant.experiments.table1 import (
+from experiments.simulate import run_dialogs
+from experiments.table1 import (
     BLOCKING_RATES,
     STATIC_BR,
     knowledge_for,
     robot_for,
 )
-from assistant.experiments.table1 import PAPER as TABLE1_PAPER
+from experiments.table1 import PAPER as TABLE1_PAPER
 
 NAME = "caution"
 SUMMARY = "QA cost and identification of the dialog against the br its model was learned at"

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from assistant.experiments.common import BenchContext, BenchResult, progress
+from experiments.common import BenchContext, BenchResult, progress
 from nav.mdp import GridMDP, success_probability, value_iteration
 from nav.outcomes import GridGeometry
 from nav.rmax import Refresh, RMaxAgent, RMaxConfig

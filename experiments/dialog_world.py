@@ -1,0 +1,154 @@
+"""The delivery experiments' world: the robot's navigation knowledge per br, and the simulator.
+
+The robot's `NavKnowledge` (`assistant.dialog.serve_model`) under one world comes from the real
+pipeline (`learned_knowledge`: R-Max in the grid simulator, written into the P-log knowledge
+base, read back through Procedure 2), or, for diagnostics without R-Max's estimation error,
+from the simulator's outcome table (`from_simulator`: the model R-Max converges to).
+`GridNavigator` executes the robot's policies in the true grid simulator, many episodes at once.
+"""
+
+from __future__ import annotations
+
+import functools
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from assistant.dialog.serve_model import (
+    HORIZON,
+    NavKnowledge,
+    delivery_tasks,
+    from_knowledge_base,
+    from_mdp,
+)
+from experiments.delivery import NavBatch, NavOutcome
+from nav.mdp import GridMDP
+from nav.outcomes import GridGeometry
+from reasoning.kb import KnowledgeBase
+from reasoning.learning import IdleLearner, LearnConfig
+from sim_world.grid_sim import GridSimulator, outcome_table
+from sim_world.office_map import OfficeMap, load_map
+
+
+def from_simulator(office: OfficeMap, br: float, horizon: int = HORIZON) -> NavKnowledge:
+    """The converged model of a world with blocking rate `br` (the simulator's outcome table)."""
+    world = office.with_blocking_rate(br)
+    geometry = GridGeometry.from_free(world.free)
+    table = outcome_table(world)
+    probs = table[geometry.cells[:, 1], geometry.cells[:, 0]]
+    goals = {g for _, g in delivery_tasks(office)}
+    mdps = {g: GridMDP.from_outcomes(geometry, probs, goal=world.region(g).anchor)
+            for g in goals}
+    return from_mdp(world, mdps, f"simulator outcome table at br={br:g} (converged model)",
+                    horizon)
+
+
+class GridNavigator:
+    """Runs the robot's policies in the true grid simulator (a `BatchNavigator`/`Navigator`)."""
+
+    def __init__(self, world: OfficeMap, knowledge: NavKnowledge, rng: np.random.Generator,
+                 max_steps: int = HORIZON) -> None:
+        """Create the navigator.
+
+        Args:
+            world: The true office (its blocking rate is the one simulated).
+            knowledge: The robot's policies.
+            rng: Source of every draw.
+            max_steps: Step limit of a task (truncation counts as failure).
+        """
+        self.world = world
+        self.knowledge = knowledge
+        self.sim = GridSimulator(world, rng=rng, max_steps=max_steps)
+
+    def navigate_batch(self, start: str, goal: str, n: int) -> NavBatch:
+        """Run `n` tasks from region `start` to region `goal`."""
+        policy = self.knowledge.policies[goal]
+        geo = self.knowledge.geometry
+        cells = self.sim.reset_batch(self.world.region(start).anchor,
+                                     self.world.region(goal).anchor, n)
+        success = np.zeros(n, dtype=bool)
+        steps = np.zeros(n, dtype=np.int64)
+        reward = np.zeros(n)
+        active = np.ones(n, dtype=bool)
+        while active.any():
+            acts = policy[geo.states(cells)]
+            out = self.sim.step_batch(acts)
+            steps += active
+            reward += out.reward
+            success |= out.terminated & active & (out.outcome != 4)
+            cells = out.cells
+            active = self.sim.batch_active
+        return NavBatch(success, steps, steps.astype(np.float64) * self.sim.step_cost, reward)
+
+    def navigate(self, start: str, goal: str) -> NavOutcome:
+        """Run one task."""
+        b = self.navigate_batch(start, goal, 1)
+        return NavOutcome(bool(b.success[0]), int(b.steps[0]), float(b.cost[0]),
+                          float(b.reward[0]))
+
+
+@functools.lru_cache(maxsize=4)
+def _office(path: str | None) -> OfficeMap:
+    return load_map(path)
+
+
+@functools.lru_cache(maxsize=4)
+def _kb(path: str | None, kb_paths: tuple[str, ...]) -> KnowledgeBase:
+    return KnowledgeBase.load(_office(path), [Path(p) for p in kb_paths])
+
+
+#: The default map with every route through a blocking area (see the file's header).
+PAPER_ROUTES_MAP = Path(__file__).with_name("maps") / "office_paper_routes.toml"
+
+#: `PAPER_ROUTES_MAP` with a second shop door, so that some routes have a longer way round a
+#: blocking area (see the file's header).
+PAPER_DETOURS_MAP = Path(__file__).with_name("maps") / "office_paper_detours.toml"
+
+#: `PAPER_DETOURS_MAP` with detours of different lengths, so that route switches lie on both
+#: sides of the static robot's br 0.3 (see the file's header).
+PAPER_SWITCHES_MAP = Path(__file__).with_name("maps") / "office_paper_switches.toml"
+
+#: The dialog experiments' default office; `--map` overrides it.
+EXPERIMENTS_MAP = PAPER_SWITCHES_MAP
+
+
+def office_of(ctx: Any) -> OfficeMap:
+    """The experiment's office map: `--map`, else `EXPERIMENTS_MAP` (cached per path).
+
+    With `--trap` (a sensitivity run) the walkers trap that share of their blocks instead.
+    """
+    path = ctx.settings.map_path
+    office = _office(str(EXPERIMENTS_MAP if path is None else path))
+    return office if ctx.trap is None else office.with_trap(ctx.trap)
+
+
+def kb_of(ctx: Any) -> KnowledgeBase:
+    """The experiment's knowledge base without learned state (requests and prior)."""
+    path = ctx.settings.map_path
+    return _kb(str(EXPERIMENTS_MAP if path is None else path),
+               tuple(str(p) for p in ctx.settings.kb_paths))
+
+
+#: Episode budget of one idle-learning session per blocking rate (R-Max converges before).
+LEARN_EPISODES = 2000
+
+
+@functools.lru_cache(maxsize=16)
+def learned_knowledge(office: OfficeMap, br: float, seed: int,
+                      kb_paths: tuple[str, ...] = ()) -> NavKnowledge:
+    """The robot's navigation model after learning in a world with blocking rate `br`.
+
+    The real pipeline: REASONING's Procedure 1 (`reasoning.learning.IdleLearner`, R-Max in
+    NAV's grid simulator at `br`) writes the learned pr-atoms into a fresh knowledge base, and
+    Procedure 2 (`navigation_model`, `delivery_success`) reads them back.
+    """
+    world = office.with_blocking_rate(br)
+    with tempfile.TemporaryDirectory(prefix="krr-dialog-learn-") as tmp:
+        kb = KnowledgeBase.load(world, [Path(p) for p in kb_paths], Path(tmp))
+        report = IdleLearner(kb, np.random.default_rng([seed, round(br * 1000)]),
+                             LearnConfig(episodes=LEARN_EPISODES)).run()
+        source = (f"R-Max in the grid simulator at br={br:g} ({len(report.episodes)} episodes, "
+                  f"{report.ended}) -> P-log knowledge base -> Procedure 2")
+        return from_knowledge_base(kb, world, source)
