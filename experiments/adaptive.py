@@ -27,6 +27,7 @@ import dataclasses
 import itertools
 import tempfile
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +38,8 @@ from experiments.common import BenchContext, BenchResult, progress, pyplot, save
 from nav.mdp import GridMDP, TaskObjective, success_probability
 from reasoning.construction import geometry
 from reasoning.kb import KnowledgeBase
-from reasoning.learning import IdleLearner, LearnConfig, Task
+from reasoning.learning import EnvFactory, IdleLearner, LearnConfig, Task
+from reasoning.protocols import KnowledgeSource
 from sim_world.grid_sim import GridSimulator, outcome_table
 from sim_world.office_map import OfficeMap, default_map_path, load_map, parse_map
 
@@ -96,7 +98,7 @@ def world(office: OfficeMap, setting: str) -> OfficeMap:
     return dataclasses.replace(office, blocking_areas=bas)
 
 
-def _policy(kb: KnowledgeBase, times: list[str], goal: tuple[int, int]) -> np.ndarray:
+def _policy(kb: KnowledgeSource, times: list[str], goal: tuple[int, int]) -> np.ndarray:
     mdp: GridMDP = kb.navigation_model({"time": times}).with_goal(goal)
     return TaskObjective().policy(mdp)  # the navigation task's own reward, what this scores
 
@@ -213,8 +215,8 @@ def _exact(office: OfficeMap, single: dict[str, np.ndarray],
     return {"baseline": float(np.mean(base)), "krr-rl": float(np.mean(krr))}
 
 
-def _env_factory(office: OfficeMap, setting: str):  # type: ignore[no-untyped-def]
-    def make(factors: Any, rng: np.random.Generator, horizon: int) -> GridSimulator:
+def _env_factory(office: OfficeMap, setting: str) -> EnvFactory:
+    def make(factors: Mapping[str, str], rng: np.random.Generator, horizon: int) -> GridSimulator:
         return GridSimulator(world(office, setting), factors, rng, max_steps=horizon)
     return make
 

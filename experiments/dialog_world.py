@@ -12,7 +12,6 @@ from __future__ import annotations
 import functools
 import tempfile
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -23,11 +22,13 @@ from assistant.dialog.serve_model import (
     from_knowledge_base,
     from_mdp,
 )
+from experiments.common import BenchContext
 from experiments.delivery import NavBatch, NavOutcome
 from nav.mdp import GridMDP
 from nav.outcomes import GridGeometry
 from reasoning.kb import KnowledgeBase
 from reasoning.learning import IdleLearner, LearnConfig
+from reasoning.protocols import KnowledgeSource
 from sim_world.grid_sim import GridSimulator, outcome_table
 from sim_world.office_map import OfficeMap, load_map
 
@@ -114,7 +115,7 @@ PAPER_SWITCHES_MAP = Path(__file__).with_name("maps") / "office_paper_switches.t
 EXPERIMENTS_MAP = PAPER_SWITCHES_MAP
 
 
-def office_of(ctx: Any) -> OfficeMap:
+def office_of(ctx: BenchContext) -> OfficeMap:
     """The experiment's office map: `--map`, else `EXPERIMENTS_MAP` (cached per path).
 
     With `--trap` (a sensitivity run) the walkers trap that share of their blocks instead.
@@ -124,7 +125,7 @@ def office_of(ctx: Any) -> OfficeMap:
     return office if ctx.trap is None else office.with_trap(ctx.trap)
 
 
-def kb_of(ctx: Any) -> KnowledgeBase:
+def kb_of(ctx: BenchContext) -> KnowledgeSource:
     """The experiment's knowledge base without learned state (requests and prior)."""
     path = ctx.settings.map_path
     return _kb(str(EXPERIMENTS_MAP if path is None else path),

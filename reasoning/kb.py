@@ -28,13 +28,13 @@ from reasoning.construction import (
 )
 from reasoning.facts import map_facts, program_text, rules_out, without_lines
 from reasoning.requests import Request, all_requests
-from reasoning.store import MOVES, OUTCOMES, KnowledgeStore, LearnedKnowledge
+from reasoning.store import MOVES, OUTCOMES, KnowledgeStore
+from reasoning.types import FactorEvidence, LearnedKnowledge
 from sim_world.office_map import OPEN, OfficeMap
 from speech.protocols import Vocabulary
 
 #: The bundled human-knowledge programs, in the order they are combined.
 PROGRAMS: tuple[str, ...] = ("sorts.lp", "request.lp", "factors.lp", "navigation.lp")
-FactorEvidence = Mapping[str, Sequence[str]]
 
 
 @dataclass(frozen=True, slots=True)

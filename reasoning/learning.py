@@ -40,27 +40,19 @@ from nav.protocols import NavEnvironment
 from nav.rmax import RMaxAgent, RMaxConfig, chi2_critical, homogeneity_g
 from reasoning.construction import default_horizon, geometry
 from reasoning.kb import KnowledgeBase
-from reasoning.store import CellCounts, Context, FactorKey, LearnedKnowledge, entries_from_counts
+from reasoning.store import entries_from_counts
+from reasoning.types import CellCounts, Context, FactorKey, LearnedKnowledge
+
+# The value types of a session, defined with the protocols' other types and re-exported here.
+from reasoning.types import EpisodeLog as EpisodeLog
+from reasoning.types import LearnReport as LearnReport
+from reasoning.types import Task as Task
 from sim_world.grid_sim import GridSimulator
 from sim_world.office_map import OfficeMap
 
 EnvFactory = Callable[[Mapping[str, str], np.random.Generator, int], NavEnvironment]
 CellKey = tuple[FactorKey, tuple[int, int], str]
 """(factor setting, cell, move): one row of the per-cell counts."""
-
-
-@dataclass(frozen=True, slots=True)
-class Task:
-    """A navigation task to practise: from one region to another under fixed factor values."""
-
-    start: str
-    goal: str
-    setting: FactorKey
-    """(factor, value) pairs the world has while practising (e.g. it is morning)."""
-
-    def __str__(self) -> str:
-        where = ", ".join(f"{k}={v}" for k, v in self.setting)
-        return f"{self.start}->{self.goal}" + (f" ({where})" if where else "")
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,31 +118,6 @@ class LearnConfig:
     24-28 (1-2 degrees of freedom)."""
     settings: tuple[FactorKey, ...] | None = None
     """Factor settings to practise under (None: every combination of the map's factors)."""
-
-
-@dataclass(frozen=True, slots=True)
-class EpisodeLog:
-    """One practised episode."""
-
-    task: Task
-    success: bool
-    steps: int
-    newly_known: int
-    refreshed: int = 0
-    """Known pairs whose model the drift rule replaced in this episode."""
-
-
-@dataclass(frozen=True, slots=True)
-class LearnReport:
-    """What a session did and what the knowledge base now knows."""
-
-    episodes: tuple[EpisodeLog, ...]
-    steps: int
-    ended: str
-    """Why the session ended: "converged", "episodes" (episode budget), "steps" (step
-    budget) or "interrupted" (the stop event)."""
-    version: int
-    learned: LearnedKnowledge
 
 
 class IdleLearner:

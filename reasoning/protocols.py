@@ -4,24 +4,24 @@
 T^D and task MDPs from it) and `reasoning.learning.IdleLearner` the `Learner` (the runtime runs
 it while the robot is idle and interrupts it when a task arrives). The navigation environment a
 learner practises in is `nav.protocols.NavEnvironment`.
+
+This module imports value types only (`reasoning.types`, `reasoning.requests`, `nav.mdp`'s
+`GridMDP`, `speech.protocols`' `Vocabulary`), never an implementation: an import-linter contract
+in `pyproject.toml` holds it to that.
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from nav.mdp import GridMDP
-from reasoning.learning import EpisodeLog, LearnReport
 from reasoning.requests import Request
-from reasoning.store import LearnedKnowledge
+from reasoning.types import EpisodeLog, FactorEvidence, LearnedKnowledge, LearnReport
 from speech.protocols import Vocabulary
-
-FactorEvidence = Mapping[str, Sequence[str]]
-"""What is known of the exogenous factors, e.g. ``{"time": ["morning", "noon"]}``."""
 
 
 @runtime_checkable

@@ -26,15 +26,20 @@ import json
 import os
 import re
 import tempfile
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
-from fractions import Fraction
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from bus.errors import KnowledgeError
 from nav.outcomes import ACTIONS
 from nav.outcomes import OUTCOMES as NAV_OUTCOMES
+
+# The stored value types, defined with the protocols' other types and re-exported here.
+from reasoning.types import CellCounts as CellCounts
+from reasoning.types import Context as Context
+from reasoning.types import FactorKey as FactorKey
+from reasoning.types import LearnedKnowledge as LearnedKnowledge
+from reasoning.types import OutcomeCounts as OutcomeCounts
 
 SCHEMA = "krr.learned/1"
 POINTER_SCHEMA = "krr.knowledge-store/1"
@@ -44,96 +49,6 @@ OUTCOMES: tuple[str, ...] = tuple(o.value for o in NAV_OUTCOMES)
 MOVES: tuple[str, ...] = tuple(m.value for m in ACTIONS)
 KEEP = 3
 _SYMBOL = re.compile(r"^[a-z][A-Za-z0-9_]*$")
-
-FactorKey = tuple[tuple[str, str], ...]
-
-
-@dataclass(frozen=True, slots=True, order=True)
-class Context:
-    """What a move's outcome depends on: the area, the values of its factors, the move."""
-
-    area: str
-    factors: FactorKey
-    """(factor name, value) pairs of the factors that affect `area`, sorted by name."""
-    move: str
-
-
-@dataclass(frozen=True, slots=True)
-class OutcomeCounts:
-    """How often each outcome (in `OUTCOMES` order) followed a move in one context."""
-
-    context: Context
-    counts: tuple[int, ...]
-
-    @property
-    def total(self) -> int:
-        """Number of samples."""
-        return sum(self.counts)
-
-
-@dataclass(frozen=True, slots=True)
-class CellCounts:
-    """Raw R-Max counts of one (factor setting, cell, move): kept so learning can resume."""
-
-    factors: FactorKey
-    cell: tuple[int, int]
-    move: str
-    counts: tuple[int, ...]
-
-
-@dataclass(frozen=True, slots=True)
-class LearnedKnowledge:
-    """What the robot learned: outcome counts per context (and the raw per-cell counts)."""
-
-    map_name: str
-    entries: tuple[OutcomeCounts, ...] = ()
-    cells: tuple[CellCounts, ...] = ()
-    known_threshold: int = 5
-    """R-Max's M: a context with fewer samples is not yet known (no pr-atom is written)."""
-    version: int = 0
-    meta: Mapping[str, Any] = field(default_factory=dict)
-    """Free-form facts about the learning runs (episodes, steps, interrupted), for reports."""
-    forgotten: tuple[Context, ...] = ()
-    """Contexts whose stored counts a merge drops before taking this session's (the world
-    changed there: see `reasoning.learning`). Used by `merge` only; never written to disk."""
-
-    def table(self) -> dict[Context, tuple[int, ...]]:
-        """Context -> counts."""
-        return {e.context: e.counts for e in self.entries}
-
-    def known(self) -> list[OutcomeCounts]:
-        """The entries with at least `known_threshold` samples, sorted by context."""
-        return sorted((e for e in self.entries if e.total >= self.known_threshold),
-                      key=lambda e: e.context)
-
-    def rates(self) -> dict[Context, tuple[Fraction, ...]]:
-        """Known context -> exact outcome frequencies (what the pr-atoms say)."""
-        return {e.context: tuple(Fraction(c, e.total) for c in e.counts) for e in self.known()}
-
-    def merge(self, newer: LearnedKnowledge) -> LearnedKnowledge:
-        """Combine with a newer session's counts by the refresh rule of the module docstring."""
-        table = self.table()
-        for ctx in newer.forgotten:
-            table.pop(ctx, None)
-        for e in newer.entries:
-            if (e.total >= newer.known_threshold or e.context not in table
-                    or e.total >= sum(table[e.context])):
-                table[e.context] = e.counts
-            else:
-                old = table[e.context]
-                table[e.context] = tuple(a + b for a, b in zip(old, e.counts, strict=True))
-        cells = {(c.factors, c.cell, c.move): c.counts for c in self.cells}
-        for c in newer.cells:
-            cells[(c.factors, c.cell, c.move)] = c.counts
-        return LearnedKnowledge(
-            map_name=newer.map_name,
-            entries=tuple(OutcomeCounts(k, v) for k, v in sorted(table.items())),
-            cells=tuple(CellCounts(f, cell, m, v) for (f, cell, m), v in sorted(cells.items())),
-            known_threshold=newer.known_threshold,
-            version=self.version,
-            meta=dict(newer.meta),
-        )
-
 
 def pr_atoms(learned: LearnedKnowledge) -> str:
     """The P-log text of the known rates: one ``&pr`` atom per context and non-zero outcome.

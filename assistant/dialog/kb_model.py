@@ -2,32 +2,18 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
-from typing import Any, Protocol
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from assistant.dialog.pomdp import DialogModel, ObservationParams, build_model
-from speech.protocols import Vocabulary
+from reasoning.protocols import KnowledgeSource
+from reasoning.types import FactorEvidence
 
 FloatArray = npt.NDArray[np.float64]
 SuccessFn = Callable[[str, str], float]
-
-
-class RequestSource(Protocol):
-    """What the dialog needs from `reasoning.kb.KnowledgeBase`."""
-
-    vocabulary: Vocabulary
-    version: int
-
-    def requests(self) -> list[Any]:
-        """Every request in the knowledge base's fixed order."""
-        ...
-
-    def request_prior(self) -> np.ndarray:
-        """P over `requests()`."""
-        ...
 
 
 def delivery_success_matrix(requests: Sequence[Any], success: SuccessFn,
@@ -59,32 +45,20 @@ def delivery_success_matrix(requests: Sequence[Any], success: SuccessFn,
 
 
 def model_from_kb(
-    kb: RequestSource,
+    kb: KnowledgeSource,
     params: ObservationParams | None = None,
     *,
     delivery_success: FloatArray | None = None,
-    factors: Mapping[str, Sequence[str]] | None = None,
+    factors: FactorEvidence | None = None,
     **kwargs: Any,
 ) -> DialogModel:
     """The dialog model of the knowledge base's current version.
 
-    T^D is, in order of preference: `delivery_success` if given; the knowledge base's own
-    `delivery_success(factors)` (REASONING's Procedure 2 over learned pr-atoms); or built with
-    `delivery_success_matrix` from its `navigation_success(start, goal, factors)`.
-
-    Raises:
-        KnowledgeError: the knowledge base offers no way to get T^D (and none was given).
+    T^D is `delivery_success` if given, else the knowledge base's own
+    `delivery_success(factors)` (REASONING's Procedure 2 over the learned pr-atoms).
     """
     reqs = kb.requests()
     prior = kb.request_prior()
-    td = delivery_success
-    if td is None and hasattr(kb, "delivery_success"):
-        td = np.asarray(kb.delivery_success(factors), dtype=np.float64)
-    if td is None and hasattr(kb, "navigation_success"):
-        nav = kb.navigation_success
-        td = delivery_success_matrix(reqs, lambda s, g: float(nav(s, g, factors)))
-    if td is None:
-        from bus.errors import KnowledgeError
-
-        raise KnowledgeError("knowledge base gives no delivery success rates (T^D)")
+    td = (np.asarray(kb.delivery_success(factors), dtype=np.float64)
+          if delivery_success is None else delivery_success)
     return build_model(reqs, prior, td, params, vocabulary=kb.vocabulary, **kwargs)

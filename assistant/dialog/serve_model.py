@@ -21,6 +21,7 @@ from assistant.dialog.kb_model import delivery_success_matrix
 from nav.mdp import GridMDP, success_probability
 from nav.outcomes import GridGeometry
 from reasoning.construction import DELIVERY_LEG
+from reasoning.protocols import KnowledgeSource
 from sim_world.map_model import SHOP, OfficeMap
 
 FloatArray = npt.NDArray[np.float64]
@@ -146,7 +147,7 @@ def expected_moves(mdp: GridMDP, policy: npt.NDArray[np.int64], start: tuple[int
     return float(total)
 
 
-def from_knowledge_base(kb: Any, office: OfficeMap, source: str,
+def from_knowledge_base(kb: KnowledgeSource, office: OfficeMap, source: str,
                         horizon: int = HORIZON) -> NavKnowledge:
     """The knowledge base's Procedure-2 navigation model (learned pr-atoms) and its T^D."""
     base = kb.navigation_model()

@@ -2,7 +2,6 @@ import numpy as np
 import pytest
 
 from assistant.dialog.kb_model import delivery_success_matrix, model_from_kb
-from bus.errors import KnowledgeError
 from speech.protocols import Vocabulary
 
 REQS = [("coke", "room1", "john"), ("coke", "room2", "john"), ("soda", "room2", "bob")]
@@ -19,8 +18,13 @@ def test_delivery_success_is_the_papers_formula():
 
 
 class FakeKB:
+    """Enough of a `reasoning.protocols.KnowledgeSource` for the dialog model."""
+
     vocabulary = Vocabulary(("coke", "soda"), ("room1", "room2"), ("john", "bob"))
     version = 3
+
+    def __init__(self):
+        self.asked = []
 
     def requests(self):
         return REQS
@@ -28,26 +32,21 @@ class FakeKB:
     def request_prior(self):
         return np.array([0.5, 0.25, 0.25])
 
-
-class KBWithNav(FakeKB):
-    def navigation_success(self, start, goal, factors=None):
-        return P[(start, goal)]
-
-
-class KBWithTD(FakeKB):
     def delivery_success(self, factors=None):
-        return np.full((3, 3), 0.5)
+        self.asked.append(factors)
+        return delivery_success_matrix(REQS, lambda s, g: P[(s, g)])
 
 
-def test_model_from_kb_prefers_the_kbs_own_td():
-    assert np.allclose(model_from_kb(KBWithTD()).td, 0.5)
-    m = model_from_kb(KBWithNav())
+def test_model_from_kb_takes_the_kbs_td_under_the_given_factors():
+    kb = FakeKB()
+    m = model_from_kb(kb, factors={"time": ["morning"]})
     assert m.td[0, 1] == pytest.approx(0.5 * 0.6 * 0.9)
+    assert kb.asked == [{"time": ["morning"]}]
     assert m.values == (("coke", "soda"), ("room1", "room2"), ("john", "bob"))
+
+
+def test_a_given_td_wins_over_the_kbs():
+    kb = FakeKB()
     given = np.eye(3)
-    assert np.allclose(model_from_kb(KBWithTD(), delivery_success=given).td, given)
-
-
-def test_model_from_kb_without_navigation_knowledge_is_a_knowledge_error():
-    with pytest.raises(KnowledgeError, match="T\\^D"):
-        model_from_kb(FakeKB())
+    assert np.allclose(model_from_kb(kb, delivery_success=given).td, given)
+    assert kb.asked == []
