@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nav.angles import wrap_angle
+
 
 class Phase(enum.Enum):
     """Where the controller is in a move."""
@@ -47,11 +49,6 @@ class ControllerSettings:
     """Heading error under which turning in place ends and driving starts, radians."""
     arrive_tolerance: float = 0.02
     """Distance to the target under which the move has arrived, metres."""
-
-
-def wrap(a: float) -> float:
-    """Wrap an angle into (-pi, pi]."""
-    return math.atan2(math.sin(a), math.cos(a))
 
 
 class MoveController:
@@ -100,7 +97,7 @@ class MoveController:
         ux, uy = self._dir
         path_heading = math.atan2(uy, ux)
         if self.phase is Phase.ALIGN:
-            err = wrap(path_heading - theta)
+            err = wrap_angle(path_heading - theta)
             if abs(err) > st.align_tolerance:
                 return 0.0, _clip(st.k_heading * err, st.max_omega)
             self.phase = Phase.DRIVE
@@ -112,7 +109,7 @@ class MoveController:
                 return 0.0, 0.0
             lateral = -(x - self._start[0]) * uy + (y - self._start[1]) * ux
             desired = path_heading - math.atan(st.k_lateral * lateral)
-            omega = _clip(st.k_heading * wrap(desired - theta), st.max_omega)
+            omega = _clip(st.k_heading * wrap_angle(desired - theta), st.max_omega)
             v = min(st.max_v, self._v + st.accel * self.dt,
                     math.sqrt(2.0 * st.accel * max(remaining, 0.0)) + 0.02)
             self._v = max(v, 0.01)
@@ -125,7 +122,7 @@ class MoveController:
                 return 0.0, 0.0
             lateral = -(x - self._start[0]) * uy + (y - self._start[1]) * ux
             desired = path_heading + math.atan(st.k_lateral * lateral)
-            omega = _clip(st.k_heading * wrap(desired - theta), st.max_omega)
+            omega = _clip(st.k_heading * wrap_angle(desired - theta), st.max_omega)
             speed = min(0.5 * st.max_v, abs(self._v) + st.accel * self.dt,
                         math.sqrt(2.0 * st.accel * behind) + 0.02)
             self._v = -max(speed, 0.01)
@@ -205,5 +202,5 @@ class CommandPredictor:
             mid = th + 0.5 * omega * dt
             x += v * dt * math.cos(mid)
             y += v * dt * math.sin(mid)
-            th = wrap(th + omega * dt)
+            th = wrap_angle(th + omega * dt)
         return np.array([x, y, th])

@@ -19,20 +19,13 @@ from filterpy.kalman import ExtendedKalmanFilter
 from numpy.typing import NDArray
 
 from bus.messages import Odom, Pose, Scan
+from nav.angles import wrap_angle
 from nav.landmarks import ScanMatcher
 
 FloatArray = NDArray[np.float64]
 
 CHI2_3DOF_999 = 16.266
 """99.9 % quantile of the chi-square distribution with 3 degrees of freedom."""
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle into (-pi, pi]."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w <= 0.0:
-        w += 2.0 * math.pi
-    return w - math.pi
 
 
 def _pose_residual(z: FloatArray, hx: FloatArray) -> FloatArray:

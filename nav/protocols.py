@@ -2,11 +2,12 @@
 
 R-Max (`nav.rmax`) learns against these protocols and never imports a simulator: the fast grid
 simulator (`sim_world.grid_sim`), the pybullet world behind the move executor, or a fake in a
-test all fit. Conventions (CONTRACTS.md): cells are ``(x, y)``; a move is `bus.messages.Move`;
-`outcome` is a `nav.outcomes.Outcome` value string (``"intended"``, ``"veer_left"``,
-``"veer_right"``, ``"stay"``, ``"trapped"``) or None when the environment only knows the cell
-it ended in (the learner then classifies the move by geometry). Rewards follow the task: a
-small cost per move, ``+Rmax`` on reaching the goal, ``-Rmax`` when trapped or cut off.
+test all fit. Conventions (docs/architecture.md, "Conventions"): cells are ``(x, y)``, x right,
+y up, 0-based; a move is `bus.messages.Move` (UP is +y); `outcome` is a `nav.outcomes.Outcome`
+value string (``"intended"``, ``"veer_left"``, ``"veer_right"``, ``"stay"``, ``"trapped"``) or
+None when the environment only knows the cell it ended in (the learner then classifies the
+move by geometry). Rewards follow the task: a small cost per move, ``+Rmax`` on reaching the
+goal, ``-Rmax`` when trapped or cut off.
 
 `terminated` means the episode ended in the task's own terms (goal reached or trapped);
 `truncated` means it was cut off (step limit, interruption). A learner must not treat a

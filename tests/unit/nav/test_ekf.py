@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from bus.messages import Odom, Scan
-from nav.ekf import CHI2_3DOF_999, EkfSettings, Localizer, PoseEkf, wrap_angle
+from nav.angles import wrap_angle
+from nav.ekf import CHI2_3DOF_999, EkfSettings, Localizer, PoseEkf
 from nav.landmarks import MapField, ScanMatcher
 
 
