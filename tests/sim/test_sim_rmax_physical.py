@@ -10,7 +10,6 @@ pairs is within 2.5 binomial standard errors of 1 - br (about 0.2 for the small 
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 import pytest
@@ -18,27 +17,10 @@ import pytest
 from nav.navigator import NavStack, PhysicalNavEnvironment
 from nav.outcomes import Outcome
 from nav.rmax import Refresh, RMaxAgent, RMaxConfig
-from sim_world.office_map import OfficeMap, parse_map
 from sim_world.world import OfficeWorld
+from tests.fixtures.maps import corridor_map
 
 pytestmark = pytest.mark.sim
-
-
-def corridor_map(length: int = 8, rows: int = 1, br: float = 0.5) -> OfficeMap:
-    """A ``length`` x ``rows`` free corridor walled in: shop, blocking area (middle half), room."""
-    w, h = length + 2, rows + 2
-    lo, hi = 1 + length // 4, length - length // 4
-    doc: dict[str, Any] = {
-        "name": "corridor", "width": w, "height": h, "cell_size": 0.5,
-        "walls": [[0, 0, w - 1, 0], [0, h - 1, w - 1, h - 1], [0, 0, 0, h - 1],
-                  [w - 1, 0, w - 1, h - 1]],
-        "shop": {"rects": [[1, 1, 1, rows]], "anchor": [1, 1]},
-        "rooms": {"room1": {"rects": [[length, 1, length, rows]], "anchor": [length, 1]}},
-        "blocking_areas": [{"name": "ba1", "rects": [[lo, 1, hi, rows]], "walkers": 2,
-                            "blocking_rate": br}],
-        "dynamics": {"success": 0.95, "veer": 0.6, "trap": 0.0},
-    }
-    return parse_map(doc)
 
 
 def _learn(length: int, br: float, m_known: int, episodes: int, seed: int

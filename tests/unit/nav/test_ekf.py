@@ -7,6 +7,7 @@ from bus.messages import Odom, Scan
 from nav.angles import wrap_angle
 from nav.ekf import CHI2_3DOF_999, EkfSettings, Localizer, PoseEkf
 from nav.landmarks import MapField, ScanMatcher
+from tests.fixtures.scans import box_field, scan_from
 
 
 def test_wrap_angle_range() -> None:
@@ -72,27 +73,8 @@ def test_rejection_streak_ends_in_a_forced_relocalisation() -> None:
     assert ekf.mean[0] > 0.25
 
 
-def _box_field() -> MapField:
-    occ = np.ones((8, 8), dtype=bool)
-    occ[1:7, 1:7] = False  # a 3 m x 3 m room (0.5 m cells) with walls around
-    return MapField(occ, 0.5)
-
-
-def _scan_from(field: MapField, x: float, y: float, th: float, n: int = 360) -> np.ndarray:
-    ang = -math.pi + 2 * math.pi * np.arange(n) / n
-    r = np.linspace(0.05, 8.0, 4000)
-    out = np.full(n, 8.0)
-    for i, a in enumerate(ang):
-        px, py = x + r * math.cos(a + th), y + r * math.sin(a + th)
-        f, _, _ = field.evaluate(px, py)
-        hit = np.nonzero(f <= 0.0)[0]
-        if hit.size:
-            out[i] = r[hit[0]]
-    return out
-
-
 def test_map_field_signed_distance() -> None:
-    field = _box_field()
+    field = box_field()
     f, gx, _gy = field.evaluate(np.array([1.0, 0.6, 0.4]), np.array([2.0, 2.0, 2.0]))
     assert f[0] == pytest.approx(0.5, abs=0.01)  # half a metre from the west wall
     assert f[1] == pytest.approx(0.1, abs=0.01)
@@ -101,9 +83,9 @@ def test_map_field_signed_distance() -> None:
 
 
 def test_matcher_recovers_pose_and_localizer_tracks() -> None:
-    field = _box_field()
+    field = box_field()
     matcher = ScanMatcher(field)
-    ranges = _scan_from(field, 1.8, 2.1, 0.3)
+    ranges = scan_from(field, 1.8, 2.1, 0.3)
     m = matcher.match(ranges, -math.pi, 2 * math.pi / 360, 8.0, np.array([1.9, 2.0, 0.35]))
     assert m is not None
     assert m.pose == pytest.approx([1.8, 2.1, 0.3], abs=0.01)
@@ -120,9 +102,9 @@ def test_matcher_recovers_pose_and_localizer_tracks() -> None:
 
 
 def test_unexplained_points_find_an_obstacle() -> None:
-    field = _box_field()
+    field = box_field()
     matcher = ScanMatcher(field)
-    ranges = _scan_from(field, 1.5, 1.5, 0.0)
+    ranges = scan_from(field, 1.5, 1.5, 0.0)
     ranges[180] = 0.8  # beam straight ahead hits something 0.8 m away that is not a wall
     pts = matcher.unexplained_points(ranges, -math.pi, 2 * math.pi / 360, 8.0,
                                      np.array([1.5, 1.5, 0.0]))
