@@ -21,6 +21,7 @@ from bus.memory import MemoryHub, MemoryTransport
 from bus.messages import NavStatus, TaskEvent
 from speech.protocols import Expectation, PromptKind, Vocabulary
 from speech.text_frontend import TextRecognizer
+from tests.fixtures.person import TypedPerson
 
 VOCAB = Vocabulary(("coke", "coffee"), ("room1", "room2"), ("bob",))
 REQS = [(i, r, "bob") for i in VOCAB.items for r in VOCAB.rooms]
@@ -30,25 +31,22 @@ TRUTH = {"item": "coke", "room": "room2", "person": "bob"}
 
 
 class Typed:
-    """A person typing truthful answers (the fake around the real text recogniser)."""
+    """A person typing truthful answers (`tests.fixtures.person`) through the real recogniser."""
 
     def __init__(self, answers: int) -> None:
         self.answers = answers
+        self.person = TypedPerson((TRUTH["item"], TRUTH["room"], TRUTH["person"]), VOCAB)
         self.rec = TextRecognizer(VOCAB)
 
     async def listen(self, expect: Expectation):  # type: ignore[no-untyped-def]
         if self.answers <= 0:
             return None
         self.answers -= 1
-        slot = expect.slot or "item"
-        if expect.kind.value == "ask_slot":
-            text = {"room": "room two"}.get(slot, TRUTH[slot])
-        else:
-            text = "yes" if TRUTH[slot] == expect.value else "no"
-        return self.rec.recognize(text, expect)
+        return self.rec.recognize(self.person.answer(expect), expect)
 
     async def confirm(self, served):  # type: ignore[no-untyped-def]
-        return self.rec.recognize("yes", Expectation(PromptKind.CONFIRM, "item", served[0]))
+        return self.rec.recognize(self.person.confirms(served),
+                                  Expectation(PromptKind.CONFIRM, "item", served[0]))
 
 
 class Legs:
