@@ -36,12 +36,13 @@ async def _drive(seed: int) -> tuple[list[tuple[float, float, float]], list[Trut
             truths = user.subscribe(KEYS.truth, expected=Truth, maxsize=100_000)
             results = user.subscribe(KEYS.nav_result, expected=NavResult)
             stack = NavStack(office.free, office.cell_size, office.shop.anchor, regions)
+            taken = _tell_when_submitted(stack)
             nav = asyncio.create_task(run_nav_node(nav_bus, KEYS, stack, stop))
             assert await user.wait_for_subscribers(KEYS.nav_goal, 5.0)
-            # The goal is queued before the simulator starts, so the run does not depend on
-            # when the event loop gets round to it.
+            # The stack holds the goal before the simulator starts, so the run does not depend
+            # on when the event loop gets round to it.
             await user.publish(KEYS.nav_goal, NavGoal(stamp=0.0, task_id="r", goal="room1"))
-            await asyncio.sleep(0)
+            await asyncio.wait_for(taken.wait(), 5.0)
             sim = asyncio.create_task(run_sim_node(
                 sim_bus, KEYS, world, SimNodeSettings(max_sim_time=60.0), stop))
             try:
@@ -53,6 +54,19 @@ async def _drive(seed: int) -> tuple[list[tuple[float, float, float]], list[Trut
             seen = await _queued(truths, Truth)
     assert isinstance(res, NavResult)
     return got, seen, res
+
+
+def _tell_when_submitted(stack: NavStack) -> asyncio.Event:
+    """An event set once the nav node has handed the stack a goal."""
+    taken = asyncio.Event()
+    submit = stack.submit
+
+    def submit_and_tell(goal: NavGoal) -> None:
+        submit(goal)
+        taken.set()
+
+    stack.submit = submit_and_tell  # type: ignore[method-assign]
+    return taken
 
 
 async def _queued(sub: Subscription, kind: type[T]) -> list[T]:

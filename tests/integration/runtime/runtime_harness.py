@@ -1,7 +1,10 @@
 """Drives the real `krr-assistant run` in a child process on a private loopback bus.
 
 The test process opens the bus hub on a free port first, so it sees every message from the
-start; the runtime and its simulator child join it.
+start; the runtime and its simulator child join it. Tests wait on what arrives, never sleep:
+`RuntimeProcess.wait_line`/`wait_event` wake on each output line of the runtime,
+`Captured.wait_for` on each captured bus message, and both fail with what they did see when
+the thing waited for does not come.
 """
 
 from __future__ import annotations
@@ -13,28 +16,56 @@ import os
 import signal
 import subprocess
 import sys
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from assistant.dialog.actions import truthful_typed_answer
 from bus.config import ZenohConfig
 from bus.keys import Keys
 from bus.protocols import Transport
 from bus.zenoh_transport import ZenohTransport
-from speech.phrases import PhraseIndex
-from tests.fixtures.audio import VOCAB
 from tests.fixtures.net import free_port
+from tests.fixtures.person import TypedPerson
+
+Line = dict[str, Any]
+"""One JSON line of the runtime's output."""
 
 
 @dataclass
 class Captured:
+    """Every message seen on the watched keys, in arrival order."""
+
     messages: list[tuple[str, Any]] = field(default_factory=list)
     lines: list[dict[str, Any]] = field(default_factory=list)
+    _arrived: asyncio.Condition = field(default_factory=asyncio.Condition, repr=False)
 
     def of(self, suffix: str) -> list[Any]:
         return [m for k, m in self.messages if k.endswith("/" + suffix)]
+
+    async def add(self, key: str, msg: Any) -> None:
+        async with self._arrived:
+            self.messages.append((key, msg))
+            self._arrived.notify_all()
+
+    async def wait_for(self, suffix: str, done: Callable[[list[Any]], bool],
+                       timeout: float) -> list[Any]:
+        """The messages on `suffix` once `done` holds for them (captured already or to come).
+
+        Raises:
+            TimeoutError: `done` did not hold within `timeout` seconds (the message says what
+                had arrived on `suffix`).
+        """
+        async def until() -> list[Any]:
+            async with self._arrived:
+                await self._arrived.wait_for(lambda: done(self.of(suffix)))
+                return self.of(suffix)
+        try:
+            return await asyncio.wait_for(until(), timeout)
+        except TimeoutError:
+            got = self.of(suffix)
+            raise TimeoutError(f"{suffix}: not there after {timeout} s; {len(got)} messages "
+                               f"arrived, the last: {got[-5:]}") from None
 
 
 class RuntimeProcess:
@@ -47,11 +78,15 @@ class RuntimeProcess:
                      "--bus-port", str(port), "--state-dir", str(state_dir), *argv]
         self.env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONFAULTHANDLER": "1", **(env or {})}
         self.proc: asyncio.subprocess.Process | None = None
-        self.lines: list[dict[str, Any]] = []
+        self.lines: list[Line] = []
+        """Every JSON line printed so far."""
         self.monitor_lines: list[dict[str, Any]] = []
         self.stderr = b""
         self._reader: asyncio.Task[None] | None = None
-        self.events: asyncio.Queue[dict[str, Any]] = asyncio.Queue()
+        self._new_line = asyncio.Condition()
+        self._ended = False
+        self._cursor = 0
+        """Where `wait_event` goes on from: just past the line its last call returned."""
 
     async def start(self, stdin: bool = False) -> None:
         self.proc = await asyncio.create_subprocess_exec(
@@ -61,19 +96,68 @@ class RuntimeProcess:
 
     async def _read(self) -> None:
         assert self.proc is not None and self.proc.stdout is not None
-        async for raw in self.proc.stdout:
-            with contextlib.suppress(ValueError):
-                doc = json.loads(raw)
-                self.lines.append(doc)
-                await self.events.put(doc)
+        try:
+            async for raw in self.proc.stdout:
+                with contextlib.suppress(ValueError):
+                    doc = json.loads(raw)
+                    async with self._new_line:
+                        self.lines.append(doc)
+                        self._new_line.notify_all()
+        finally:
+            async with self._new_line:
+                self._ended = True
+                self._new_line.notify_all()
 
-    async def wait_event(self, pred: Any, timeout: float) -> dict[str, Any]:
-        async def find() -> dict[str, Any]:
-            while True:
-                doc = await self.events.get()
+    async def follow(self, start: int = 0) -> AsyncIterator[tuple[int, Line]]:
+        """(index, line) of every output line from index `start` on, as it is printed.
+
+        Ends when the runtime's output ends.
+        """
+        i = start
+        while True:
+            async with self._new_line:
+                await self._new_line.wait_for(lambda i=i: len(self.lines) > i or self._ended)
+                batch = self.lines[i:]
+            if not batch:
+                return
+            for doc in batch:
+                yield i, doc
+                i += 1
+
+    async def _find(self, pred: Callable[[Line], bool], timeout: float, start: int
+                    ) -> tuple[int, Line]:
+        async def find() -> tuple[int, Line]:
+            async for i, doc in self.follow(start):
                 if pred(doc):
-                    return doc
-        return await asyncio.wait_for(find(), timeout)
+                    return i, doc
+            raise EOFError(f"the runtime's output ended before a matching line; the last: "
+                           f"{self.lines[-8:]}")
+        try:
+            return await asyncio.wait_for(find(), timeout)
+        except TimeoutError:
+            raise TimeoutError(f"no matching output line within {timeout} s; the last: "
+                               f"{self.lines[-8:]}") from None
+
+    async def wait_line(self, pred: Callable[[Line], bool], timeout: float,
+                        start: int = 0) -> Line:
+        """The first line from index `start` on (printed already or to come) that fits `pred`.
+
+        Raises:
+            TimeoutError: none within `timeout` seconds.
+            EOFError: the runtime's output ended first.
+        """
+        return (await self._find(pred, timeout, start))[1]
+
+    async def wait_event(self, pred: Callable[[Line], bool], timeout: float) -> Line:
+        """The next line that fits `pred`, after the one the previous call returned.
+
+        Raises:
+            TimeoutError: none within `timeout` seconds.
+            EOFError: the runtime's output ended first.
+        """
+        i, doc = await self._find(pred, timeout, self._cursor)
+        self._cursor = i + 1
+        return doc
 
     async def send(self, line: str) -> None:
         assert self.proc is not None and self.proc.stdin is not None
@@ -113,45 +197,44 @@ WATCHED = ("belief", "dialog", "task", "knowledge", "pose", "nav/result", "reque
 
 async def capture(bus: Transport, robot: str, into: Captured, stop: asyncio.Event,
                   suffixes: Sequence[str] = WATCHED) -> None:
+    """Copy every message on `suffixes` into `into` until `stop` is set (then drain and end)."""
     keys = Keys(robot)
+    subs = [bus.subscribe(keys.key(s), maxsize=100_000) for s in suffixes]
 
-    async def one(suffix: str) -> None:
-        sub = bus.subscribe(keys.key(suffix), maxsize=100_000)
-        try:
-            while not stop.is_set():
-                try:
-                    key, msg = await sub.recv(timeout=0.2)
-                except TimeoutError:
-                    continue
-                except EOFError:
-                    return
-                into.messages.append((key, msg))
-        finally:
-            await sub.close()
+    async def drain(sub: Any) -> None:
+        async for key, msg in sub:
+            await into.add(key, msg)
 
-    await asyncio.gather(*(one(s) for s in suffixes))
+    drains = [asyncio.create_task(drain(sub)) for sub in subs]
+    try:
+        await stop.wait()
+    finally:
+        for sub in subs:
+            await sub.close()  # iteration ends after the messages already queued
+        await asyncio.gather(*drains)
+
+
+def is_question(doc: Line) -> bool:
+    """A line where the robot asks something of the person (not the opening greeting)."""
+    text = str(doc.get("text", ""))
+    return doc.get("event") == "say" and text.endswith("?") and "help you" not in text
 
 
 class TruthfulPerson:
-    """Answers the robot's questions (read off its JSON lines) truthfully, by typing."""
+    """Types truthful answers (`tests.fixtures.person.TypedPerson`) to the robot's questions."""
 
     def __init__(self, rt: RuntimeProcess, truth: tuple[str, str, str]) -> None:
         self.rt = rt
-        self.truth = dict(zip(("item", "room", "person"), truth, strict=True))
-        self.index = PhraseIndex.build(VOCAB)
+        self.person = TypedPerson(truth)
 
     def answer(self, question: str) -> str:
-        return truthful_typed_answer(question, self.truth, self.index)
+        return self.person.reply(question)
 
     async def run(self, start: int = 0) -> None:
-        seen = start
-        while True:
-            await asyncio.sleep(0.02)
-            for doc in self.rt.lines[seen:]:
-                text = str(doc.get("text", ""))
-                if doc.get("event") == "say" and text.endswith("?") and "help you" not in text:
-                    await self.rt.send(self.answer(text))
-            seen = len(self.rt.lines)
+        """Answer every question printed from output line `start` on, until cancelled."""
+        async for _, doc in self.rt.follow(start):
+            if is_question(doc):
+                await self.rt.send(self.answer(str(doc["text"])))
 
 
 def learned_state(tmp: Path, br: float, episodes: int = 400, seed: int = 1,

@@ -9,33 +9,24 @@ import signal
 from pathlib import Path
 
 import pytest
-from runtime_harness import Captured, RuntimeProcess, free_port, open_hub, watched_bus
+from runtime_harness import (
+    Captured,
+    RuntimeProcess,
+    TruthfulPerson,
+    free_port,
+    open_hub,
+    watched_bus,
+)
 
 from bus.messages import DeliveryRequest, ErrorReply, TaskEvent
 
 pytestmark = pytest.mark.sim
 
-
-async def answer_yes(rt: RuntimeProcess) -> None:
-    """A patient person: answers every question of the robot with "yes"."""
-    seen = 0
-    while True:
-        await asyncio.sleep(0.05)
-        for doc in rt.lines[seen:]:
-            if doc.get("event") == "say" and str(doc.get("text", "")).endswith("?"):
-                await rt.send("yes")
-        seen = len(rt.lines)
+TRUTH = ("coke", "room2", "bob")
 
 
-async def wait_line(rt: RuntimeProcess, pred: object, timeout: float) -> dict[str, object]:
-    """Wait until some output line (already seen or new) satisfies `pred`."""
-    async def find() -> dict[str, object]:
-        while True:
-            for doc in rt.lines:
-                if pred(doc):  # type: ignore[operator]
-                    return doc
-            await asyncio.sleep(0.05)
-    return await asyncio.wait_for(find(), timeout)
+def _states(tasks: list[object]) -> list[str]:
+    return [t.state for t in tasks if isinstance(t, TaskEvent)]
 
 
 def test_simulator_death_interrupts_then_the_delivery_resumes(tmp_path: Path) -> None:
@@ -43,25 +34,18 @@ def test_simulator_death_interrupts_then_the_delivery_resumes(tmp_path: Path) ->
         async with watched_bus() as (port, got, _hub):
             rt = RuntimeProcess([], port, tmp_path / "state")
             await rt.start(stdin=True)
-            try:
-                first = await rt.wait_event(lambda d: d.get("event") == "sim", 60)
-            except TimeoutError:
-                raise AssertionError(f"no sim event: {rt.lines}") from None
-            await rt.wait_event(lambda d: str(d.get("text", "")).startswith("ready"), 120)
-            answers = asyncio.create_task(answer_yes(rt))
-            await rt.send("a coke for bob to office two")
+            first = await rt.wait_line(lambda d: d.get("event") == "sim", 60)
+            await rt.wait_line(lambda d: str(d.get("text", "")).startswith("ready"), 120)
+            person = TruthfulPerson(rt, TRUTH)
+            answers = asyncio.create_task(person.run(len(rt.lines)))
+            await rt.send(person.person.request())
             # Kill the simulator while the robot is driving.
-            for _ in range(1200):
-                if any(isinstance(t, TaskEvent) and t.state == "navigating"
-                       for t in got.of("task")):
-                    break
-                await asyncio.sleep(0.05)
+            await got.wait_for("task", lambda ts: "navigating" in _states(ts), 60)
             os.kill(first["pid"], signal.SIGKILL)
-            await wait_line(rt, lambda d: d.get("event") == "warning"
-                            and "interrupted" in d.get("text", ""), 30)
-            await wait_line(rt, lambda d: d.get("event") == "sim"
-                            and d.get("pid") != first["pid"], 60)
-            await wait_line(rt, lambda d: d.get("event") == "outcome", 240)
+            await got.wait_for("task", lambda ts: "interrupted" in _states(ts), 30)
+            await rt.wait_line(lambda d: d.get("event") == "sim"
+                               and d.get("pid") != first["pid"], 60)
+            await got.wait_for("task", lambda ts: "done" in _states(ts), 240)
             answers.cancel()
             await rt.close_stdin()
             rc = await rt.wait(timeout=60)
@@ -69,12 +53,11 @@ def test_simulator_death_interrupts_then_the_delivery_resumes(tmp_path: Path) ->
 
     rc, got, rt = asyncio.run(main())
     assert rc == 0, rt.stderr.decode()[-2000:]
-    states = [t.state for t in got.of("task") if isinstance(t, TaskEvent)]
+    states = _states(got.of("task"))
     assert "interrupted" in states
     after = states[states.index("interrupted"):]
     assert "navigating" in after  # the leg was driven again once the simulator came back
-    outcome = next(d for d in rt.lines if d.get("event") == "outcome")
-    assert outcome["state"] == "done"
+    assert "done" in after
 
 
 def test_bad_bus_requests_get_an_error_reply_and_the_runtime_keeps_serving(
@@ -90,10 +73,7 @@ def test_bad_bus_requests_get_an_error_reply_and_the_runtime_keeps_serving(
                                                    "stamp": 0.0}).encode())
             await hub.publish(key, DeliveryRequest(stamp=0.0, text="what a nice day",
                                                    request_id="r3"))
-            for _ in range(200):
-                if len(got.of("request/error")) >= 3:
-                    break
-                await asyncio.sleep(0.05)
+            await got.wait_for("request/error", lambda es: len(es) >= 3, 10)
             # Still serving: a typed request after the bad ones starts a dialog.
             await rt.send("")
             await rt.send("blah blah")
@@ -108,6 +88,28 @@ def test_bad_bus_requests_get_an_error_reply_and_the_runtime_keeps_serving(
     assert len(errors) == 3
     assert "bad request payload" in errors[0].message
     assert "not understood" in errors[2].message and errors[2].request_id == "r3"
+
+
+async def process_gone(pid: int, timeout: float) -> None:
+    """Return once process `pid` (not necessarily a child of ours) has exited.
+
+    Raises:
+        TimeoutError: it still runs after `timeout` seconds.
+    """
+    try:
+        fd = os.pidfd_open(pid)  # readable once the process has exited
+    except ProcessLookupError:
+        return
+    loop = asyncio.get_running_loop()
+    exited = loop.create_future()
+    loop.add_reader(fd, lambda: exited.done() or exited.set_result(None))
+    try:
+        await asyncio.wait_for(exited, timeout)
+    except TimeoutError:
+        raise TimeoutError(f"process {pid} still runs after {timeout} s") from None
+    finally:
+        loop.remove_reader(fd)
+        os.close(fd)
 
 
 def _alive(pid: int) -> bool:
@@ -141,10 +143,7 @@ def test_ctrl_c_stops_everything_and_a_killed_runtime_leaves_no_simulator(
             os.kill(rt2.proc.pid, signal.SIGKILL)
             await rt2.wait(timeout=30)
             pids.append(int(sim2["pid"]))
-            for _ in range(100):
-                if not any(_alive(p) for p in pids):
-                    break
-                await asyncio.sleep(0.05)
+            await asyncio.gather(*(process_gone(p, 5) for p in pids))
         return rc, took, pids
 
     rc, took, pids = asyncio.run(main())
