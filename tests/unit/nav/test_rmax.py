@@ -2,61 +2,19 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
 
 from bus.messages import Move
 from nav.mdp import value_iteration
 from nav.outcomes import ACTIONS, Outcome
-from nav.protocols import NavEnvironment
 from nav.rmax import Refresh, RMaxAgent, RMaxConfig
+from tests.fixtures.corridor import Corridor
 
 RIGHT = ACTIONS.index(Move.RIGHT)
 
 
-@dataclass(frozen=True, slots=True)
-class Step:
-    cell: tuple[int, int]
-    reward: float
-    terminated: bool
-    truncated: bool
-    outcome: str | None
-
-
-class Corridor:
-    """A 1xW corridor (a fake of the grid simulator): moves succeed with p_intended, else stay."""
-
-    def __init__(self, width: int = 3, p_intended: float = 1.0, max_steps: int = 50,
-                 report_outcome: bool = True, seed: int = 0) -> None:
-        self.width, self.p, self.max_steps = width, p_intended, max_steps
-        self.report = report_outcome
-        self.rng = np.random.default_rng(seed)
-        self.cell, self.goal, self.t = (0, 0), (width - 1, 0), 0
-
-    def reset(self, start, goal):
-        self.cell, self.goal, self.t = start, goal, 0
-        return start
-
-    def step(self, move: Move) -> Step:
-        self.t += 1
-        ok = self.rng.random() < self.p
-        dx = move.delta[0] if ok and move.delta[1] == 0 else 0
-        x = min(max(self.cell[0] + dx, 0), self.width - 1)
-        self.cell = (x, 0)
-        done = self.cell == self.goal
-        trunc = (not done) and self.t >= self.max_steps
-        reward = -1.0 + (100.0 if done else 0.0) - (100.0 if trunc else 0.0)
-        outcome = (Outcome.INTENDED if ok else Outcome.STAY).value if self.report else None
-        return Step(self.cell, reward, done, trunc, outcome)
-
-
 FREE = np.ones((1, 3), dtype=bool)
-
-
-def test_fake_fits_the_protocol() -> None:
-    assert isinstance(Corridor(), NavEnvironment)
 
 
 def test_corridor_learns_the_known_optimal_policy() -> None:
