@@ -39,7 +39,7 @@ from nav.outcomes import ACTIONS, N_OUTCOMES
 from nav.protocols import NavEnvironment
 from nav.rmax import RMaxAgent, RMaxConfig, chi2_critical, homogeneity_g
 from reasoning.construction import default_horizon, geometry
-from reasoning.kb import KnowledgeBase
+from reasoning.protocols import KnowledgeSource
 from reasoning.store import entries_from_counts
 from reasoning.types import CellCounts, Context, FactorKey, LearnedKnowledge
 
@@ -123,7 +123,7 @@ class LearnConfig:
 class IdleLearner:
     """Procedure 1 over a knowledge base (see the module docstring)."""
 
-    def __init__(self, kb: KnowledgeBase, rng: np.random.Generator,
+    def __init__(self, kb: KnowledgeSource, rng: np.random.Generator,
                  config: LearnConfig | None = None, env_factory: EnvFactory | None = None,
                  tasks: Sequence[Task] | None = None) -> None:
         self.kb = kb

@@ -6,8 +6,8 @@ it while the robot is idle and interrupts it when a task arrives). The navigatio
 learner practises in is `nav.protocols.NavEnvironment`.
 
 This module imports value types only (`reasoning.types`, `reasoning.requests`, `nav.mdp`'s
-`GridMDP`, `speech.protocols`' `Vocabulary`), never an implementation: an import-linter contract
-in `pyproject.toml` holds it to that.
+`GridMDP`, `sim_world.map_model`'s `OfficeMap`, `speech.protocols`' `Vocabulary`), never an
+implementation: an import-linter contract in `pyproject.toml` holds it to that.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import numpy as np
 from nav.mdp import GridMDP
 from reasoning.requests import Request
 from reasoning.types import EpisodeLog, FactorEvidence, LearnedKnowledge, LearnReport
+from sim_world.map_model import OfficeMap
 from speech.protocols import Vocabulary
 
 
@@ -30,6 +31,12 @@ class KnowledgeSource(Protocol):
 
     version: int
     vocabulary: Vocabulary
+    office: OfficeMap
+    """The office the knowledge is about."""
+
+    def busy(self) -> frozenset[tuple[str, str]]:
+        """Human knowledge of busy areas: (area, factor value) pairs, no probabilities."""
+        ...
 
     def requests(self) -> list[Request]:
         """Every request in a fixed order."""
