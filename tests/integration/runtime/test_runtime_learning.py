@@ -18,7 +18,7 @@ ROOM5 = [(item, "room5", person) for item in ("coke", "coffee", "soda")
          for person in ("john", "bob")]
 
 
-PAPER_ROUTES = (Path(__file__).resolve().parents[3] / "assistant" / "experiments" / "maps"
+PAPER_ROUTES = (Path(__file__).resolve().parents[3] / "experiments" / "maps"
                 / "office_paper_routes.toml")
 """The office of the dialog experiments: walkers there mostly delay the robot (see its header)."""
 
