@@ -4,24 +4,25 @@
 T^D and task MDPs from it) and `reasoning.learning.IdleLearner` the `Learner` (the runtime runs
 it while the robot is idle and interrupts it when a task arrives). The navigation environment a
 learner practises in is `nav.protocols.NavEnvironment`.
+
+This module imports value types only (`reasoning.types`, `reasoning.requests`, `nav.mdp`'s
+`GridMDP`, `sim_world.map_model`'s `OfficeMap`, `speech.protocols`' `Vocabulary`), never an
+implementation: an import-linter contract in `pyproject.toml` holds it to that.
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from nav.mdp import GridMDP
-from reasoning.learning import EpisodeLog, LearnReport
 from reasoning.requests import Request
-from reasoning.store import LearnedKnowledge
+from reasoning.types import EpisodeLog, FactorEvidence, LearnedKnowledge, LearnReport
+from sim_world.map_model import OfficeMap
 from speech.protocols import Vocabulary
-
-FactorEvidence = Mapping[str, Sequence[str]]
-"""What is known of the exogenous factors, e.g. ``{"time": ["morning", "noon"]}``."""
 
 
 @runtime_checkable
@@ -30,6 +31,12 @@ class KnowledgeSource(Protocol):
 
     version: int
     vocabulary: Vocabulary
+    office: OfficeMap
+    """The office the knowledge is about."""
+
+    def busy(self) -> frozenset[tuple[str, str]]:
+        """Human knowledge of busy areas: (area, factor value) pairs, no probabilities."""
+        ...
 
     def requests(self) -> list[Request]:
         """Every request in a fixed order."""
