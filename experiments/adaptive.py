@@ -1,21 +1,21 @@
 """`bench adaptive`: adaptive control in new circumstances (the paper's last experiment).
 
-Three settings of the time of day with decreasing navigation success. The office is the map's
+Three conditions (times of day) with decreasing navigation success. The office is the map's
 plus one blocking area, ba5, over the lower corridor (the short way from the shop to room5);
 the time factor affects ba5 and the long way round (the elevator lobby, ba1, ba2). What the
-settings change in the simulated world is the walkers' blocking rate (`SETTINGS`): in the
+conditions change in the simulated world is the walkers' blocking rate (`CONDITIONS`): in the
 morning the lower corridor is clear, at noon it is jammed, in the afternoon it is jammed and the
 long way is busy too. The blocking areas every route crosses (ba4 at the shop's door, ba3 at
-room5's) are set to 0.1 in every setting.
+room5's) are set to 0.1 in every condition.
 
-1. Learning: for each setting, the robot practises shop<->room5 with R-Max (Procedure 1) and the
-   learned counts go to the knowledge base as pr-atoms conditioned on the time.
-2. Evaluation: in each trial two of the three settings are drawn, and the world is in one of
+1. Learning: for each condition, the robot practises shop<->room5 with R-Max (Procedure 1) and
+   the learned counts go to the knowledge base as pr-atoms conditioned on the time.
+2. Evaluation: in each trial two of the three conditions are drawn, and the world is in one of
    them (uniformly); the robot knows only the pair. The baseline, without reasoning, picks one of
-   the two per-setting policies at random (each the optimal policy of the task MDP built from
-   one setting's learned model). KRR-RL reasons the merged model for "time is A or B"
+   the two per-condition policies at random (each the optimal policy of the task MDP built from
+   one condition's learned model). KRR-RL reasons the merged model for "time is A or B"
    (Procedure 2: plingo's mixture over the time given the evidence) and plans on it. Both run
-   shop->room5 in the grid simulator of the true setting, 200 steps at most.
+   shop->room5 in the grid simulator of the true condition, 200 steps at most.
 
 Rows: policy, success_rate, cost_mean (cost = moves made, a failed episode included up to its
 end: trapped or cut off at 200). Paper: 26.8% vs 83.8% success.
@@ -49,18 +49,18 @@ TIMES: tuple[str, ...] = ("morning", "noon", "afternoon")
 AFFECTED: tuple[str, ...] = ("ba1", "ba2", "ba5", "elevator")
 LOWER_CORRIDOR: list[int] = [11, 10, 21, 12]
 """Cells of ba5 (the default office's lower corridor between ba4 and ba3)."""
-SETTINGS: dict[str, dict[str, float]] = {
+CONDITIONS: dict[str, dict[str, float]] = {
     "morning": {"ba5": 0.0, "ba1": 0.1, "ba2": 0.1, "ba3": 0.1, "ba4": 0.1},
     "noon": {"ba5": 0.9, "ba1": 0.1, "ba2": 0.1, "ba3": 0.1, "ba4": 0.1},
     "afternoon": {"ba5": 0.9, "ba1": 0.4, "ba2": 0.4, "ba3": 0.1, "ba4": 0.1},
 }
-"""Blocking rate per blocking area in each setting (simulator truth)."""
+"""Blocking rate per blocking area in each condition (simulator truth)."""
 START, GOAL = "shop", "room5"
 HORIZON = 200
 LEARN_EPISODES = 300
+"""Learning episodes per condition."""
 PATIENCE = 10
 """A task has converged when none of its last PATIENCE episodes made a pair known."""
-"""Learning episodes per setting."""
 
 PAPER: list[dict[str, Any]] = [
     {"policy": "baseline", "success_rate": 0.268},
@@ -88,9 +88,9 @@ def experiment_office(path: Path | None) -> OfficeMap:
     return parse_map(doc, source=source)
 
 
-def world(office: OfficeMap, setting: str) -> OfficeMap:
-    """The simulated world of one setting (blocking rates changed; simulator truth)."""
-    rates = SETTINGS[setting]
+def world(office: OfficeMap, condition: str) -> OfficeMap:
+    """The simulated world of one condition (blocking rates changed; simulator truth)."""
+    rates = CONDITIONS[condition]
     bas = tuple(dataclasses.replace(ba, blocking_rate=rates.get(ba.name, ba.blocking_rate))
                 for ba in office.blocking_areas)
     return dataclasses.replace(office, blocking_areas=bas)
@@ -101,12 +101,12 @@ def _policy(kb: KnowledgeBase, times: list[str], goal: tuple[int, int]) -> np.nd
     return TaskObjective().policy(mdp)  # the navigation task's own reward, what this scores
 
 
-def _run(office: OfficeMap, setting: str, policy: np.ndarray, n: int,
+def _run(office: OfficeMap, condition: str, policy: np.ndarray, n: int,
          rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Run `n` episodes of a fixed policy in the true world of `setting` (batched)."""
+    """Run `n` episodes of a fixed policy in the true world of `condition` (batched)."""
     if n == 0:
         return np.zeros(0, dtype=bool), np.zeros(0)
-    sim = GridSimulator(world(office, setting), {"time": setting}, rng, max_steps=HORIZON)
+    sim = GridSimulator(world(office, condition), {"time": condition}, rng, max_steps=HORIZON)
     g = geometry(office)
     goal = np.array(office.region(GOAL).anchor)
     cells = sim.reset_batch(office.region(START).anchor, tuple(goal), n)
@@ -127,7 +127,7 @@ def _run(office: OfficeMap, setting: str, policy: np.ndarray, n: int,
 
 
 def run(ctx: BenchContext) -> BenchResult:
-    """Learn per setting, then compare the baseline and KRR-RL over `ctx.trials` trials."""
+    """Learn per condition, then compare the baseline and KRR-RL over `ctx.trials` trials."""
     office = experiment_office(ctx.settings.map_path)
     rng = np.random.default_rng(ctx.settings.seed)
     goal = office.region(GOAL).anchor
@@ -178,7 +178,7 @@ def run(ctx: BenchContext) -> BenchResult:
         "dynamics (simulator truth, `nav.mdp.success_probability`), averaged uniformly over "
         "pairs, true setting and (baseline) the policy picked; success_rate is the Monte Carlo "
         "estimate of the same.",
-        f"Settings (blocking rate per area, the robot is not told): {SETTINGS}. Task "
+        f"Settings (blocking rate per area, the robot is not told): {CONDITIONS}. Task "
         f"{START}->{GOAL}, at most {HORIZON} moves; up to {LEARN_EPISODES} R-Max episodes per "
         "setting (shop<->room5; fewer when the tasks converge first). Cost = moves made "
         "(failed episodes included up to their end).",
@@ -213,9 +213,9 @@ def _exact(office: OfficeMap, single: dict[str, np.ndarray],
     return {"baseline": float(np.mean(base)), "krr-rl": float(np.mean(krr))}
 
 
-def _env_factory(office: OfficeMap, setting: str):  # type: ignore[no-untyped-def]
+def _env_factory(office: OfficeMap, condition: str):  # type: ignore[no-untyped-def]
     def make(factors: Any, rng: np.random.Generator, horizon: int) -> GridSimulator:
-        return GridSimulator(world(office, setting), factors, rng, max_steps=horizon)
+        return GridSimulator(world(office, condition), factors, rng, max_steps=horizon)
     return make
 
 

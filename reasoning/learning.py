@@ -3,14 +3,14 @@
 While the robot has no task, a task selector Δ picks a navigation task (start, goal, and the
 exogenous factor values it practises under); the guidance functions say what the task's state
 is (`f_v`: the robot's cell is endogenous, the factors are exogenous) and which actions matter
-(`f_a`: the four grid moves). R-Max (`nav.rmax.RMaxAgent`, one agent per setting of the
-exogenous factors, because the dynamics differ between settings) works on the task against a
+(`f_a`: the four grid moves). R-Max (`nav.rmax.RMaxAgent`, one agent per condition of the
+exogenous factors, because the dynamics differ between conditions) works on the task against a
 `nav.protocols.NavEnvironment` until the task converges (its last `patience` episodes
 changed nothing: no pair became known and the drift rule refreshed none) or learning is
 interrupted (a `threading.Event`, a step or episode
 budget). Then, also when interrupted, the so-far-known counts are aggregated by the dependency
 structure of the knowledge base: per (area, values of the factors affecting the area, move),
-summed over cells (and over settings for areas no factor affects), and written to the knowledge
+summed over cells (and over conditions for areas no factor affects), and written to the knowledge
 base as pr-atoms plus counts (`KnowledgeBase.update`).
 
 Learning resumes: each agent starts from the per-cell counts stored with the knowledge.
@@ -20,9 +20,9 @@ other counts confirm the change: `confirmed_changes`) makes the counts of its wh
 stale: for every such (area, factor values), the (cell, move) pairs that have not been
 re-learned since are written back with zero counts (forgotten), so the area's rates come from
 after the change only (moves with no fresh data take the area's pooled rate, the store's
-back-off), and R-Max re-explores those cells. Without this, the many old samples of the cells
-the robot had not re-tried kept the area's rate near its old value (room5's success stayed at
-0.86 after 800 episodes at br 0.7, against 0.19 in truth).
+back-off), and R-Max re-explores those cells. Forgetting is what lets a changed world show
+in the rates: otherwise the many old samples of the cells the robot has not re-tried keep the
+area's rate near its old value long after the change (docs/calibration.md).
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ from sim_world.office_map import OfficeMap
 
 EnvFactory = Callable[[Mapping[str, str], np.random.Generator, int], NavEnvironment]
 CellKey = tuple[FactorKey, tuple[int, int], str]
-"""(factor setting, cell, move): one row of the per-cell counts."""
+"""(factor condition, cell, move): one row of the per-cell counts."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,11 +55,11 @@ class Task:
 
     start: str
     goal: str
-    setting: FactorKey
+    condition: FactorKey
     """(factor, value) pairs the world has while practising (e.g. it is morning)."""
 
     def __str__(self) -> str:
-        where = ", ".join(f"{k}={v}" for k, v in self.setting)
+        where = ", ".join(f"{k}={v}" for k, v in self.condition)
         return f"{self.start}->{self.goal}" + (f" ({where})" if where else "")
 
 
@@ -81,19 +81,19 @@ def f_a(task: Task) -> tuple[str, ...]:
     return tuple(m.value for m in ACTIONS)
 
 
-def settings_of(office: OfficeMap) -> list[FactorKey]:
-    """Every combination of factor values (the settings to practise under)."""
+def conditions_of(office: OfficeMap) -> list[FactorKey]:
+    """Every combination of factor values (the conditions to practise under)."""
     names = [f.name for f in office.factors]
     combos = itertools.product(*(f.values for f in office.factors))
     return [tuple(sorted(zip(names, c, strict=True))) for c in combos] or [()]
 
 
-def default_tasks(office: OfficeMap, settings: Sequence[FactorKey]) -> list[Task]:
-    """Shop to every room and back, under every setting."""
+def default_tasks(office: OfficeMap, conditions: Sequence[FactorKey]) -> list[Task]:
+    """Shop to every room and back, under every condition."""
     tasks = []
-    for setting in settings:
+    for condition in conditions:
         for room in office.rooms:
-            tasks += [Task("shop", room, setting), Task(room, "shop", setting)]
+            tasks += [Task("shop", room, condition), Task(room, "shop", condition)]
     return tasks
 
 
@@ -109,23 +109,23 @@ class LearnConfig:
     """Step limit per episode (None: 200 on 30x30, 300 on 50x50)."""
     patience: int = 10
     """A task has converged when none of its last `patience` episodes changed the model (made
-    a pair known or had the drift rule refresh one). 10, not 3: a pair's drift test needs
-    `drift_window` (20) fresh samples, several episodes' worth, so after a change of the world
-    3 quiet episodes came before the test could fire (room5's estimate stopped at 0.91 against
-    0.70 in truth; with 10: 0.59-0.75)."""
+    a pair known or had the drift rule refresh one). A pair's drift test needs `drift_window`
+    (20) fresh samples, several episodes' worth, so the patience must outlast them: with a
+    shorter one, a task declares convergence after a change of the world before the drift test
+    could fire, and the estimate stays near its old value."""
     rmax: RMaxConfig = field(default_factory=RMaxConfig)
     area_drift_alpha: float = 1e-6
     """False-alarm rate of the area test that must confirm a drift before an area's stale
     counts are forgotten: the drifted pairs' fresh counts, pooled, against the area's other
     counts, pooled (a G-test of homogeneity). One pair's drift test runs at 1e-3 on every
     20-sample window, about a thousand windows a session, so a session expects about one false
-    alarm; without this test one such window (20 stays in a row in ba4 at br 0.7, where a stay
-    has probability .72) made the whole of ba4 a wall, in every setting (`bench table1 --trap
-    0`: room4 planned at 82 moves instead of 13, KRR-RL losing 24 reward at br 0.7). A real
-    change (br 0.1 to 0.7) gives G of about 40 on a single window; the critical value here is
-    24-28 (1-2 degrees of freedom)."""
-    settings: tuple[FactorKey, ...] | None = None
-    """Factor settings to practise under (None: every combination of the map's factors)."""
+    alarm; unconfirmed, one such window (say 20 stays in a row in ba4 at br 0.7, where a stay
+    has probability .72) would forget the whole area's counts and learn it as a wall, in every
+    condition. A real change (br 0.1 to 0.7) gives G of about 40 on a single window; the
+    critical value here is 24-28 (1-2 degrees of freedom), so real changes pass and lone
+    unlucky windows do not."""
+    conditions: tuple[FactorKey, ...] | None = None
+    """Factor conditions to practise under (None: every combination of the map's factors)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,9 +164,9 @@ class IdleLearner:
         self.rng = rng
         self.config = config or LearnConfig()
         self.horizon = self.config.horizon or default_horizon(self.office)
-        self.settings = list(self.config.settings or settings_of(self.office))
+        self.conditions = list(self.config.conditions or conditions_of(self.office))
         self.tasks = list(tasks) if tasks is not None else default_tasks(self.office,
-                                                                         self.settings)
+                                                                         self.conditions)
         if not self.tasks:
             raise ValueError("no tasks to practise")
         self._env_factory = env_factory or self._grid_env
@@ -175,9 +175,9 @@ class IdleLearner:
         self._episodes_of: dict[Task, int] = dict.fromkeys(self.tasks, 0)
         self._quiet: dict[Task, int] = dict.fromkeys(self.tasks, 0)
 
-    def _grid_env(self, setting: Mapping[str, str], rng: np.random.Generator, horizon: int
+    def _grid_env(self, condition: Mapping[str, str], rng: np.random.Generator, horizon: int
                   ) -> NavEnvironment:
-        return GridSimulator(self.office, setting, rng, max_steps=horizon,
+        return GridSimulator(self.office, condition, rng, max_steps=horizon,
                              step_cost=self.config.rmax.step_cost, rmax=self.config.rmax.rmax)
 
     # -- the task selector and the agents ------------------------------------------------
@@ -185,7 +185,7 @@ class IdleLearner:
     def select(self) -> Task | None:
         """Δ: the least-practised task that has not converged (None when all have).
 
-        Ties go to tasks under a setting the human knowledge calls busy (busy(A, V): some area
+        Ties go to tasks under a condition the human knowledge calls busy (busy(A, V): some area
         is busy when a factor has value V), so what changes most is learned first.
         """
         open_tasks = [t for t in self.tasks if self._quiet[t] < self.config.patience]
@@ -194,24 +194,24 @@ class IdleLearner:
         busy_values = {v for _, v in self.kb.busy()}
 
         def rank(t: Task) -> tuple[int, bool, int]:
-            busy = any(v in busy_values for _, v in t.setting)
+            busy = any(v in busy_values for _, v in t.condition)
             return (self._episodes_of[t], not busy, self.tasks.index(t))
 
         return min(open_tasks, key=rank)
 
-    def agent(self, setting: FactorKey, goal: tuple[int, int]) -> RMaxAgent:
-        """The R-Max agent of a setting (created from the stored counts), aimed at `goal`."""
-        agent = self._agents.get(setting)
+    def agent(self, condition: FactorKey, goal: tuple[int, int]) -> RMaxAgent:
+        """The R-Max agent of a condition (created from the stored counts), aimed at `goal`."""
+        agent = self._agents.get(condition)
         if agent is None:
             g = geometry(self.office)
             prior = np.zeros((g.n_cells, len(ACTIONS), N_OUTCOMES), dtype=np.int32)
             moves = [m.value for m in ACTIONS]
             for c in self.kb.learned().cells:
-                if c.factors == setting and self.office.is_free(c.cell):
+                if c.factors == condition and self.office.is_free(c.cell):
                     prior[g.state(c.cell), moves.index(c.move)] = c.counts
             agent = RMaxAgent(g, goal, self.config.rmax, prior_counts=prior)
-            self._agents[setting] = agent
-            self._envs[setting] = self._env_factory(dict(setting), self.rng, self.horizon)
+            self._agents[condition] = agent
+            self._envs[condition] = self._env_factory(dict(condition), self.rng, self.horizon)
         elif agent.goal != goal:
             agent.set_goal(goal)
         return agent
@@ -240,11 +240,11 @@ class IdleLearner:
             if task is None:
                 ended = "converged"
                 break
-            agent = self.agent(task.setting, self.office.region(task.goal).anchor)
+            agent = self.agent(task.condition, self.office.region(task.goal).anchor)
             known_before = int(agent.known.sum())
             drift_before = agent.drift_refreshes
             result = agent.run_episode(
-                self._envs[task.setting], self.office.region(task.start).anchor,
+                self._envs[task.condition], self.office.region(task.start).anchor,
                 max_steps=self.horizon + 1,
                 should_stop=partial(self._should_stop, stop, steps, agent, agent.t))
             steps += result.steps
@@ -273,9 +273,9 @@ class IdleLearner:
         """All counts known now, per context (dependency structure) and per cell.
 
         The per-cell counts are the stored ones with this session's agents' counts in place of
-        the settings they practised (each agent started from the stored counts of its setting),
-        so the context totals are complete and `KnowledgeBase.update` can let them replace the
-        stored ones.
+        the conditions they practised (each agent started from the stored counts of its
+        condition), so the context totals are complete and `KnowledgeBase.update` can let them
+        replace the stored ones.
         """
         moves = [m.value for m in ACTIONS]
         table: dict[CellKey, tuple[int, ...]] = {
@@ -284,19 +284,19 @@ class IdleLearner:
         }
         g = geometry(self.office)
         drifted: set[CellKey] = set()
-        for setting, agent in self._agents.items():
+        for condition, agent in self._agents.items():
             counts = agent.counts[0]  # [S, A, O]
             for s, a in zip(*np.nonzero(counts.sum(axis=-1)), strict=True):
-                table[(setting, g.cell(int(s)), moves[int(a)])] = tuple(
+                table[(condition, g.cell(int(s)), moves[int(a)])] = tuple(
                     int(c) for c in counts[s, a])
             for s, a in zip(*np.nonzero(agent.drifted[0]), strict=True):
-                drifted.add((setting, g.cell(int(s)), moves[int(a)]))
+                drifted.add((condition, g.cell(int(s)), moves[int(a)]))
         affecting = {a: sorted(f.name for f in self.office.factors if a in f.affects)
                      for a in self.office.area_names}
 
-        def context(setting: FactorKey, cell: tuple[int, int], move: str) -> Context:
+        def context(condition: FactorKey, cell: tuple[int, int], move: str) -> Context:
             area = self.office.area_of(cell)
-            values = dict(setting)
+            values = dict(condition)
             return Context(area, tuple((f, values[f]) for f in affecting[area] if f in values),
                            move)
 

@@ -15,7 +15,7 @@ from assistant.settings import CommonSettings, add_common_options
 from bus.errors import BadInputError
 from nav.rmax import RMaxConfig
 from reasoning.kb import KnowledgeBase
-from reasoning.learning import EpisodeLog, IdleLearner, LearnConfig, LearnReport, settings_of
+from reasoning.learning import EpisodeLog, IdleLearner, LearnConfig, LearnReport, conditions_of
 from reasoning.store import OUTCOMES, FactorKey, LearnedKnowledge
 from sim_world.office_map import OfficeMap, load_map
 
@@ -57,7 +57,7 @@ def _settings(office: OfficeMap, specs: Sequence[str] | None) -> tuple[FactorKey
             options = "; ".join(f"{f.name}={'|'.join(f.values)}" for f in office.factors)
             raise BadInputError(f"--factor {spec!r}: expected NAME=VALUE with {options or '-'}")
         chosen.setdefault(name, []).append(value)
-    return tuple(s for s in settings_of(office)
+    return tuple(s for s in conditions_of(office)
                  if all(dict(s)[k] in v for k, v in chosen.items()))
 
 
@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     kb = KnowledgeBase.load(office, settings.kb_paths, settings.state_dir)
     config = LearnConfig(episodes=args.episodes, steps=args.budget,
                          rmax=RMaxConfig(m_known=args.m_known),
-                         settings=_settings(office, args.factor))
+                         conditions=_settings(office, args.factor))
     learner = IdleLearner(kb, np.random.default_rng(settings.seed), config)
     stop = threading.Event()
     bar = None

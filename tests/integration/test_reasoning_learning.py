@@ -14,10 +14,10 @@ from reasoning.learning import (
     IdleLearner,
     LearnConfig,
     Task,
+    conditions_of,
     default_tasks,
     f_a,
     f_v,
-    settings_of,
 )
 from reasoning.store import Context
 from sim_world.office_map import OfficeMap, load_map
@@ -32,14 +32,14 @@ def office() -> OfficeMap:
 
 
 def test_guidance_and_tasks(office: OfficeMap) -> None:
-    settings = settings_of(office)
-    assert settings == [(("time", "morning"),), (("time", "noon"),), (("time", "afternoon"),)]
-    tasks = default_tasks(office, settings)
+    conditions = conditions_of(office)
+    assert conditions == [(("time", "morning"),), (("time", "noon"),), (("time", "afternoon"),)]
+    tasks = default_tasks(office, conditions)
     assert len(tasks) == 3 * 5 * 2
     kb = KnowledgeBase.load(office)
     assert kb.busy() == frozenset({("elevator", "morning")})
     first = IdleLearner(kb, np.random.default_rng(0), tasks=list(reversed(tasks))).select()
-    assert first is not None and first.setting == (("time", "morning"),)  # busy first
+    assert first is not None and first.condition == (("time", "morning"),)  # busy first
     split = f_v(office, tasks[0])
     assert split.endogenous == ("cell",) and split.exogenous == ("time",)
     assert f_a(tasks[0]) == ("up", "down", "left", "right")
