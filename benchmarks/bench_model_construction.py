@@ -1,4 +1,4 @@
-"""Procedure 2 speed: building the 50x50 task MDP for three time settings, ours vs the naive path.
+"""Procedure 2 speed: building the 50x50 task MDP for three times of day, ours vs the naive path.
 
 Ours: one plingo call per state of knowledge about the factors (every (area, move) outcome
 distribution at once, the dependency structure of navigation.lp), then numpy indexing by each
@@ -46,7 +46,7 @@ def main() -> None:
         n_ctx = len(kb.learned().known())
         g = geometry(office)
 
-        # ours: cold (cache cleared) builds of the three settings
+        # ours: cold (cache cleared) builds of the three times of day
         totals, cpu = [], []
         for _ in range(args.repeats):
             plingo_adapter.cache_clear()

@@ -37,7 +37,7 @@ DEFAULT_TRIALS = 100
 
 SOURCE, TARGET = "room1", "room2"
 FACTORS = {"time": "noon"}
-"""Exogenous setting of every episode (fixed: this experiment is about extraction)."""
+"""Exogenous factor values of every episode (fixed: this experiment is about extraction)."""
 SMOOTH = 10
 FINAL_WINDOW = 10
 CONVERGED_SHARE = 0.9

@@ -3,7 +3,7 @@
 Static: the robot's navigation model was learned under br = 0.3 and never updated, so both its
 dialog policy (through T^D) and its navigation policies come from that model. KRR-RL: the model
 is learned under the actual br. Both run the same deliveries (same true requests, same seed
-per setting) in the true grid simulator at the actual br, with the same simulated people.
+per br) in the true grid simulator at the actual br, with the same simulated people.
 """
 
 from __future__ import annotations
@@ -33,9 +33,9 @@ STATIC_BR = 0.3
 SIM_PARAMS = ObservationParams(value_accuracy=0.45, value_unknown=0.1, confirm_accuracy=0.85,
                                confirm_unknown=0.05)
 """Simulated recognition (people and the robot's model): chosen so that the static policy's QA
-cost lands near the paper's 20.9 (a scan of value accuracy 0.35-0.55 and yes/no accuracy
-0.7-0.9 peaks at about 19; this point gives 18.6 and the first dialog identifies 0.88 of the
-requests, near the paper's static 0.85)."""
+cost lands near the paper's 20.9 and its first dialog identifies about 0.88 of the requests,
+near the paper's static 0.85 (docs/calibration.md; the figures `bench table1` prints are in
+docs/results.md)."""
 
 PAPER: list[dict[str, Any]] = [
     {"br": 0.1, "policy": "static", "reward": 182.07, "fulfilled": 0.851, "qa_cost": 20.86},

@@ -6,8 +6,8 @@ what to do, and keep the entropy of those at which it serves, grouped by the ser
 Random beliefs lie far from the beliefs a dialog reaches, where the point-based policy is only
 extrapolated, so the policy of this experiment is solved with `SOLVER_POINTS` extra random
 beliefs of the same distribution (drawn with another seed than the evaluated ones) in its point
-set. Without them the policy's choices at random beliefs were noise: room1's entropy rose with
-br, and at br 0.1 it served room4 on most flat beliefs.
+set. Without them the policy's choices at random beliefs are noise (a flat belief may be served
+to whichever room is easiest), not the policy's judgement.
 """
 
 from __future__ import annotations

@@ -52,21 +52,21 @@ class Refresh:
 
     drift_threshold: float | None = 0.25
     """Total-variation distance above which fresh samples replace a known pair's model
-    (None: plain R-Max, a known pair's model never changes). An effect-size floor: chance is
-    ruled out by `drift_alpha`. (0.5 before that test existed; a blocking area going from br
-    0.3 to 0.7 moves its outcomes by a TV of about 0.4.)"""
+    (None: plain R-Max, a known pair's model never changes). An effect-size floor below the
+    changes that matter (a blocking area going from br 0.3 to 0.7 moves its outcomes by a TV of
+    about 0.4); chance is ruled out by `drift_alpha`."""
     drift_window: int = 20
-    """Fresh samples of a known pair compared with its model at a time (20: at the 1e-3
-    false-alarm rate, 10 samples of a blocking area gone from br 0.3 to 0.7 gave G = 16 against
-    a critical 18.5; 20 double that)."""
+    """Fresh samples of a known pair compared with its model at a time. 20 because at the 1e-3
+    false-alarm rate, 10 samples of a blocking area gone from br 0.3 to 0.7 give G of about 16
+    against a critical 18.5, too weak to fire; 20 samples double G."""
     drift_alpha: float | None = 1e-3
     """False-alarm rate of the drift test: a window must also differ significantly from the
     model (a G-test of homogeneity between the window's and the model's counts, chi-square
     with one degree of freedom fewer than the outcomes seen). The total-variation threshold
-    alone, on 10 samples against a model from as few as M, fired by chance in stationary
-    learning. A window the test finds consistent joins the model's counts, so the estimate keeps
-    sharpening while the world stays the same. None: the threshold alone, and windows that
-    pass are dropped (the model stays the first M samples, as in plain R-Max)."""
+    alone, on a small window against a model from as few as M samples, fires by chance in a
+    stationary world. A window the test finds consistent joins the model's counts, so the
+    estimate keeps sharpening while the world stays the same. None: the threshold alone, and
+    windows that pass are dropped (the model stays the first M samples, as in plain R-Max)."""
     max_age: int | None = None
     """Agent steps after which an untried known pair becomes unknown again (None: never)."""
 

@@ -50,10 +50,11 @@ DELIVERY_LEG = TaskObjective(rmax=180.0, gamma=0.999)
 A delivery's reported reward (`experiments.delivery`) loses 360 when one of its legs fails: the
 navigation's +100 becomes -100 and the dialog's +80 becomes -80. So a leg plans for arriving
 at +180 and being trapped at -180, one move costing 1, and nearly undiscounted: at the task's
-own 0.99, never arriving cost the planner at most 100 moves' worth, less than a trap at 180, so
-a risky leg was planned never to start. Before this, legs were planned at the navigation task's
-+-100: a route that traps 1 % more often was worth 2 moves to the planner and 3.6 to the
-delivery, so a leg drove a risky short way that cost its delivery more than it saved."""
+own 0.99, never arriving would cost the planner at most 100 moves' worth, less than a trap at
+180, so a risky leg would be planned never to start. Planned at the navigation task's +-100, a
+route that traps 1 % more often is worth 2 moves to the planner but 3.6 to the delivery, so a
+leg would drive a risky short way that costs its delivery more than it saves. One objective
+gives P^N (so T^D), the experiments' legs and the runtime's legs (docs/calibration.md)."""
 
 
 class OutcomeModelLike(Protocol):

@@ -237,9 +237,9 @@ class Robot:
         self._current = (cv, cw)
         if (tv, tw) == (0.0, 0.0) and (cv, cw) == (0.0, 0.0):
             # At rest the driver holds the wheels where they are (a brake): velocity motors at
-            # zero let the base creep (9.2 cm in 1,000 idle simulated seconds in
-            # `test_a_robot_at_rest_stays_put` without it, and the next move then clipped the
-            # shop door's jamb). pybullet keeps a motor's mode and target until they are set
+            # zero let the base creep over long idle spells, and a crept base clips the shop
+            # door's jamb on its next move (`test_a_robot_at_rest_stays_put` bounds the drift;
+            # docs/calibration.md). pybullet keeps a motor's mode and target until they are set
             # again, so the hold is set once, when the base comes to rest.
             if self._hold is None:
                 self._hold = tuple(float(a) for a in self.session.joint_positions(

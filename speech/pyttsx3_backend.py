@@ -18,7 +18,7 @@ reachable:
 One more, a crash rather than a state bug: espeak-ng's retrieval mode calls the driver's ctypes
 callback from its own thread, and pyttsx3 frees that callback's thunk whenever a driver is
 built or collected (`SetSynthCallback` replaces a module global). Freed while espeak's thread
-is still returning through it, the process dies with SIGSEGV (seen once in CI). So each run
+is still returning through it, the process dies with SIGSEGV. So each run
 waits for espeak to finish (`Synchronize`) and the last thunks are kept alive here.
 """
 
@@ -149,8 +149,8 @@ class Pyttsx3Synthesizer:
             if _has_frames(data):
                 self.cache.put(key, data)
                 return data
-        # espeak's driver now and then finishes a run without writing the file (seen in CI):
-        # retried with a fresh engine each time; an empty file is never returned or cached.
+        # espeak's driver now and then finishes a run without writing the file: each try uses
+        # a fresh engine, and an empty file is never returned or cached.
         raise BackendUnavailableError(
             f"pyttsx3 wrote no audio for {clean[:40]!r} in {SYNTH_ATTEMPTS} tries; use --tts none")
 

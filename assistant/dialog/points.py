@@ -84,9 +84,9 @@ def _keep_starts(found: FloatArray, n_starts: int, n_points: int, rng: np.random
                  include_starts: bool = True) -> FloatArray:
     """`n_points` distinct beliefs of `found`: every start (its first rows), then random others.
 
-    (np.unique sorts its rows, so the starts must be told apart before it: keeping "the first
-    len(starts) rows" of the sorted set kept arbitrary beliefs and dropped starts, the prior
-    and the partial openings among them.)
+    np.unique sorts its rows, so the starts are told apart by their first index before it, not
+    as "the first len(starts) rows" of the sorted set: every start (the prior and each partial
+    opening) must keep a point of its own, or the policy at that belief is an extrapolation.
     """
     rounded = np.round(found, 10)
     _, first = np.unique(rounded, axis=0, return_index=True)

@@ -92,10 +92,10 @@ TYPED = ObservationParams(value_accuracy=0.99, value_unknown=0.01, confirm_accur
 """The channel of a person typing (`run` with typed or `--script` input, `chat`): an
 assumption, not a calibration. A typed word of the grammar is parsed exactly, so what remains
 is a typo or a slip that lands on another value (1 %) or on no word of the grammar (`unknown`,
-1 %); a typed yes or no is one word (0.1 %, 0.5 %). With the speech rates (the defaults: 70 %
-of heard values right) a truthful typed person answered 7.7 question lines a delivery (the
-arrival check included), and the robot asked the same confirmation again after a "yes"
-(`benchmarks/bench_runtime.py`)."""
+1 %); a typed yes or no is one word (0.1 %, 0.5 %). A typed conversation needs its own
+channel because the speech rates (the defaults: 70 % of heard values right) make the robot
+doubt what was typed exactly: it asks the same confirmation again after a clear "yes".
+docs/calibration.md states the rates, docs/results.md what `benchmarks/bench_runtime.py` counts."""
 
 
 class ActionKind(enum.Enum):
