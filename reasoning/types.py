@@ -16,7 +16,7 @@ FactorEvidence = Mapping[str, Sequence[str]]
 """What is known of the exogenous factors, e.g. ``{"time": ["morning", "noon"]}``."""
 
 FactorKey = tuple[tuple[str, str], ...]
-"""(factor name, value) pairs, sorted by name: one setting of the exogenous factors."""
+"""(factor name, value) pairs, sorted by name: one condition of the exogenous factors."""
 
 
 @dataclass(frozen=True, slots=True, order=True)
@@ -44,7 +44,7 @@ class OutcomeCounts:
 
 @dataclass(frozen=True, slots=True)
 class CellCounts:
-    """Raw R-Max counts of one (factor setting, cell, move): kept so learning can resume."""
+    """Raw R-Max counts of one (factor condition, cell, move): kept so learning can resume."""
 
     factors: FactorKey
     cell: tuple[int, int]
@@ -112,11 +112,11 @@ class Task:
 
     start: str
     goal: str
-    setting: FactorKey
+    condition: FactorKey
     """(factor, value) pairs the world has while practising (e.g. it is morning)."""
 
     def __str__(self) -> str:
-        where = ", ".join(f"{k}={v}" for k, v in self.setting)
+        where = ", ".join(f"{k}={v}" for k, v in self.condition)
         return f"{self.start}->{self.goal}" + (f" ({where})" if where else "")
 
 
