@@ -123,12 +123,12 @@ def test_learn_command_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[s
 
 
 def test_one_unlucky_drift_window_does_not_wall_off_an_area() -> None:
-    """Regression: seed 0 at br 0.7 with walkers that never trap (`bench table1 --trap 0`).
+    """A lone pair's drift alarm must not erase its area's counts (`confirmed_changes`).
 
-    One 20-sample window of a ba4 pair drew 20 stays (p ~ .72 each); the drift rule replaced
-    that pair's model, and the area's stale counts (every other ba4 cell, in every setting)
-    were forgotten, so ba4 was learned as a wall: room4 planned at 82 moves, not 13. The area
-    test (`confirmed_changes`) now keeps a lone pair's alarm from erasing the area.
+    Seed 0 at br 0.7 with walkers that never trap (`bench table1 --trap 0`) draws a 20-sample
+    window of 20 stays (p ~ .72 each) on one ba4 pair. Unconfirmed, that alarm would forget the
+    counts of every other ba4 cell in every condition and learn ba4 as a wall; the learned
+    route lengths must stay those of the converged model.
     """
     from experiments import dialog_world as dw
 

@@ -92,8 +92,8 @@ def test_driving_odometry_follows_truth(office) -> None:  # type: ignore[no-unty
 
 
 def test_a_robot_at_rest_stays_put(office) -> None:  # type: ignore[no-untyped-def]
-    # The wheels are held when the base is at rest: with zero-velocity motors alone it crept
-    # 9 cm in 1,000 s (and 16 cm after the runtime's practice time clipped the shop door's jamb)
+    # The wheels are held when the base is at rest (`sim_world.robot`'s brake): zero-velocity
+    # motors alone let the base creep, and the runtime idles for long spells while it practises
     with OfficeWorld(office, np.random.default_rng(1)) as world:
         world.command(0.3, 0.0)
         for _ in range(20):
@@ -110,11 +110,10 @@ def test_a_robot_at_rest_stays_put(office) -> None:  # type: ignore[no-untyped-d
 
 
 def test_the_first_leg_after_a_long_idle_leaves_the_shop(office) -> None:  # type: ignore[no-untyped-def]
-    # The bug end to end: the robot waits at the shop with its navigation stack localising all
-    # along (as while the runtime practises), then its first leg leaves by the shop door. With
-    # zero-velocity motors alone the base crept back ~9 cm in 1,000 s and the first move "up"
-    # clipped the door's left jamb: every move of the leg was then reported blocked.
-    regions = {n: office.region(n).anchor for n in ["shop", *office.rooms]}
+    # The robot waits at the shop with its navigation stack localising all along (as while the
+    # runtime practises), then its first leg leaves by the shop door: a base that crept while
+    # it waited would clip the door's jamb and have every move of the leg reported blocked.
+    regions = office.anchors()
     with OfficeWorld(office, np.random.default_rng(0)) as world:
         stack = NavStack(office.free, office.cell_size, office.shop.anchor, regions)
 
