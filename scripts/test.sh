@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The whole default test run: layering contract, lint, then pytest. pytest's exit 5 ("no tests
+# The whole default test run: layering contract, lint, the docs' links, then pytest. pytest's exit 5 ("no tests
 # collected") is a failure here, never a silent pass.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -9,6 +9,7 @@ echo "import contracts kept: $(echo "$out" | grep -c KEPT)"
 .venv/bin/ruff check --quiet . || exit 1
 .venv/bin/mypy --no-error-summary || exit 1
 echo "ruff and mypy clean"
+.venv/bin/python scripts/check_links.py || exit 1
 .venv/bin/python -m pytest -q -m "not slow" -p no:cacheprovider "$@"
 rc=$?
 if [ "$rc" = 5 ]; then echo "test.sh: pytest collected no tests: failing" >&2; exit 1; fi

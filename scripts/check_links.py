@@ -2,7 +2,7 @@
 
 A link resolves when its file exists (relative to the page) and, if it names an anchor, the
 target page has a heading with that GitHub-style slug. Run from anywhere:
-``.venv/bin/python docs/check_links.py``; exit 1 and one line per broken link otherwise.
+``.venv/bin/python scripts/check_links.py``; exit 1 and one line per broken link otherwise.
 """
 
 from __future__ import annotations
