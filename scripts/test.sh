@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The whole default test run: layering contract, lint, the docs' links, then pytest. pytest's exit 5 ("no tests
-# collected") is a failure here, never a silent pass.
+# The whole default test run: layering contract, lint, the docs' links, then pytest.
+# pytest's exit 5 ("no tests collected") is a failure here, never a silent pass.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 export PYTHONHASHSEED=0 PYTHONDONTWRITEBYTECODE=1 MPLBACKEND=Agg OPENBLAS_NUM_THREADS=1
