@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from assistant.bars import bar
 from assistant.dialog.belief import marginals
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.pomdp import ObservationParams
@@ -25,8 +26,7 @@ TRIAL_PARAMS = ObservationParams(value_accuracy=0.8, value_unknown=0.05, confirm
 
 
 def _bars(marg: dict[str, float], width: int = 24) -> str:
-    return "  ".join(f"{v} {'█' * round(p * width)}{'·' * (width - round(p * width))} {p:.2f}"
-                     for v, p in marg.items())
+    return "  ".join(f"{v} {bar(p, width)} {p:.2f}" for v, p in marg.items())
 
 
 def run(ctx: BenchContext) -> BenchResult:

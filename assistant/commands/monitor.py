@@ -22,6 +22,7 @@ import time
 from collections.abc import Callable
 from typing import Any, TextIO
 
+from assistant.bars import bar
 from assistant.settings import CommonSettings, add_common_options
 from bus import codec
 from bus.config import ZenohConfig
@@ -254,11 +255,6 @@ def _robot(key: str) -> str:
     return robot_of(key) or "-"
 
 
-def _bar(p: float) -> str:
-    filled = max(0, min(BAR, round(p * BAR)))
-    return "█" * filled + "·" * (BAR - filled)
-
-
 def _deg(rad: float) -> str:
     return f"{math.degrees(rad):6.1f}°"
 
@@ -270,7 +266,7 @@ def _describe(msg: Message) -> str:  # one branch per message type, flat on purp
                 f"σ=({sx:.3f}, {sy:.3f}) m")
     if isinstance(msg, Belief):
         slots = "  ".join(
-            f"{slot} {best} {_bar(p)} {p:.2f}"
+            f"{slot} {best} {bar(p, BAR)} {p:.2f}"
             for slot, values in msg.marginals.items() if values
             for best, p in [max(values.items(), key=lambda kv: kv[1])]
         )
