@@ -106,6 +106,24 @@ class LearnedKnowledge:
         return sorted((e for e in self.entries if e.total >= self.known_threshold),
                       key=lambda e: e.context)
 
+    def pooled(self, known_only: bool = False) -> dict[tuple[str, FactorKey], tuple[int, ...]]:
+        """Outcome counts per (area, factor values), summed over the moves, sorted.
+
+        What reports show of the learning (`run`'s ``knowledge`` key, `learn`'s table): a
+        move's outcome depends on the area far more than on its direction. Groups with no
+        samples are left out.
+
+        Args:
+            known_only: Pool only the known contexts (at least `known_threshold` samples).
+        """
+        pooled: dict[tuple[str, FactorKey], list[int]] = {}
+        for e in (self.known() if known_only else self.entries):
+            acc = pooled.setdefault((e.context.area, e.context.factors), [0] * len(e.counts))
+            for i, c in enumerate(e.counts):
+                acc[i] += int(c)
+        return {group: tuple(counts) for group, counts in sorted(pooled.items())
+                if sum(counts)}
+
     def rates(self) -> dict[Context, tuple[Fraction, ...]]:
         """Known context -> exact outcome frequencies (what the pr-atoms say)."""
         return {e.context: tuple(Fraction(c, e.total) for c in e.counts) for e in self.known()}
