@@ -1,4 +1,4 @@
-"""Settings every command shares, built once at the entry point as a frozen dataclass."""
+"""Settings every command shares, built and validated once at the entry point."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ import argparse
 import os
 from dataclasses import dataclass
 from pathlib import Path
+
+from bus.errors import BadInputError
 
 
 def default_state_dir() -> Path:
@@ -25,13 +27,20 @@ class CommonSettings:
     state_dir: Path
     """Where learned knowledge (pr-atoms and R-Max counts) lives."""
     seed: int
-    """Seed of every random generator of the run."""
+    """Seed of the command's one `numpy.random.SeedSequence` (`assistant.seeds.Streams`),
+    non-negative."""
     json: bool
     """Machine-readable JSON lines instead of prose on stdout."""
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> CommonSettings:
-        """Build the settings from parsed command-line arguments."""
+        """Build the settings from parsed command-line arguments.
+
+        Raises:
+            BadInputError: A value out of range (one line naming the option).
+        """
+        if int(args.seed) < 0:
+            raise BadInputError(f"--seed must be a non-negative integer, not {args.seed}")
         return cls(
             map_path=Path(args.map) if args.map else None,
             kb_paths=tuple(Path(p) for p in (args.kb or ())),

@@ -6,20 +6,26 @@ import argparse
 import dataclasses
 import json
 import sys
+from dataclasses import dataclass
 from typing import IO, Any
 
 import numpy as np
 
+from assistant.bars import bar
 from assistant.dialog.belief import BeliefSummary
 from assistant.dialog.kb_model import delivery_success_matrix, model_from_kb
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.policy import compute_policy
 from assistant.dialog.pomdp import TYPED, ObservationParams
+from assistant.seeds import Streams
 from assistant.settings import CommonSettings, add_common_options
 from bus.errors import BadInputError, KnowledgeError
 
 #: P^N used for T^D only when the knowledge base cannot give navigation success yet.
 ASSUMED_NAV_SUCCESS = 0.8
+
+BAR = 20
+"""Glyphs of the bar of each slot's most likely value in ``--verbose`` beliefs."""
 
 
 def add_parser(sub: Any) -> None:
@@ -47,15 +53,42 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _bar(p: float, width: int = 20) -> str:
-    return "#" * round(p * width)
+@dataclass(frozen=True, slots=True)
+class ChatSettings:
+    """What `chat` is told, validated once from the command line."""
+
+    common: CommonSettings
+    """The options every command takes."""
+    verbose: bool
+    """Show the belief (marginals per slot, top requests) after each turn."""
+    once: bool
+    """Stop after one delivery request instead of starting over."""
+    points: int
+    """Belief points of the policy solver per round (at least 10)."""
+    accuracy: float
+    """Share of heard slot values the robot assumes right, in (0, 1]."""
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> ChatSettings:
+        """The settings of the parsed command line of `chat`.
+
+        Raises:
+            BadInputError: A value out of range (one line naming the option).
+        """
+        common = CommonSettings.from_args(args)
+        if not 0.0 < args.accuracy <= 1.0:
+            raise BadInputError(f"--accuracy must be in (0, 1], not {args.accuracy}")
+        if args.points < 10:
+            raise BadInputError(f"--points must be at least 10, not {args.points}")
+        return cls(common=common, verbose=bool(args.verbose), once=bool(args.once),
+                   points=int(args.points), accuracy=float(args.accuracy))
 
 
 def _belief_lines(s: BeliefSummary) -> list[str]:
     lines = [f"  belief after turn {s.turn} (entropy {s.entropy:.2f} bits):"]
     for slot, marg in s.marginals.items():
         best = sorted(marg.items(), key=lambda kv: -kv[1])
-        head = f"{best[0][0]} {best[0][1]:.2f} {_bar(best[0][1])}"
+        head = f"{best[0][0]} {best[0][1]:.2f} {bar(best[0][1], BAR)}"
         rest = "  ".join(f"{v} {p:.2f}" for v, p in best[1:])
         lines.append(f"    {slot:<6} {head}  | {rest}")
     top = ", ".join(f"<{r[0]},{r[1]},{r[2]}> {p:.2f}" for r, p in s.top)
@@ -75,14 +108,11 @@ def run(args: argparse.Namespace) -> int:
     from sim_world.office_map import load_map
     from speech.text_frontend import TextRecognizer
 
-    settings = CommonSettings.from_args(args)
-    if not 0.0 < args.accuracy <= 1.0:
-        raise BadInputError(f"--accuracy must be in (0, 1], not {args.accuracy}")
-    params = dataclasses.replace(TYPED, value_accuracy=float(args.accuracy))
+    chat = ChatSettings.from_args(args)
+    settings = chat.common
+    params = dataclasses.replace(TYPED, value_accuracy=chat.accuracy)
     office = load_map(settings.map_path)
     kb = KnowledgeBase.load(office, settings.kb_paths, settings.state_dir)
-    if args.points < 10:
-        raise BadInputError(f"--points must be at least 10, not {args.points}")
     note = f"navigation success learned (knowledge base v{kb.version})"
     model = None
     if kb.version > 0:  # T^D from learned pr-atoms; before any learning it means nothing
@@ -95,8 +125,9 @@ def run(args: argparse.Namespace) -> int:
         model = model_from_kb(kb, params, delivery_success=td)
         note = (f"navigation success assumed {ASSUMED_NAV_SUCCESS} everywhere (nothing learned "
                 "yet; run `krr-assistant learn`)")
-    policy = compute_policy(model, np.random.default_rng(settings.seed), n_points=args.points,
-                            refine_points=args.points, probe_points=0, partial_openings=True)
+    policy = compute_policy(model, np.random.default_rng(Streams.from_seed(settings.seed).policy),
+                            n_points=chat.points, refine_points=chat.points, probe_points=0,
+                            partial_openings=True)
     recognizer = TextRecognizer(kb.vocabulary)
     out, inp = sys.stdout, sys.stdin
     as_json = settings.json
@@ -128,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
                                  "observation": rec.observation.kind.value,
                                  "slots": dict(rec.observation.slots),
                                  "belief": s.to_dict()},
-                  "\n".join(_belief_lines(s)) if args.verbose else
+                  "\n".join(_belief_lines(s)) if chat.verbose else
                   f"  (heard: {rec.observation.kind.value}"
                   + (f" {dict(rec.observation.slots)})" if rec.observation.slots else ")"))
         request = action.request or model.requests[0]
@@ -139,5 +170,5 @@ def run(args: argparse.Namespace) -> int:
                              "truncated": action.truncated},
               f"robot: {action.text}  [{dm.questions} questions, QA cost {dm.qa_cost:.1f}"
               + (", turn limit" if action.truncated else "") + "]")
-        if args.once:
+        if chat.once:
             return 0

@@ -7,10 +7,10 @@ import json
 import sys
 import threading
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
+from assistant.seeds import Streams
 from assistant.settings import CommonSettings, add_common_options
 from bus.errors import BadInputError
 from nav.rmax import RMaxConfig
@@ -46,38 +46,81 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _settings(office: OfficeMap, specs: Sequence[str] | None) -> tuple[FactorKey, ...] | None:
-    if not specs:
+@dataclass(frozen=True, slots=True)
+class LearnSettings:
+    """What `learn` is told, validated once from the command line."""
+
+    common: CommonSettings
+    """The options every command takes."""
+    episodes: int
+    """Episode budget of the session (at least 1)."""
+    steps: int | None
+    """Step budget (at least 1; None: no step budget)."""
+    br: float | None
+    """Blocking rate of every blocking area of the simulated world, in [0, 1] (None: the
+    map's)."""
+    factors: tuple[tuple[str, str], ...]
+    """``--factor NAME=VALUE`` pairs: practise only under these values (empty: under all).
+    Checked against the map's factors once the map is loaded (`_practised_values`)."""
+    m_known: int
+    """R-Max's M: samples before a (cell, move) pair is known (at least 1)."""
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> LearnSettings:
+        """The settings of the parsed command line of `learn`.
+
+        Raises:
+            BadInputError: A value out of range or a malformed ``--factor`` (one line).
+        """
+        common = CommonSettings.from_args(args)
+        if args.episodes < 1:
+            raise BadInputError(f"--episodes must be at least 1, not {args.episodes}")
+        if args.budget is not None and args.budget < 1:
+            raise BadInputError(f"--budget must be at least 1, not {args.budget}")
+        if args.m_known < 1:
+            raise BadInputError(f"--m-known must be at least 1, not {args.m_known}")
+        if args.br is not None and not 0.0 <= args.br <= 1.0:
+            raise BadInputError(f"--br must be in [0, 1], not {args.br}")
+        factors = []
+        for spec in args.factor or ():
+            name, sep, value = spec.partition("=")
+            if not sep or not name or not value:
+                raise BadInputError(f"--factor {spec!r}: expected NAME=VALUE")
+            factors.append((name, value))
+        return cls(common=common, episodes=int(args.episodes), steps=args.budget, br=args.br,
+                   factors=tuple(factors), m_known=int(args.m_known))
+
+
+def _practised_values(office: OfficeMap, chosen: Sequence[tuple[str, str]]
+                      ) -> tuple[FactorKey, ...] | None:
+    """The factor values to practise under, from ``--factor`` (None: all of the map's)."""
+    if not chosen:
         return None
-    chosen: dict[str, list[str]] = {}
+    wanted: dict[str, list[str]] = {}
     known = {f.name: f for f in office.factors}
-    for spec in specs:
-        name, sep, value = spec.partition("=")
-        if not sep or name not in known or value not in known[name].values:
+    for name, value in chosen:
+        if name not in known or value not in known[name].values:
             options = "; ".join(f"{f.name}={'|'.join(f.values)}" for f in office.factors)
-            raise BadInputError(f"--factor {spec!r}: expected NAME=VALUE with {options or '-'}")
-        chosen.setdefault(name, []).append(value)
+            raise BadInputError(f"--factor {f'{name}={value}'!r}: expected NAME=VALUE with "
+                                f"{options or '-'}")
+        wanted.setdefault(name, []).append(value)
     return tuple(s for s in settings_of(office)
-                 if all(dict(s)[k] in v for k, v in chosen.items()))
+                 if all(dict(s)[k] in v for k, v in wanted.items()))
 
 
 def summary_rows(learned: LearnedKnowledge) -> list[dict[str, Any]]:
-    """Per area and factor setting: samples, share of each outcome (known contexts only)."""
-    acc: dict[tuple[str, FactorKey], np.ndarray] = {}
-    for e in learned.known():
-        key = (e.context.area, e.context.factors)
-        acc[key] = acc.get(key, np.zeros(len(OUTCOMES), dtype=np.int64)) + np.array(e.counts)
+    """Per area and factor values: samples, share of each outcome (known contexts only)."""
     rows = []
-    for (area, factors), counts in sorted(acc.items()):
-        total = int(counts.sum())
+    for (area, factors), counts in learned.pooled(known_only=True).items():
+        total = sum(counts)
         row: dict[str, Any] = {
             "area": area,
             "factors": dict(factors),
             "samples": total,
-            "success": round(float(counts[0]) / total, 4),
+            "success": round(counts[0] / total, 4),
         }
-        row.update({o: round(float(c) / total, 4) for o, c in zip(OUTCOMES[1:], counts[1:],
-                                                                  strict=True)})
+        row.update({o: round(c / total, 4) for o, c in zip(OUTCOMES[1:], counts[1:],
+                                                            strict=True)})
         rows.append(row)
     return rows
 
@@ -102,27 +145,22 @@ def _print_summary(report: LearnReport, settings: CommonSettings, office: Office
 
 def run(args: argparse.Namespace) -> int:
     """Run one learning session and print what was learned."""
-    settings = CommonSettings.from_args(args)
-    if args.episodes < 1:
-        raise BadInputError(f"--episodes must be at least 1, not {args.episodes}")
-    if args.budget is not None and args.budget < 1:
-        raise BadInputError(f"--budget must be at least 1, not {args.budget}")
-    if args.m_known < 1:
-        raise BadInputError(f"--m-known must be at least 1, not {args.m_known}")
-    office = load_map(settings.map_path)
-    if args.br is not None:
-        office = office.with_blocking_rate(args.br)
-    kb = KnowledgeBase.load(office, settings.kb_paths, settings.state_dir)
-    config = LearnConfig(episodes=args.episodes, steps=args.budget,
-                         rmax=RMaxConfig(m_known=args.m_known),
-                         settings=_settings(office, args.factor))
-    learner = IdleLearner(kb, np.random.default_rng(settings.seed), config)
+    settings = LearnSettings.from_args(args)
+    common = settings.common
+    office = load_map(common.map_path)
+    if settings.br is not None:
+        office = office.with_blocking_rate(settings.br)
+    kb = KnowledgeBase.load(office, common.kb_paths, common.state_dir)
+    config = LearnConfig(episodes=settings.episodes, steps=settings.steps,
+                         rmax=RMaxConfig(m_known=settings.m_known),
+                         settings=_practised_values(office, settings.factors))
+    learner = IdleLearner(kb, Streams.from_seed(common.seed).learner, config)
     stop = threading.Event()
     bar = None
-    if not settings.json and sys.stderr.isatty():
+    if not common.json and sys.stderr.isatty():
         from tqdm import tqdm
 
-        bar = tqdm(total=args.episodes, desc="learning", unit="episode", leave=False,
+        bar = tqdm(total=settings.episodes, desc="learning", unit="episode", leave=False,
                    dynamic_ncols=True)
 
     def tick(log: EpisodeLog) -> None:
@@ -153,14 +191,14 @@ def run(args: argparse.Namespace) -> int:
     if failure:
         raise failure[0]
     report = result[0]
-    if settings.json:
+    if common.json:
         print(json.dumps({
-            "command": "learn", "map": office.name, "state_dir": str(settings.state_dir),
+            "command": "learn", "map": office.name, "state_dir": str(common.state_dir),
             "version": report.version, "episodes": len(report.episodes),
             "successes": sum(e.success for e in report.episodes), "steps": report.steps,
             "ended": report.ended, "known_threshold": report.learned.known_threshold,
             "areas": summary_rows(report.learned),
         }))
     else:
-        _print_summary(report, settings, office)
+        _print_summary(report, common, office)
     return 0

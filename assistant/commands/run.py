@@ -5,11 +5,10 @@ from __future__ import annotations
 import argparse
 import asyncio
 import sys
-from pathlib import Path
 from typing import Any
 
-from assistant.settings import CommonSettings, add_common_options
-from bus.errors import BadInputError
+from assistant.runtime.settings import Asr, RunSettings, SimKind, Tts
+from assistant.settings import add_common_options
 
 EPILOG = """\
 examples:
@@ -39,11 +38,11 @@ def add_parser(sub: Any) -> None:
                    help="the simulated person's request in --audio runs (default: from the prior)")
     p.add_argument("--deliveries", type=int, default=1, metavar="N",
                    help="--audio runs: deliveries the simulated person asks for (default: 1)")
-    p.add_argument("--asr", choices=("auto", "pocketsphinx", "vosk", "text"), default="auto",
+    p.add_argument("--asr", choices=[a.value for a in Asr], default=Asr.AUTO.value,
                    help="recogniser for --audio/--mic (auto: vosk when a model is configured, "
                    "else pocketsphinx's bundled US-English model)")
     p.add_argument("--vosk-model", metavar="DIR", help="a vosk model folder (or VOSK_MODEL_PATH)")
-    p.add_argument("--tts", choices=("pyttsx3", "none"), default="pyttsx3",
+    p.add_argument("--tts", choices=[t.value for t in Tts], default=Tts.PYTTSX3.value,
                    help="the robot's voice (pyttsx3 with espeak-ng; none: text only)")
     p.add_argument("--out", metavar="DIR", default="out/run",
                    help="where headless runs write the robot's questions as WAV files")
@@ -51,7 +50,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh JSON5 config file")
     p.add_argument("--bus-port", type=int, default=7447, metavar="PORT",
                    help="loopback port of the bus hub (default: 7447)")
-    p.add_argument("--sim", choices=("bullet", "grid"), default="bullet",
+    p.add_argument("--sim", choices=[k.value for k in SimKind], default=SimKind.BULLET.value,
                    help="where legs are driven: the pybullet world (default) or the fast grid "
                    "simulator in this process (long scripted runs)")
     p.add_argument("--no-sim", action="store_true",
@@ -66,49 +65,11 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def parse_truth(text: str | None) -> tuple[str, str, str] | None:
-    """``item=coke,room=room2,person=bob`` -> ("coke", "room2", "bob")."""
-    if text is None:
-        return None
-    fields: dict[str, str] = {}
-    for part in text.split(","):
-        key, sep, value = part.partition("=")
-        if not sep or key.strip() not in ("item", "room", "person") or not value.strip():
-            raise BadInputError(f"--truth: expected item=I,room=R,person=P, got {text!r}")
-        fields[key.strip()] = value.strip()
-    if len(fields) != 3:
-        raise BadInputError(f"--truth: give item, room and person, got {text!r}")
-    return (fields["item"], fields["room"], fields["person"])
-
-
-def settings_from_args(args: argparse.Namespace) -> Any:
-    """Build the frozen run settings from the command line."""
-    from assistant.runtime.settings import RunSettings
-
-    if args.deliveries < 1:
-        raise BadInputError(f"--deliveries must be at least 1, not {args.deliveries}")
-    if args.br is not None and not 0.0 <= args.br <= 1.0:
-        raise BadInputError(f"--br must be in [0, 1], not {args.br}")
-    mode = "script" if args.script else "audio" if args.audio else "mic" if args.mic else "text"
-    return RunSettings(
-        common=CommonSettings.from_args(args), input=mode,
-        script=Path(args.script) if args.script else None,
-        audio_dir=Path(args.audio) if args.audio else None,
-        truth=parse_truth(args.truth), deliveries=int(args.deliveries), asr=args.asr,
-        vosk_model=Path(args.vosk_model) if args.vosk_model else None, tts=args.tts,
-        out_dir=Path(args.out), robot=args.robot,
-        zenoh_config=Path(args.zenoh_config) if args.zenoh_config else None,
-        bus_port=int(args.bus_port),
-        sim=args.sim, spawn_sim=not args.no_sim, gui=bool(args.gui),
-        realtime=bool(args.realtime), br=args.br,
-        learn=not args.no_learn, learn_budget=int(args.learn_budget))
-
-
 def run(args: argparse.Namespace) -> int:
     """Run the runtime until the input ends or Ctrl-C."""
     from assistant.runtime.main import run_runtime
 
-    settings = settings_from_args(args)
+    settings = RunSettings.from_args(args)
     try:
         return asyncio.run(run_runtime(settings, sys.stdin))
     except KeyboardInterrupt:

@@ -17,10 +17,10 @@ import json
 import math
 import signal
 import sys
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
+from assistant.seeds import Streams
 from assistant.settings import CommonSettings, add_common_options
 from bus.config import ZenohConfig
 from bus.errors import BadInputError
@@ -63,32 +63,68 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
+@dataclass(frozen=True, slots=True)
+class SimSettings:
+    """What `sim` is told, validated once from the command line."""
+
+    common: CommonSettings
+    """The options every command takes."""
+    gui: bool
+    """Open the pybullet window (the scan drawn)."""
+    realtime: bool
+    """Keep to the wall clock (False: as fast as possible, lock-stepped with the controller)."""
+    br: float | None
+    """Blocking rate of every blocking area, in [0, 1] (None: the map's)."""
+    robot: str
+    """Robot id on the bus."""
+    zenoh_config: str | None
+    """A zenoh JSON5 config file (overrides `connect`)."""
+    connect: tuple[str, ...]
+    """Zenoh endpoints to connect to (none: the loopback hub scheme)."""
+    demo: bool
+    """Also run navigation here and drive a tour: shop -> each room -> shop."""
+    sim_time: float | None
+    """Stop after this many simulated seconds, positive (None: run until Ctrl-C)."""
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> SimSettings:
+        """The settings of the parsed command line of `sim`.
+
+        Raises:
+            BadInputError: A value out of range (one line naming the option).
+        """
+        common = CommonSettings.from_args(args)
+        if args.br is not None and not 0.0 <= args.br <= 1.0:
+            raise BadInputError(f"--br must be in [0, 1], not {args.br}")
+        if args.sim_time is not None and not (args.sim_time > 0
+                                              and math.isfinite(args.sim_time)):
+            raise BadInputError(f"--sim-time must be a positive number of seconds, not "
+                                f"{args.sim_time}")
+        return cls(common=common, gui=bool(args.gui), realtime=bool(args.realtime), br=args.br,
+                   robot=args.robot, zenoh_config=args.zenoh_config,
+                   connect=tuple(args.connect), demo=bool(args.demo), sim_time=args.sim_time)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the simulator until Ctrl-C or --sim-time."""
-    settings = CommonSettings.from_args(args)
-    if args.br is not None and not 0.0 <= args.br <= 1.0:
-        raise BadInputError(f"--br must be in [0, 1], not {args.br}")
-    if args.sim_time is not None and not (args.sim_time > 0 and math.isfinite(args.sim_time)):
-        raise BadInputError(f"--sim-time must be a positive number of seconds, not "
-                            f"{args.sim_time}")
-    keys = Keys(args.robot)
-    office = load_map(settings.map_path)
-    if args.br is not None:
-        office = office.with_blocking_rate(args.br)
+    settings = SimSettings.from_args(args)
+    keys = Keys(settings.robot)
+    office = load_map(settings.common.map_path)
+    if settings.br is not None:
+        office = office.with_blocking_rate(settings.br)
     from sim_world.sim_node import SimNodeSettings
     from sim_world.world import OfficeWorld
 
-    config = ZenohConfig.from_options(args.zenoh_config, args.connect)
-    node = SimNodeSettings(realtime=bool(args.realtime), max_sim_time=args.sim_time)
-    world = OfficeWorld(office, np.random.default_rng(settings.seed), gui=bool(args.gui))
+    config = ZenohConfig.from_options(settings.zenoh_config, list(settings.connect))
+    node = SimNodeSettings(realtime=settings.realtime, max_sim_time=settings.sim_time)
+    world = OfficeWorld(office, Streams.from_seed(settings.common.seed).world, gui=settings.gui)
     try:
-        stats = asyncio.run(_main(world, office, keys, config, node, bool(args.demo), args,
-                                  settings.json))
+        stats = asyncio.run(_main(world, office, keys, config, node, settings))
     finally:
         world.close()
     line = (f"sim: stopped after {stats.sim_time:.1f} simulated s in {stats.wall_time:.1f} s "
             f"(x{stats.real_time_factor:.1f} real time)")
-    if settings.json:
+    if settings.common.json:
         print(json.dumps({"event": "stopped", "sim_time": stats.sim_time,
                           "wall_time": stats.wall_time, "periods": stats.periods}))
     else:
@@ -97,8 +133,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 async def _main(world: OfficeWorld, office: OfficeMap, keys: Keys, config: ZenohConfig,
-                node: SimNodeSettings, demo: bool, args: argparse.Namespace,
-                as_json: bool) -> SimStats:
+                node: SimNodeSettings, settings: SimSettings) -> SimStats:
+    demo, as_json = settings.demo, settings.common.json
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -106,11 +142,11 @@ async def _main(world: OfficeWorld, office: OfficeMap, keys: Keys, config: Zenoh
             loop.add_signal_handler(sig, stop.set)
 
     def started() -> None:
-        mode = ("GUI" if args.gui else "headless") + (", real time" if node.realtime
+        mode = ("GUI" if settings.gui else "headless") + (", real time" if node.realtime
                                                       else ", as fast as possible")
         if as_json:
             print(json.dumps({"event": "started", "map": office.name, "robot": keys.robot,
-                              "bus": config.describe(), "demo": demo, "gui": bool(args.gui),
+                              "bus": config.describe(), "demo": demo, "gui": settings.gui,
                               "realtime": node.realtime}), flush=True)
         else:
             print(f"sim: map {office.name} ({office.width}x{office.height}, "

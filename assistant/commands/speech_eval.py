@@ -8,8 +8,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from assistant.seeds import Streams
 from assistant.settings import CommonSettings, add_common_options
 from bus.errors import BadInputError
 
@@ -72,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         voices = tuple(v.strip() for v in args.voices.split(",") if v.strip())
         if not voices:
             raise BadInputError("--voices needs at least one espeak-ng voice")
-        rng = np.random.default_rng(settings.seed)
+        rng = Streams.from_seed(settings.seed).recordings
         files = synthesise_recordings(folder, vocabulary, voices=voices, rate=args.speech_rate,
                                       noise_snr_db=args.noise_snr, rng=rng)
         if settings.json:

@@ -7,9 +7,13 @@ idle learner — runs in threads):
 * ``nav``: the navigation stack (EKF, executor, navigator) serving ``nav/goal`` on the bus;
 * ``bus-requests``: validates text requests arriving on ``request`` (bad ones get an
   `ErrorReply` on ``request/error``) and queues them;
-* ``main``: waits for a request (typed line, bus request, or the next recorded delivery) while
-  idle learning runs; a request interrupts learning, the knowledge base and the dialog policy
-  are rebuilt if learning changed them, and the delivery session runs to its end.
+* ``idle-learning``: `IdleLearning` runs learning sessions in a thread while the robot is idle
+  and reports each end as a `SessionEnded` event;
+* ``main``: waits for whichever comes first of a request (typed line, bus request, the next
+  recorded delivery), the end of a learning session, or the stop event. The end of a session
+  re-solves the dialog policy if the knowledge base's version moved, publishes the update and
+  starts the next session; a request interrupts learning (the learner writes what it has), the
+  policy is re-solved the same way, and the delivery session runs to its end.
 
 Shutdown: the end of input, Ctrl-C or a fatal error sets one stop event; the navigation node
 stops, the simulator child gets SIGINT (SIGKILL after a grace period), the bus closes.
@@ -19,34 +23,46 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import enum
 import itertools
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from assistant.runtime.console import Console, LineSource
 from assistant.runtime.gridnav import GridLegs
+from assistant.runtime.knowledge import RobotKnowledge
+from assistant.runtime.learning import FIRST_EPISODES, IdleLearning, SessionEnded
 from assistant.runtime.navigation import BusNavigation, SimWatch
 from assistant.runtime.publish import RuntimePublisher
 from assistant.runtime.session import DeliverySession, Listener
-from assistant.runtime.settings import RunSettings
+from assistant.runtime.settings import InputMode, RunSettings, SimKind
 from assistant.runtime.simproc import SimulatorProcess
-from assistant.runtime.wiring import Brain, build_nav_stack, sim_argv
+from assistant.runtime.wiring import build_nav_stack, relocalise_at_shop, sim_argv
+from assistant.seeds import Streams
 from bus.errors import PayloadError
 from bus.keys import Keys
 from bus.messages import DeliveryRequest, ErrorReply
 from bus.protocols import BadPayload, Transport
-from nav.navigator import run_nav_node
+from nav.navigator import NavStack, run_nav_node
+from reasoning.protocols import Learner
+from reasoning.store import LearnedKnowledge
 from speech.protocols import ObservationKind, Recognition
-
-FIRST_EPISODES = 300
-"""Episodes a robot with an empty knowledge base practises before its first delivery."""
 
 IDLE_GRACE_S = 0.5
 """Seconds without input before idle-time learning starts."""
+
+
+class Source(enum.Enum):
+    """Where a delivery request came from."""
+
+    BUS = "bus"
+    """A `DeliveryRequest` on the ``request`` key."""
+    AUDIO = "audio"
+    """The person speaking (recordings or the microphone)."""
+    CONSOLE = "console"
+    """A typed or scripted line."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,19 +70,49 @@ class Incoming:
     """A delivery request waiting to be served: its opening recognition and where it came from."""
 
     recognition: Recognition
-    source: str
+    source: Source
+
+
+@dataclass(frozen=True, slots=True)
+class Heard:
+    """What the person said or typed while the robot waited for a request (None: input ended)."""
+
+    said: Recognition | str | None
+    source: Source
+
+
+class Stopped(enum.Enum):
+    """The stop event was set while the robot waited for a request."""
+
+    STOPPED = "stopped"
+
+
+Waited = Incoming | Heard | SessionEnded | Stopped
+"""What the main loop can be woken by between deliveries."""
+
+
+def learned_rates(learned: LearnedKnowledge) -> list[tuple[str, float, int, dict[str, str]]]:
+    """Success rate per (area, factor values), pooled over moves, for the ``knowledge`` key."""
+    return [(area, counts[0] / sum(counts), sum(counts), dict(factors))
+            for (area, factors), counts in learned.pooled().items()]
 
 
 class Runtime:
     """`krr-assistant run`: see the module docstring."""
 
-    def __init__(self, settings: RunSettings, bus: Transport, brain: Brain, console: Console,
-                 lines: LineSource | None, listener: Listener, say: Callable[[str], Any],
-                 openings: Callable[[], Any] | None = None,
+    def __init__(self, settings: RunSettings, bus: Transport, knowledge: RobotKnowledge,
+                 streams: Streams, console: Console, lines: LineSource | None,
+                 listener: Listener, say: Callable[[str], Any],
+                 openings: Callable[[], Awaitable[Recognition | None]] | None = None,
+                 learning: IdleLearning | None = None, first_practice: Learner | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.settings = settings
         self.bus = bus
-        self.brain = brain
+        self.knowledge = knowledge
+        self.learning = learning
+        """Idle learning (None: ``--no-learn``)."""
+        self.first_practice = first_practice
+        """The learner of the first practice, run when nothing is learned yet."""
         self.console = console
         self.lines = lines
         self.listener = listener
@@ -77,9 +123,11 @@ class Runtime:
         self.clock = clock
         self.publisher = RuntimePublisher(bus, self.keys, clock)
         self.navigation: BusNavigation | GridLegs
-        if settings.sim == "grid":
-            self.navigation = GridLegs(brain.office, brain.policy_for, bus, self.keys,
-                                       np.random.default_rng(settings.common.seed + 1), clock)
+        self.stack: NavStack | None = None
+        """The navigation stack of pybullet runs (built when the run starts)."""
+        if settings.sim is SimKind.GRID:
+            self.navigation = GridLegs(knowledge.office, knowledge.policy_for, bus, self.keys,
+                                       streams.grid, clock)
             self.sim_watch = self.navigation.sim
         else:
             self.sim_watch = SimWatch()
@@ -104,8 +152,8 @@ class Runtime:
             async for event in watch:
                 was_alive = self.sim_watch.alive.is_set()
                 self.sim_watch.set(event.alive)
-                if event.alive and not was_alive:
-                    self.brain.on_sim_back()
+                if event.alive and not was_alive and self.stack is not None:
+                    relocalise_at_shop(self.stack, self.knowledge.office)
                 elif not event.alive and was_alive:
                     self.console.warn("the simulator stopped (liveliness token gone)")
                     await self.publisher.task("-", "interrupted",
@@ -137,12 +185,12 @@ class Runtime:
             return
         if not isinstance(msg, DeliveryRequest):  # pragma: no cover - typed subscription
             return
-        rec = self.brain.recognize_text(msg.text)
+        rec = self.knowledge.recognize_text(msg.text)
         if rec.observation.kind is not ObservationKind.VALUES:
             await self._reject(f"request not understood: {msg.text[:80]!r}", msg.request_id)
             return
         try:
-            self.queue.put_nowait(Incoming(rec, "bus"))
+            self.queue.put_nowait(Incoming(rec, Source.BUS))
         except asyncio.QueueFull:
             await self._reject("too many requests waiting; try again later", msg.request_id)
 
@@ -156,72 +204,117 @@ class Runtime:
             self.console.warn(f"cannot reply: {exc}")
 
     async def _next_incoming(self) -> Incoming | None:
-        """The next request from any source (None when the input has ended)."""
+        """The next request from any source (None when the input has ended or on stop).
+
+        Ends of learning sessions that arrive meanwhile are handled here (`_learned`), and the
+        next session started.
+        """
         while True:
-            if not self.queue.empty():
+            if not self.queue.empty():  # a bus request already waiting goes first
                 return self.queue.get_nowait()
-            waits: dict[asyncio.Task[Any], str] = {
-                asyncio.create_task(self.queue.get(), name="wait-bus"): "bus"}
-            if self.openings is not None:
-                waits[asyncio.create_task(self.openings(), name="wait-opening")] = "audio"
-            elif self.lines is not None:
-                waits[asyncio.create_task(self.lines.get(), name="wait-line")] = "console"
-            waits[asyncio.create_task(self.stop.wait(), name="wait-stop")] = "stop"
-            if self.brain.learner is not None and not self.brain.learning_done.is_set():
-                waits[asyncio.create_task(self.brain.learning_done.wait(),
-                                          name="wait-learned")] = "learned"
-            done, pending = await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
-            for task in pending:
-                task.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await task
-            task = next(iter(done))
-            source = waits[task]
-            result = task.result()
-            if source == "stop":
-                return None
-            if source == "learned":  # a learning session ended: report it, start the next one
-                await self.brain.stop_learning(self.publisher, self.console)
-                self.brain.start_learning()
+            woken = await self._finished(self._waits())
+            for ended in [w for w in woken if isinstance(w, SessionEnded)]:
+                await self._learned(ended)
+                if self.learning is not None:
+                    self.learning.start()
+            woke = next((w for w in woken if not isinstance(w, SessionEnded)), None)
+            if woke is None:
                 continue
-            if source == "bus":
-                return result  # type: ignore[no-any-return]
-            if result is None:  # end of typed input or of the recorded deliveries
+            if isinstance(woke, Stopped):
                 return None
-            rec = result if isinstance(result, Recognition) else self.brain.recognize_text(result)
+            if isinstance(woke, Incoming):
+                return woke
+            if woke.said is None:  # end of typed input or of the recorded deliveries
+                return None
+            rec = (woke.said if isinstance(woke.said, Recognition)
+                   else self.knowledge.recognize_text(woke.said))
             if rec.observation.kind is ObservationKind.VALUES:
-                return Incoming(rec, source)
-            if isinstance(result, str) and not result.strip():
+                return Incoming(rec, woke.source)
+            if isinstance(woke.said, str) and not woke.said.strip():
                 continue
             await self.say("Sorry, I did not understand. Please tell me what to deliver, "
                            "for example: a coke for Bob to office two.")
+
+    def _waits(self) -> dict[str, Awaitable[Waited]]:
+        """What the robot waits on between deliveries, by task name."""
+        waits: dict[str, Awaitable[Waited]] = {"wait-bus": self.queue.get()}
+        if self.openings is not None:
+            waits["wait-opening"] = _tagged(self.openings(), Source.AUDIO)
+        elif self.lines is not None:
+            waits["wait-line"] = _tagged(self.lines.get(), Source.CONSOLE)
+        waits["wait-stop"] = _stopped(self.stop)
+        if self.learning is not None:
+            waits["wait-learned"] = self.learning.events.get()
+        return waits
+
+    @staticmethod
+    async def _finished(waits: dict[str, Awaitable[Waited]]) -> list[Waited]:
+        """The results of the waits that end first, in the order of `waits`.
+
+        The others are cancelled; their queues keep what they had not yet handed over.
+        """
+        tasks = [asyncio.ensure_future(w) for w in waits.values()]
+        for task, name in zip(tasks, waits, strict=True):
+            task.set_name(name)
+        try:
+            await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            for task in tasks:
+                if not task.done():
+                    task.cancel()
+                    with contextlib.suppress(asyncio.CancelledError):
+                        await task
+        return [t.result() for t in tasks if t.done() and not t.cancelled()]
+
+    async def _learned(self, ended: SessionEnded) -> None:
+        """A learning session ended: re-solve the policy if the knowledge moved, say so."""
+        changed = await asyncio.to_thread(self.knowledge.rebuild_policy)
+        report, kb = ended.report, self.knowledge.kb
+        message = (f"idle learning {report.ended} after {len(report.episodes)} episodes "
+                   f"({ended.episodes} in all); knowledge base v{kb.version}"
+                   + ("; dialog policy re-solved" if changed else ""))
+        self.console.info(message, ended=ended.end.value, episodes=ended.episodes,
+                          kb_version=kb.version, resolved=changed)
+        await self.publisher.knowledge(kb.version, learned_rates(kb.learned()), ended.episodes,
+                                       ended.steps, message)
+
+    async def _practise_first(self) -> None:
+        """Practise first when nothing is learned yet (see `learning.FIRST_EPISODES`)."""
+        if (self.learning is None or self.first_practice is None
+                or self.knowledge.kb.learned().table()):
+            return
+        self.console.info(f"nothing learned yet: practising {FIRST_EPISODES} navigation "
+                          "episodes first (R-Max in the grid simulator)")
+        ended = await self.learning.practise(self.first_practice)
+        await asyncio.to_thread(self.knowledge.rebuild_policy)
+        self.console.info(f"learned from {len(ended.report.episodes)} episodes; knowledge"
+                          f" base v{ended.report.version}", kb_version=ended.report.version)
 
     async def _main(self) -> None:
         try:
             if not await self._wait_sim():
                 return
             await self.navigation.start()
-            if self.brain.learner is not None and not self.brain.kb.learned().table():
-                self.console.info(f"nothing learned yet: practising {FIRST_EPISODES} navigation "
-                                  "episodes first (R-Max in the grid simulator)")
-                report = await asyncio.to_thread(self.brain.learn_first, FIRST_EPISODES)
-                if report is not None:
-                    self.console.info(f"learned from {len(report.episodes)} episodes; knowledge"
-                                      f" base v{report.version}")
+            await self._practise_first()
             self.console.info("ready: type a delivery request (Ctrl-D to quit)"
-                              if self.settings.input == "text" else "ready")
+                              if self.settings.input is InputMode.TEXT else "ready")
             loop = asyncio.get_running_loop()
             while not self.stop.is_set():
                 # Learn only when really idle: scripted input never waits, so it never learns.
-                idle = loop.call_later(IDLE_GRACE_S, self.brain.start_learning)
+                idle = (loop.call_later(IDLE_GRACE_S, self.learning.start)
+                        if self.learning is not None else None)
                 incoming = await self._next_incoming()
-                idle.cancel()
-                await self.brain.stop_learning(self.publisher, self.console)
+                if idle is not None:
+                    idle.cancel()
+                if self.learning is not None:
+                    ended = await self.learning.interrupt()
+                    if ended is not None:
+                        await self._learned(ended)
                 if incoming is None:
                     break
                 task_id = f"d{next(self._ids)}"
-                self.console.info(f"delivery {task_id} ({incoming.source})")
-                session = DeliverySession(task_id, self.brain.policy, self.listener,
+                self.console.info(f"delivery {task_id} ({incoming.source.value})")
+                session = DeliverySession(task_id, self.knowledge.policy, self.listener,
                                           self.navigation, self.publisher, self.console,
                                           self.say)
                 outcome = await session.run(incoming.recognition)
@@ -246,25 +339,29 @@ class Runtime:
 
     async def run(self) -> int:
         """Run until the input ends or `stop` is set; 0 on a clean end."""
-        bullet = self.settings.sim == "bullet"
+        bullet = self.settings.sim is SimKind.BULLET
         if bullet and self.settings.spawn_sim:
             self.sim = SimulatorProcess(sim_argv(self.settings))
         tasks: list[asyncio.Task[Any]] = []
         try:
             async with asyncio.TaskGroup() as tg:
                 if bullet:
-                    stack = build_nav_stack(self.brain)
+                    self.stack = build_nav_stack(self.knowledge.office,
+                                                 self.knowledge.policy_for)
                     tasks.append(tg.create_task(self._watch_sim(), name="sim-watch"))
                     tasks.append(tg.create_task(
-                        run_nav_node(self.bus, self.keys, stack, self.stop), name="nav"))
+                        run_nav_node(self.bus, self.keys, self.stack, self.stop), name="nav"))
                 tasks.append(tg.create_task(self._bus_requests(), name="bus-requests"))
+                if self.learning is not None:
+                    tasks.append(tg.create_task(self.learning.run(), name="idle-learning"))
                 if self.sim is not None:
                     await self.sim.start()
                     self.console.event("sim", f"  [simulator started, pid {self.sim.pid}]",
                                        pid=self.sim.pid)
                 tasks.append(tg.create_task(self._main(), name="main"))
                 await self.stop.wait()
-                await self.brain.stop_learning(None, None)
+                if self.learning is not None:
+                    await self.learning.interrupt()  # the learner writes back before we go
                 await self.navigation.close()
                 for task in tasks:
                     task.cancel()
@@ -274,3 +371,12 @@ class Runtime:
                 await self.sim.stop()
         return 0
 
+
+
+async def _tagged(said: Awaitable[Recognition | str | None], source: Source) -> Heard:
+    return Heard(await said, source)
+
+
+async def _stopped(stop: asyncio.Event) -> Stopped:
+    await stop.wait()
+    return Stopped.STOPPED

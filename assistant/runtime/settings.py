@@ -1,11 +1,61 @@
-"""Settings of `krr-assistant run`, built once at the entry point."""
+"""Settings of `krr-assistant run`: built and validated once, from the command line."""
 
 from __future__ import annotations
 
+import argparse
+import enum
 from dataclasses import dataclass
 from pathlib import Path
 
 from assistant.settings import CommonSettings
+from bus.errors import BadInputError
+
+
+class InputMode(enum.Enum):
+    """Where the person's words come from."""
+
+    TEXT = "text"
+    """Typed lines on stdin."""
+    SCRIPT = "script"
+    """Lines read from a file (``--script``), as a person would type them."""
+    AUDIO = "audio"
+    """A headless simulated person playing WAV recordings (``--audio``)."""
+    MIC = "mic"
+    """The microphone (``--mic``)."""
+
+    @property
+    def typed(self) -> bool:
+        """True when the words arrive as text, parsed exactly (no recogniser errors)."""
+        return self in (InputMode.TEXT, InputMode.SCRIPT)
+
+
+class Asr(enum.Enum):
+    """The recogniser of audio and microphone runs (`speech.backends.make_recognizer`)."""
+
+    AUTO = "auto"
+    """vosk when a model is configured, else pocketsphinx's bundled US-English model."""
+    POCKETSPHINX = "pocketsphinx"
+    VOSK = "vosk"
+    TEXT = "text"
+    """The text front end on the recordings' names (no audio decoding)."""
+
+
+class Tts(enum.Enum):
+    """The robot's voice."""
+
+    PYTTSX3 = "pyttsx3"
+    """pyttsx3 with espeak-ng: aloud, or to WAV files in headless runs."""
+    NONE = "none"
+    """Text only."""
+
+
+class SimKind(enum.Enum):
+    """Where the legs of a delivery are driven."""
+
+    BULLET = "bullet"
+    """The pybullet world (a child process) over the bus."""
+    GRID = "grid"
+    """The fast grid simulator in this process (long scripted runs, dialog-side tests)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -13,8 +63,9 @@ class RunSettings:
     """Everything the runtime is told at start-up."""
 
     common: CommonSettings
-    input: str = "text"
-    """"text" (stdin), "script" (lines from a file), "audio" (recordings), "mic"."""
+    """The options every command takes (map, knowledge, state, seed, JSON)."""
+    input: InputMode = InputMode.TEXT
+    """Where the person's words come from."""
     script: Path | None = None
     """--script FILE: one line per input, as a person would type them."""
     audio_dir: Path | None = None
@@ -22,28 +73,80 @@ class RunSettings:
     truth: tuple[str, str, str] | None = None
     """--truth: the simulated person's true request in audio runs (None: drawn from the prior)."""
     deliveries: int = 1
-    """Audio runs: how many deliveries the simulated person asks for."""
-    asr: str = "auto"
+    """Audio runs: how many deliveries the simulated person asks for (at least 1)."""
+    asr: Asr = Asr.AUTO
+    """The recogniser of audio and microphone runs."""
     vosk_model: Path | None = None
-    tts: str = "pyttsx3"
+    """--vosk-model DIR: a vosk model folder (None: $VOSK_MODEL_PATH or vosk's usual folders)."""
+    tts: Tts = Tts.PYTTSX3
+    """The robot's voice (scripted runs are always silent)."""
     out_dir: Path = Path("out/run")
     """Where headless runs write the robot's spoken questions as WAV files."""
     robot: str = "robot1"
+    """Robot id on the bus: every key is under ``krr/<robot>/``."""
     zenoh_config: Path | None = None
+    """A zenoh JSON5 config file (None: the loopback hub on `bus_port`)."""
     bus_port: int = 7447
     """Loopback port of the bus hub (the simulator child connects to it)."""
-    sim: str = "bullet"
-    """"bullet": legs driven in the pybullet world (a child process) over the bus; "grid": legs
-    in the fast grid simulator in this process (long scripted runs, dialog-side tests)."""
+    sim: SimKind = SimKind.BULLET
+    """Where the legs of a delivery are driven."""
     spawn_sim: bool = True
     """Start the simulator process (False: connect to one already on the bus)."""
     gui: bool = False
+    """Open the pybullet window of the simulator child."""
     realtime: bool = False
+    """Simulate at wall-clock speed (default: as fast as the controller keeps up)."""
     br: float | None = None
-    """Blocking rate of the walkers (None: the map's)."""
+    """Blocking rate of the walkers, in [0, 1] (None: the map's)."""
     learn: bool = True
     """Idle-time R-Max learning while no delivery is active."""
     learn_budget: int = 0
-    """Episodes of idle learning at most (0: until interrupted)."""
+    """Episodes of learning at most, the first practice included (0: until interrupted)."""
     sim_timeout_s: float = 60.0
-    """How long to wait for the simulator to come up."""
+    """How long to wait for the simulator to come up, in seconds."""
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> RunSettings:
+        """The settings of the parsed command line of `run`.
+
+        Raises:
+            BadInputError: A value out of range or a malformed ``--truth`` (one line naming the
+                option).
+        """
+        if args.deliveries < 1:
+            raise BadInputError(f"--deliveries must be at least 1, not {args.deliveries}")
+        if args.br is not None and not 0.0 <= args.br <= 1.0:
+            raise BadInputError(f"--br must be in [0, 1], not {args.br}")
+        mode = (InputMode.SCRIPT if args.script else InputMode.AUDIO if args.audio
+                else InputMode.MIC if args.mic else InputMode.TEXT)
+        return cls(
+            common=CommonSettings.from_args(args), input=mode,
+            script=Path(args.script) if args.script else None,
+            audio_dir=Path(args.audio) if args.audio else None,
+            truth=parse_truth(args.truth), deliveries=int(args.deliveries), asr=Asr(args.asr),
+            vosk_model=Path(args.vosk_model) if args.vosk_model else None, tts=Tts(args.tts),
+            out_dir=Path(args.out), robot=args.robot,
+            zenoh_config=Path(args.zenoh_config) if args.zenoh_config else None,
+            bus_port=int(args.bus_port),
+            sim=SimKind(args.sim), spawn_sim=not args.no_sim, gui=bool(args.gui),
+            realtime=bool(args.realtime), br=args.br,
+            learn=not args.no_learn, learn_budget=int(args.learn_budget))
+
+
+def parse_truth(text: str | None) -> tuple[str, str, str] | None:
+    """``item=coke,room=room2,person=bob`` -> ("coke", "room2", "bob").
+
+    Raises:
+        BadInputError: Not three ``key=value`` fields naming item, room and person.
+    """
+    if text is None:
+        return None
+    fields: dict[str, str] = {}
+    for part in text.split(","):
+        key, sep, value = part.partition("=")
+        if not sep or key.strip() not in ("item", "room", "person") or not value.strip():
+            raise BadInputError(f"--truth: expected item=I,room=R,person=P, got {text!r}")
+        fields[key.strip()] = value.strip()
+    if len(fields) != 3:
+        raise BadInputError(f"--truth: give item, room and person, got {text!r}")
+    return (fields["item"], fields["room"], fields["person"])

@@ -11,6 +11,7 @@ import re
 from pathlib import Path
 
 from assistant.runtime.console import Console
+from assistant.runtime.settings import Tts
 from bus.errors import BackendUnavailableError
 from speech.backends import make_synthesizer
 from speech.synthesis import AsyncSynthesizer, default_player
@@ -29,24 +30,24 @@ class Voice:
         self._speaking: asyncio.Future[None] | None = None
 
     @classmethod
-    def create(cls, tts: str, console: Console, headless_dir: Path | None) -> Voice:
+    def create(cls, tts: Tts, console: Console, headless_dir: Path | None) -> Voice:
         """The voice `--tts` asks for, degraded to text with a one-line reason when needed."""
-        if tts == "none":
+        if tts is Tts.NONE:
             return cls(None, None, False, "none (text only)")
         try:
-            synth = AsyncSynthesizer(make_synthesizer(tts))
+            synth = AsyncSynthesizer(make_synthesizer(tts.value))
         except BackendUnavailableError as exc:
             console.warn(f"{exc}; the robot speaks in text only")
             return cls(None, None, False, "none (text only)")
         if headless_dir is not None:
             headless_dir.mkdir(parents=True, exist_ok=True)
-            return cls(synth, headless_dir, False, f"{tts}, written to {headless_dir}")
+            return cls(synth, headless_dir, False, f"{tts.value}, written to {headless_dir}")
         if default_player() is None:
             console.warn("no audio output found (aplay, paplay or play); the robot speaks in "
                          "text only")
             synth.close()
             return cls(None, None, False, "none (no audio output)")
-        return cls(synth, None, True, f"{tts}, aloud")
+        return cls(synth, None, True, f"{tts.value}, aloud")
 
     async def say(self, text: str) -> None:
         """Speak one sentence aloud, or write it to the next numbered WAV file."""

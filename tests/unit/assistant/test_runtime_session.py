@@ -8,13 +8,13 @@ import io
 import numpy as np
 import pytest
 
-from assistant.commands.run import parse_truth
 from assistant.dialog.policy import compute_policy
 from assistant.dialog.pomdp import build_model
 from assistant.runtime.console import Console, LineSource
 from assistant.runtime.navigation import LegResult
 from assistant.runtime.publish import RuntimePublisher
 from assistant.runtime.session import DeliverySession
+from assistant.runtime.settings import parse_truth
 from bus.errors import BadInputError
 from bus.keys import Keys
 from bus.memory import MemoryHub, MemoryTransport
