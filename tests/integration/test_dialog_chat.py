@@ -2,6 +2,7 @@
 
 import io
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -28,6 +29,8 @@ def test_unknown_words_empty_lines_and_eof_never_crash(monkeypatch, capsys, tmp_
     out = _chat(monkeypatch, capsys, text, "--verbose", state=tmp_path)
     assert "heard: " not in out  # verbose shows the belief instead
     assert "belief after turn 1" in out
+    # each slot's most likely value with the monitor's bar, 20 glyphs wide
+    assert re.search(r"^    item   \S+ \d\.\d\d [█·]{20}  \|", out, re.MULTILINE)
     assert out.rstrip().endswith("bye")
 
 
