@@ -213,27 +213,32 @@ class Runtime:
             if not self.queue.empty():  # a bus request already waiting goes first
                 return self.queue.get_nowait()
             woken = await self._finished(self._waits())
-            for ended in [w for w in woken if isinstance(w, SessionEnded)]:
+            ends = [w for w in woken if isinstance(w, SessionEnded)]
+            for ended in ends:
                 await self._learned(ended)
-                if self.learning is not None:
-                    self.learning.start()
             woke = next((w for w in woken if not isinstance(w, SessionEnded)), None)
-            if woke is None:
-                continue
-            if isinstance(woke, Stopped):
-                return None
-            if isinstance(woke, Incoming):
-                return woke
-            if woke.said is None:  # end of typed input or of the recorded deliveries
-                return None
-            rec = (woke.said if isinstance(woke.said, Recognition)
-                   else self.knowledge.recognize_text(woke.said))
-            if rec.observation.kind is ObservationKind.VALUES:
-                return Incoming(rec, woke.source)
-            if isinstance(woke.said, str) and not woke.said.strip():
-                continue
+            done, incoming = (False, None) if woke is None else await self._take(woke)
+            if done:
+                return incoming
+            if ends and self.learning is not None:  # still idle: the next session
+                self.learning.start()
+
+    async def _take(self, woke: Incoming | Heard | Stopped) -> tuple[bool, Incoming | None]:
+        """Whether the wait is over, and the request if one came."""
+        if isinstance(woke, Stopped):
+            return True, None
+        if isinstance(woke, Incoming):
+            return True, woke
+        if woke.said is None:  # end of typed input or of the recorded deliveries
+            return True, None
+        rec = (woke.said if isinstance(woke.said, Recognition)
+               else self.knowledge.recognize_text(woke.said))
+        if rec.observation.kind is ObservationKind.VALUES:
+            return True, Incoming(rec, woke.source)
+        if not (isinstance(woke.said, str) and not woke.said.strip()):
             await self.say("Sorry, I did not understand. Please tell me what to deliver, "
                            "for example: a coke for Bob to office two.")
+        return False, None
 
     def _waits(self) -> dict[str, Awaitable[Waited]]:
         """What the robot waits on between deliveries, by task name."""
