@@ -20,6 +20,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, TextIO
 
 from assistant.bars import bar
@@ -84,24 +85,58 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
+@dataclass(frozen=True, slots=True)
+class MonitorSettings:
+    """What `monitor` is told, validated once from the command line."""
+
+    common: CommonSettings
+    """The options every command takes (only ``--json`` matters here)."""
+    expr: str
+    """The key expression watched (``--key``, else the robot's keys or every robot's)."""
+    live_expr: str | None
+    """Liveliness tokens reported as alive/gone (None: ``--no-liveliness``)."""
+    zenoh_config: str | None
+    """A zenoh JSON5 config file (overrides `connect`)."""
+    connect: tuple[str, ...]
+    """Zenoh endpoints to connect to (none: the loopback hub scheme)."""
+    count: int | None
+    """Stop after this many messages, at least 1 (None: no limit)."""
+    duration: float | None
+    """Stop after this many seconds, positive (None: until Ctrl-C)."""
+    throttle: float
+    """At most one line per stream key every this many seconds, not negative (0: all)."""
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> MonitorSettings:
+        """The settings of the parsed command line of `monitor`.
+
+        Raises:
+            BadInputError: A value out of range (one line naming the option).
+        """
+        common = CommonSettings.from_args(args)
+        if args.count is not None and args.count < 1:
+            raise BadInputError(f"--count must be at least 1, not {args.count}")
+        if args.duration is not None and not (args.duration > 0
+                                              and math.isfinite(args.duration)):
+            raise BadInputError(f"--duration must be a positive number of seconds, not "
+                                f"{args.duration}")
+        if args.throttle < 0:
+            raise BadInputError(f"--throttle must not be negative, not {args.throttle}")
+        expr = check_expr(args.key or (Keys(args.robot).everything if args.robot
+                                       else ALL_ROBOTS))
+        live_expr = Keys(args.robot).alive_all if args.robot else "krr/*/alive/*"
+        return cls(common=common, expr=expr, live_expr=None if args.no_liveliness else live_expr,
+                   zenoh_config=args.zenoh_config, connect=tuple(args.connect),
+                   count=args.count, duration=args.duration, throttle=float(args.throttle))
+
+
 def run(args: argparse.Namespace) -> int:
     """Monitor until Ctrl-C, --count or --duration."""
-    settings = CommonSettings.from_args(args)
-    if args.count is not None and args.count < 1:
-        raise BadInputError(f"--count must be at least 1, not {args.count}")
-    if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
-        raise BadInputError(f"--duration must be a positive number of seconds, not {args.duration}")
-    if args.throttle < 0:
-        raise BadInputError(f"--throttle must not be negative, not {args.throttle}")
-    expr = check_expr(args.key or (Keys(args.robot).everything if args.robot else ALL_ROBOTS))
-    live_expr = Keys(args.robot).alive_all if args.robot else "krr/*/alive/*"
-    config = ZenohConfig.from_options(args.zenoh_config, args.connect)
-    monitor = Monitor(
-        out=sys.stdout, as_json=settings.json, throttle=args.throttle, count=args.count
-    )
-    asyncio.run(
-        _main(config, expr, None if args.no_liveliness else live_expr, monitor, args.duration)
-    )
+    settings = MonitorSettings.from_args(args)
+    config = ZenohConfig.from_options(settings.zenoh_config, settings.connect)
+    monitor = Monitor(out=sys.stdout, as_json=settings.common.json, throttle=settings.throttle,
+                      count=settings.count)
+    asyncio.run(_main(config, settings.expr, settings.live_expr, monitor, settings.duration))
     return 0
 
 

@@ -11,6 +11,7 @@ import pytest
 from assistant.cli import build_parser, command_modules, main
 from assistant.commands.chat import ChatSettings
 from assistant.commands.learn import LearnSettings
+from assistant.commands.monitor import MonitorSettings
 from assistant.commands.sim import SimSettings
 from assistant.runtime.settings import Asr, InputMode, RunSettings, SimKind, Tts
 from assistant.seeds import Streams
@@ -57,6 +58,9 @@ def test_bad_run_settings_raise_one_line(argv: list[str], says: str) -> None:
     (SimSettings, ["sim", "--br", "-0.1"], "--br must be in [0, 1], not -0.1"),
     (SimSettings, ["sim", "--sim-time", "0"], "--sim-time must be a positive number"),
     (SimSettings, ["sim", "--sim-time", "inf"], "--sim-time must be a positive number"),
+    (MonitorSettings, ["monitor", "--count", "0"], "--count must be at least 1, not 0"),
+    (MonitorSettings, ["monitor", "--duration", "nan"], "--duration must be a positive number"),
+    (MonitorSettings, ["monitor", "--throttle", "-1"], "--throttle must not be negative"),
 ])
 def test_bad_command_settings_raise_one_line(model: type, argv: list[str], says: str) -> None:
     with pytest.raises(BadInputError) as exc:
@@ -81,6 +85,8 @@ def test_good_command_settings_are_kept() -> None:
     sim = SimSettings.from_args(_args("sim", "--connect", "tcp/h:1", "--sim-time", "2"))
     assert (sim.connect, sim.sim_time) == (("tcp/h:1",), 2.0)
     assert ChatSettings.from_args(_args("chat", "--once")).once
+    watch = MonitorSettings.from_args(_args("monitor", "--robot", "r2", "--no-liveliness"))
+    assert (watch.expr, watch.live_expr) == ("krr/r2/**", None)
 
 
 def test_streams_are_named_reproducible_and_independent() -> None:
