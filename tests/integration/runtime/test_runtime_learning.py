@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 from runtime_harness import RuntimeProcess, TruthfulPerson, free_port, learned_state, open_hub
 
+from bus.keys import Keys
+from bus.messages import KnowledgeUpdate
 from reasoning.store import KnowledgeStore
 from speech.phrases import request_sentence
 
@@ -18,9 +20,10 @@ ROOM5 = [(item, "room5", person) for item in ("coke", "coffee", "soda")
          for person in ("john", "bob")]
 
 
-PAPER_ROUTES = (Path(__file__).resolve().parents[3] / "assistant" / "experiments" / "maps"
+PAPER_ROUTES = (Path(__file__).resolve().parents[3] / "experiments" / "maps"
                 / "office_paper_routes.toml")
-"""The office of the dialog experiments: walkers there mostly delay the robot (see its header)."""
+"""The office of the dialog experiments: every route crosses a blocking area, and walkers there
+mostly delay the robot rather than trap it (see the map's header)."""
 
 
 @pytest.fixture(scope="module")
@@ -40,12 +43,10 @@ LEARN_BUDGET = 600
 
 
 def _learned_enough(doc: dict[str, object]) -> bool:
-    text = str(doc.get("text", ""))
-    if "idle learning converged" in text:
-        return True
-    if " in all)" not in text:
+    """The runtime's report of a learning session that leaves nothing more to learn."""
+    if "ended" not in doc:
         return False
-    return int(text.split(" in all)")[0].rsplit("(", 1)[1]) >= LEARN_BUDGET
+    return doc["ended"] == "converged" or int(str(doc["episodes"])) >= LEARN_BUDGET
 
 
 async def room5_deliveries(rt: RuntimeProcess, wait_learned: bool) -> list[dict[str, object]]:
@@ -73,13 +74,12 @@ def test_after_idle_learning_under_high_br_the_robot_asks_more_before_the_hard_r
     before delivering to room5, summed over the six room5 requests, with no learning vs after
     idle learning. One dialog moves by whole questions; the sum shows the policy's shift.
 
-    The office is the dialog experiments' (walkers trap 2 % of the moves they block): in the
-    default office (10 %) room5's success at br 0.7 is 0.19, and where R-Max's estimate gets
-    that low the value of asking falls again (being right about a delivery that fails anyway
-    is worth little). The person types, so the robot assumes the typed channel
-    (`assistant.dialog.pomdp.TYPED`): it printed 0 questions before (it serves a fully named
-    request at once) and 18 after (it confirms before every room5 delivery). With the speech
-    rates the same test printed 32 and 40.
+    The office is the dialog experiments', where room5's deliveries get harder at br 0.7 but
+    stay worth making: asking pays where a wrong delivery costs a second trip that will likely
+    succeed (where deliveries almost always fail, being right about one is worth little and
+    the value of asking falls again). The person types, so the robot assumes the typed channel
+    (`assistant.dialog.pomdp.TYPED`): before learning it serves a fully named request at once;
+    once idle learning has seen the harder room5 it confirms before delivering there.
     """
     state = tmp_path / "state"
     shutil.copytree(low_br_state_paper_routes, state)
@@ -105,34 +105,36 @@ def test_after_idle_learning_under_high_br_the_robot_asks_more_before_the_hard_r
 
 def test_killing_the_runtime_while_it_learns_loses_nothing(tmp_path: Path,
                                                            low_br_state: Path) -> None:
+    """Each learning session ends with a write-back, so a crash loses at most the session in
+    progress: after SIGKILL the next start loads every version the bus announced."""
     state = tmp_path / "state"
     shutil.copytree(low_br_state, state)
     start_version = KnowledgeStore(state, "office_small").current_version()
 
-    async def main() -> tuple[int, int]:
+    async def main() -> tuple[list[int], int]:
         port = free_port()
-        async with await open_hub(port):
+        async with await open_hub(port) as hub:
+            updates = hub.subscribe(Keys().knowledge, expected=KnowledgeUpdate, maxsize=1000)
             rt = RuntimeProcess(["--sim", "grid", "--br", "0.7"], port, state)
             await rt.start(stdin=True)
-            seen = 0
-            for _ in range(3):  # kill it at some point after a few write-backs
-                doc = await rt.wait_event(
-                    lambda d: "idle learning" in str(d.get("text", "")), 300)
-                seen = max(seen, int(str(doc["text"]).split(" v")[-1].split(";")[0]))
+            announced = []
+            while len(announced) < 3:  # kill it after a few write-backs
+                _key, msg = await updates.recv(timeout=300)
+                assert isinstance(msg, KnowledgeUpdate)
+                announced.append(msg.version)
+            await updates.close()
             assert rt.proc is not None
             os.kill(rt.proc.pid, signal.SIGKILL)
             await rt.wait(timeout=30)
-            # The next start finds the knowledge intact and at least as new as last reported.
             again = RuntimeProcess(["--sim", "grid", "--no-learn"], port, state)
             await again.start(stdin=True)
-            doc = await again.wait_event(lambda d: "knowledge base v" in str(
-                d.get("text", "")), 180)
+            doc = await again.wait_event(lambda d: "kb_version" in d, 180)
             await again.close_stdin()
             await again.wait(timeout=60)
-            version = int(str(doc["text"]).split("knowledge base v")[1].split(",")[0])
-            return seen, version
+            return announced, int(doc["kb_version"])
 
-    seen, version = asyncio.run(main())
-    assert version >= seen > start_version
+    announced, version = asyncio.run(main())
+    assert announced == sorted(announced) and announced[0] > start_version
+    assert version >= announced[-1]
     learned, _ = KnowledgeStore(state, "office_small").load()
     assert learned.table()  # loads, checksums and all
