@@ -7,8 +7,8 @@ and puts a `SessionEnded` on `events` when the session ends: by itself (its epis
 converged) or because the main loop called `interrupt` for a request. The learner writes what it
 learned back to the knowledge base in every case. The next session starts only when the main
 loop calls `start` again, after it has handled the event (re-solved the dialog policy), so
-learning and re-solving never run at the same time and a request never waits for more than the
-end of one episode.
+learning and re-solving never run at the same time. A request waits for the learner to cut its
+running episode short and write back, then for the re-solve (`app.Runtime._learned`).
 
 The knowledge itself (knowledge base, policies) lives in `assistant.runtime.knowledge`; this
 module only decides when the learner runs and says what happened.
