@@ -3,12 +3,12 @@
 A payload is one JSON object ``{"schema": "krr.pose/1", "stamp": 12.5, ...fields}``. The
 encoder and decoder of each message type are compiled once from `dataclasses.fields` and the
 type hints (floats, ints, bools, strings, enums by value, ``X | None``, ``tuple[X, ...]``,
-fixed ``tuple[X, Y]``, ``Mapping[str, X]`` and nested dataclasses as JSON objects without a
-schema), so a new field reaches the wire without codec changes. Decoding rejects anything that
-does not match exactly (bad UTF-8 or JSON, unknown schema, missing or extra fields, wrong types,
-NaN or infinity, bool where a number is expected) with a one-line `PayloadError`. JSON numbers
-without a fraction are accepted for float fields (other clients write ``1`` for ``1.0``).
-No pickle, no eval.
+fixed ``tuple[X, Y]``, ``Mapping[str, X]``, and nested dataclasses and named tuples as JSON
+objects without a schema), so a new field reaches the wire without codec changes. Decoding
+rejects anything that does not match exactly (bad UTF-8 or JSON, unknown schema, missing or
+extra fields, wrong types, NaN or infinity, bool where a number is expected) with a one-line
+`PayloadError`. JSON numbers without a fraction are accepted for float fields (other clients
+write ``1`` for ``1.0``). No pickle, no eval.
 """
 
 from __future__ import annotations
@@ -204,7 +204,12 @@ def _union_pair(options: tuple[Any, ...]) -> tuple[_Conv, _Conv]:
     return (lambda v, p: pick(0, v, p)), (lambda v, p: pick(1, v, p))
 
 
+def _is_named_tuple(hint: Any) -> bool:
+    return isinstance(hint, type) and issubclass(hint, tuple) and hasattr(hint, "_fields")
+
+
 def _dataclass_pair(cls: type) -> tuple[_Conv, _Conv]:
+    """A nested dataclass or named tuple: a JSON object of its fields."""
     fields, required = _fields(cls)
 
     def enc(value: Any, path: str) -> Any:
@@ -227,7 +232,7 @@ def _pair(hint: Any) -> tuple[_Conv, _Conv]:
         return _SCALARS[hint]
     if isinstance(hint, type) and issubclass(hint, enum.Enum):
         return _enum_pair(hint)
-    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+    if (dataclasses.is_dataclass(hint) and isinstance(hint, type)) or _is_named_tuple(hint):
         return _dataclass_pair(hint)
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)
@@ -244,7 +249,13 @@ def _pair(hint: Any) -> tuple[_Conv, _Conv]:
 
 @cache
 def _fields(cls: type) -> tuple[dict[str, tuple[_Conv, _Conv]], frozenset[str]]:
+    """Field name -> converters, and the required names, of a dataclass or named tuple."""
     hints = typing.get_type_hints(cls)
+    if _is_named_tuple(cls):
+        named: Any = cls
+        names: tuple[str, ...] = named._fields
+        return ({n: _pair(hints[n]) for n in names},
+                frozenset(n for n in names if n not in named._field_defaults))
     convs: dict[str, tuple[_Conv, _Conv]] = {}
     required: set[str] = set()
     for f in dataclasses.fields(cls):

@@ -22,7 +22,7 @@ import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import ClassVar, TypeAlias
+from typing import ClassVar, NamedTuple, TypeAlias
 
 ZERO_COVARIANCE: tuple[float, ...] = (0.0,) * 9
 """A 3x3 zero covariance (exact knowledge), row-major."""
@@ -275,9 +275,15 @@ class NavResult:
 # --- dialog and tasks (producer: assistant) --------------------------------------------------
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
-class RequestTriple:
-    """A delivery request <item, room, person> as knowledge-base symbols (nested, no schema)."""
+class Request(NamedTuple):
+    """A delivery request <item, room, person> as knowledge-base symbols (nested, no schema).
+
+    The one request type of every layer: the knowledge base lists these, the dialog serves
+    one, the delivery drives to its room, and `TaskEvent` and `Belief` carry it. It is a named
+    tuple, not a dataclass, because it *is* the ``(item, room, person)`` triple that the dialog
+    indexes by slot (`speech.protocols.SLOTS` order), numpy tables are keyed by and JSON lines
+    print as an array; on the bus it is an object with the three names.
+    """
 
     item: str
     """Item symbol, e.g. "coke"."""
@@ -286,12 +292,20 @@ class RequestTriple:
     person: str
     """Person symbol, e.g. "bob"."""
 
+    def atom(self) -> str:
+        """The P-log atom naming this request, ``req(item,room,person)``."""
+        return f"req({self.item},{self.room},{self.person})"
+
+    def __str__(self) -> str:
+        """``<item,room,person>``, as the paper writes a request."""
+        return f"<{self.item},{self.room},{self.person}>"
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RequestProbability:
     """One joint request and its belief probability (nested in `Belief`)."""
 
-    request: RequestTriple
+    request: Request
     """The request."""
     probability: float
     """Belief probability in [0, 1]."""
@@ -341,23 +355,60 @@ class DialogTurn:
     """Slot -> heard value (for a "values" observation)."""
 
 
+class TaskState(enum.StrEnum):
+    """Where a delivery is in its lifecycle (`assistant.delivery.lifecycle` moves it along).
+
+    A `StrEnum`, so a state is its readable wire value wherever text meets it (console JSON
+    lines, a test reading a monitor's output).
+    """
+
+    DIALOG = "dialog"
+    """Identifying the request (the first dialog, or the second after a wrong delivery)."""
+    SERVING = "serving"
+    """The dialog served a request; the robot says what it will deliver."""
+    NAVIGATING = "navigating"
+    """Driving to the served room."""
+    CONFIRMING = "confirming"
+    """In the served room, asking whether the delivery is right."""
+    RETURNING = "returning"
+    """Driving back to the shop (to ask again, or after the outcome is decided)."""
+    INTERRUPTED = "interrupted"
+    """A leg was cut short (the simulator went away); waiting to drive it again."""
+    DONE = "done"
+    """Ended fulfilled."""
+    FAILED = "failed"
+    """Ended unfulfilled (a leg failed, or the redelivery was wrong too)."""
+    CANCELLED = "cancelled"
+    """The input ended before the dialog served anything."""
+
+
+class TaskOutcome(enum.StrEnum):
+    """How a delivery ended, once it has (a `StrEnum`, like `TaskState`)."""
+
+    FULFILLED = "fulfilled"
+    """The person confirmed the delivery."""
+    NOT_FULFILLED = "not fulfilled"
+    """A leg failed (trapped, out of steps, interrupted for good) or the redelivery was
+    wrong too."""
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class TaskEvent:
-    """A change in a delivery's lifecycle (`task`)."""
+    """A delivery entered a lifecycle state (`task`)."""
 
     SCHEMA: ClassVar[str] = "krr.task_event/1"
     stamp: float
     """Time, seconds."""
     task_id: str
-    """The delivery."""
-    state: str
-    """Lifecycle state, e.g. "dialog", "serving", "returning", "done", "interrupted", "failed"."""
-    request: RequestTriple | None = None
+    """The delivery ("-" for an event about none, e.g. the simulator stopping)."""
+    state: TaskState
+    """The lifecycle state entered."""
+    request: Request | None = None
     """The request being served (None while still in dialog)."""
     progress: float = 0.0
-    """Fraction of the current phase done, in [0, 1]."""
-    outcome: str | None = None
-    """Final outcome once done, e.g. "fulfilled", "wrong_delivery", "interrupted"."""
+    """Fraction of the delivery done, in [0, 1]."""
+    outcome: TaskOutcome | None = None
+    """How the delivery ended (set in the terminal states DONE and FAILED)."""
     message: str = ""
     """One line for a person."""
 

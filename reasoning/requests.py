@@ -1,26 +1,13 @@
-"""A delivery request `<item, room, person>` and the fixed order of all requests."""
+"""The fixed order of all delivery requests `<item, room, person>` (the type is `bus.Request`)."""
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
-from dataclasses import dataclass
 
+from bus.messages import Request
 
-@dataclass(frozen=True, slots=True, order=True)
-class Request:
-    """A delivery service request: deliver `item` to `room` for `person` (KB symbols)."""
-
-    item: str
-    room: str
-    person: str
-
-    def atom(self) -> str:
-        """The P-log atom naming this request, ``req(item,room,person)``."""
-        return f"req({self.item},{self.room},{self.person})"
-
-    def __str__(self) -> str:
-        return f"<{self.item},{self.room},{self.person}>"
+__all__ = ["Request", "all_requests"]
 
 
 def all_requests(items: Sequence[str], rooms: Sequence[str], persons: Sequence[str]

@@ -287,9 +287,9 @@ def _describe(msg: Message) -> str:  # one branch per message type, flat on purp
                 f"({msg.confidence:.2f}, {msg.observation}{slots}) -> {msg.action}{said}")
     if isinstance(msg, TaskEvent):
         req = f" {msg.request.item}/{msg.request.room}/{msg.request.person}" if msg.request else ""
-        outcome = f" outcome={msg.outcome}" if msg.outcome else ""
+        outcome = "" if msg.outcome is None else f" outcome={msg.outcome.value}"
         note = f" - {msg.message}" if msg.message else ""
-        return f"task     {msg.task_id} {msg.state}{req} {msg.progress:.0%}{outcome}{note}"
+        return f"task     {msg.task_id} {msg.state.value}{req} {msg.progress:.0%}{outcome}{note}"
     if isinstance(msg, KnowledgeUpdate):
         rates = ", ".join(
             f"{r.area}{'@' + ','.join(r.factors.values()) if r.factors else ''} "

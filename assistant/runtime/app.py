@@ -37,7 +37,7 @@ from assistant.runtime.simproc import SimulatorProcess
 from assistant.runtime.wiring import Brain, build_nav_stack, sim_argv
 from bus.errors import PayloadError
 from bus.keys import Keys
-from bus.messages import DeliveryRequest, ErrorReply
+from bus.messages import DeliveryRequest, ErrorReply, TaskState
 from bus.protocols import BadPayload, Transport
 from nav.navigator import run_nav_node
 from speech.protocols import ObservationKind, Recognition
@@ -108,7 +108,7 @@ class Runtime:
                     self.brain.on_sim_back()
                 elif not event.alive and was_alive:
                     self.console.warn("the simulator stopped (liveliness token gone)")
-                    await self.publisher.task("-", "interrupted",
+                    await self.publisher.task("-", TaskState.INTERRUPTED,
                                               message="simulator stopped")
                     await self._respawn_sim()
         finally:

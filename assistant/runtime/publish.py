@@ -12,19 +12,14 @@ from bus.messages import (
     DialogTurn,
     KnowledgeUpdate,
     LearnedRate,
+    Request,
     RequestProbability,
-    RequestTriple,
     TaskEvent,
+    TaskOutcome,
+    TaskState,
 )
 from bus.protocols import Transport
 from speech.protocols import Recognition
-
-
-def triple(request: tuple[str, str, str] | None) -> RequestTriple | None:
-    """A request tuple as the bus's `RequestTriple`."""
-    if request is None:
-        return None
-    return RequestTriple(item=request[0], room=request[1], person=request[2])
 
 
 class RuntimePublisher:
@@ -35,11 +30,12 @@ class RuntimePublisher:
         self.keys = keys
         self.clock = clock
 
-    async def task(self, task_id: str, state: str, request: tuple[str, str, str] | None = None,
-                   progress: float = 0.0, outcome: str | None = None, message: str = "") -> None:
-        """A delivery lifecycle change on ``task``."""
+    async def task(self, task_id: str, state: TaskState, request: Request | None = None,
+                   progress: float = 0.0, outcome: TaskOutcome | None = None,
+                   message: str = "") -> None:
+        """A lifecycle event on ``task`` (e.g. ``"-"``, INTERRUPTED when the simulator dies)."""
         await self.bus.publish(self.keys.task, TaskEvent(
-            stamp=self.clock(), task_id=task_id, state=state, request=triple(request),
+            stamp=self.clock(), task_id=task_id, state=state, request=request,
             progress=progress, outcome=outcome, message=message))
 
     async def turn(self, task_id: str, turn: int, rec: Recognition, action: DialogAction,
@@ -56,9 +52,8 @@ class RuntimePublisher:
         await self.bus.publish(self.keys.belief, Belief(
             stamp=self.clock(), task_id=task_id, turn=s.turn,
             marginals={k: dict(v) for k, v in s.marginals.items()},
-            top=tuple(RequestProbability(request=RequestTriple(item=r[0], room=r[1],
-                                                               person=r[2]),
-                                         probability=float(p)) for r, p in s.top),
+            top=tuple(RequestProbability(request=Request(*r), probability=float(p))
+                      for r, p in s.top),
             entropy=float(s.entropy)))
 
     async def knowledge(self, version: int, rates: list[tuple[str, float, int, dict[str, str]]],

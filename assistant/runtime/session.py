@@ -19,6 +19,7 @@ from assistant.dialog.policy import DialogPolicy
 from assistant.runtime.console import Console
 from assistant.runtime.navigation import LegResult, Legs
 from assistant.runtime.publish import RuntimePublisher
+from bus.messages import Request, TaskOutcome, TaskState
 from speech.phrases import item_phrase, say
 from speech.protocols import Expectation, ObservationKind, Recognition
 
@@ -32,7 +33,7 @@ class Listener(Protocol):
         """The next answer under `expect`, or None when the input has ended."""
         ...
 
-    async def confirm(self, served: tuple[str, str, str]) -> Recognition | None:
+    async def confirm(self, served: Request) -> Recognition | None:
         """The answer to "Here is your delivery. Is that right?" (yes / no)."""
         ...
 
@@ -46,13 +47,13 @@ class SessionOutcome:
     """What one delivery came to (data for the console, the bus and the tests)."""
 
     task_id: str
-    served: tuple[str, str, str] | None = None
+    served: Request | None = None
     questions: int = 0
     qa_cost: float = 0.0
     fulfilled: bool = False
     legs: list[LegResult] = field(default_factory=list)
-    state: str = "done"
-    """done, cancelled (input ended), failed (a leg failed)."""
+    state: TaskState = TaskState.DONE
+    """DONE, CANCELLED (input ended) or FAILED (a leg failed)."""
     dialogs: int = 0
     questions_per_dialog: list[int] = field(default_factory=list)
 
@@ -79,7 +80,7 @@ class DeliverySession:
         action = dm.start()
         rec = opening
         self.outcome.dialogs += 1
-        await self.pub.task(self.task_id, "dialog", message="identifying the request")
+        await self.pub.task(self.task_id, TaskState.DIALOG, message="identifying the request")
         if rec is None:
             await self.say(action.text)
         while not action.is_serve:
@@ -110,8 +111,8 @@ class DeliverySession:
         self.outcome.qa_cost += dm.qa_cost
         self.outcome.questions_per_dialog.append(dm.questions)
 
-    async def leg(self, goal: str, request: tuple[str, str, str], progress: float,
-                  state: str = "navigating") -> LegResult:
+    async def leg(self, goal: str, request: Request, progress: float,
+                  state: TaskState = TaskState.NAVIGATING) -> LegResult:
         """Drive one leg; after an interruption wait for the simulator and drive it again."""
         while True:
             await self.pub.task(self.task_id, state, request, progress,
@@ -122,7 +123,7 @@ class DeliverySession:
                 return result
             text = f"delivery {self.task_id} interrupted: {result.message}"
             self.console.warn(text)
-            await self.pub.task(self.task_id, "interrupted", request, progress,
+            await self.pub.task(self.task_id, TaskState.INTERRUPTED, request, progress,
                                 message=result.message)
             if not await self.nav.resume(self.resume_timeout_s):
                 return result
@@ -134,23 +135,23 @@ class DeliverySession:
         for attempt in range(2):
             action = await self.dialog(opening if attempt == 0 else None)
             if action is None or action.request is None:
-                out.state = "cancelled"
-                await self.pub.task(self.task_id, "cancelled", message="input ended")
+                out.state = TaskState.CANCELLED
+                await self.pub.task(self.task_id, TaskState.CANCELLED, message="input ended")
                 return out
-            served = action.request
+            served = Request(*action.request)
             out.served = served
-            await self.pub.task(self.task_id, "serving", served, 0.1, message=action.text)
+            await self.pub.task(self.task_id, TaskState.SERVING, served, 0.1, message=action.text)
             legs = [(served[1], 0.3)] if attempt == 0 else [(served[1], 0.8)]
             for goal, progress in legs:
                 result = await self.leg(goal, served, progress)
                 if not result.success:
-                    out.state = "failed"
+                    out.state = TaskState.FAILED
                     self.console.warn(f"delivery {self.task_id}: the leg to {goal} failed "
                                       f"({result.status.value}: {result.message})")
                     await self.say(f"Sorry, I could not get to {say('room', goal)}.")
                     await self._return_to_shop(served)
-                    await self.pub.task(self.task_id, "failed", served, 1.0,
-                                        outcome="not fulfilled",
+                    await self.pub.task(self.task_id, TaskState.FAILED, served, 1.0,
+                                        outcome=TaskOutcome.NOT_FULFILLED,
                                         message=f"could not reach {goal}")
                     return out
             person = say("person", served[2]).title()
@@ -159,21 +160,23 @@ class DeliverySession:
             answer = await self.listener.confirm(served)
             if answer is None or answer.observation.kind is not ObservationKind.NO:
                 out.fulfilled = True
-                out.state = "done"
+                out.state = TaskState.DONE
                 await self._return_to_shop(served)
-                await self.pub.task(self.task_id, "done", served, 1.0, outcome="fulfilled")
+                await self.pub.task(self.task_id, TaskState.DONE, served, 1.0,
+                                    outcome=TaskOutcome.FULFILLED)
                 return out
             await self.say("Sorry about that. I will go back to the shop and ask again.")
-            back = await self.leg(SHOP, served, 0.5, state="returning")
+            back = await self.leg(SHOP, served, 0.5, state=TaskState.RETURNING)
             if not back.success:
                 break
             opening = None
-        out.state = "failed"
-        await self.pub.task(self.task_id, "failed", out.served, 1.0, outcome="not fulfilled")
+        out.state = TaskState.FAILED
+        await self.pub.task(self.task_id, TaskState.FAILED, out.served, 1.0,
+                            outcome=TaskOutcome.NOT_FULFILLED)
         return out
 
-    async def _return_to_shop(self, served: tuple[str, str, str]) -> None:
-        result = await self.leg(SHOP, served, 0.9, state="returning")
+    async def _return_to_shop(self, served: Request) -> None:
+        result = await self.leg(SHOP, served, 0.9, state=TaskState.RETURNING)
         if not result.success:
             self.console.warn(f"could not return to the shop: {result.status.value}")
 

@@ -23,7 +23,7 @@ from bus.config import ZenohConfig
 from bus.errors import BadInputError, PayloadError
 from bus.keys import Keys
 from bus.memory import MemoryHub, MemoryTransport
-from bus.messages import Belief, DeliveryRequest, Pose, RequestProbability, RequestTriple, Scan
+from bus.messages import Belief, DeliveryRequest, Pose, Request, RequestProbability, Scan
 from bus.protocols import BadPayload, LivelinessEvent, Transport
 from bus.zenoh_transport import ZenohTransport
 from tests.fixtures.net import free_port
@@ -97,7 +97,7 @@ def test_publish_subscribe_round_trip(bus: Bus) -> None:
 def test_nested_message_crosses_intact(bus: Bus) -> None:
     belief = Belief(
         stamp=3.0, task_id="d1", turn=2, marginals={"item": {"coke": 0.9, "coffee": 0.1}},
-        top=(RequestProbability(request=RequestTriple(item="coke", room="room2", person="bob"),
+        top=(RequestProbability(request=Request(item="coke", room="room2", person="bob"),
                                 probability=0.6),),
         entropy=1.2,
     )

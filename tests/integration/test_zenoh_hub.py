@@ -6,7 +6,7 @@ import asyncio
 
 from bus.config import ZenohConfig
 from bus.keys import Keys
-from bus.messages import DeliveryRequest, TaskEvent
+from bus.messages import DeliveryRequest, TaskEvent, TaskState
 from bus.zenoh_transport import ZenohTransport
 from tests.fixtures.net import free_port
 
@@ -15,7 +15,7 @@ T = 15.0  # seconds: re-joining a restarted hub takes up to one retry period (1 
 
 
 def event(n: int) -> TaskEvent:
-    return TaskEvent(stamp=float(n), task_id="d1", state="serving", progress=n / 10)
+    return TaskEvent(stamp=float(n), task_id="d1", state=TaskState.SERVING, progress=n / 10)
 
 
 def test_hub_scheme_survives_the_hub_and_serves_outside_clients() -> None:

@@ -12,16 +12,16 @@ from pathlib import Path
 
 from bus.config import ZenohConfig
 from bus.keys import Keys
-from bus.messages import Belief, RequestProbability, RequestTriple, TaskEvent
+from bus.messages import Belief, Request, RequestProbability, TaskEvent, TaskState
 from bus.zenoh_transport import ZenohTransport
 from tests.fixtures.net import free_port
 
 K = Keys()
 ROOT = Path(__file__).resolve().parents[2]
-REQ = RequestTriple(item="coke", room="room2", person="bob")
+REQ = Request(item="coke", room="room2", person="bob")
 BELIEF = Belief(stamp=1.0, task_id="d1", turn=1, marginals={"item": {"coke": 0.9}},
                 top=(RequestProbability(request=REQ, probability=0.5),), entropy=1.0)
-TASK = TaskEvent(stamp=2.0, task_id="d1", state="serving", request=REQ, progress=0.25)
+TASK = TaskEvent(stamp=2.0, task_id="d1", state=TaskState.SERVING, request=REQ, progress=0.25)
 
 
 def monitor(port: int, *args: str) -> subprocess.Popen[str]:

@@ -37,7 +37,7 @@ def strategy(hint: Any, name: str = "") -> st.SearchStrategy[Any]:
         return st.none()
     if isinstance(hint, type) and issubclass(hint, enum.Enum):
         return st.sampled_from(list(hint))
-    if dataclasses.is_dataclass(hint):
+    if dataclasses.is_dataclass(hint) or _is_named_tuple(hint):
         return builds(hint)
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if origin is tuple:
@@ -53,10 +53,17 @@ def strategy(hint: Any, name: str = "") -> st.SearchStrategy[Any]:
     raise TypeError(f"no strategy for {hint!r}")
 
 
+def _is_named_tuple(hint: Any) -> bool:
+    return isinstance(hint, type) and issubclass(hint, tuple) and hasattr(hint, "_fields")
+
+
 def builds(cls: type) -> st.SearchStrategy[Any]:
     hints = typing.get_type_hints(cls)
+    names: tuple[str, ...] = (
+        cls._fields if _is_named_tuple(cls)
+        else tuple(f.name for f in dataclasses.fields(cls)))
     return st.fixed_dictionaries(
-        {f.name: strategy(hints[f.name], f.name) for f in dataclasses.fields(cls)}
+        {name: strategy(hints[name], name) for name in names}
     ).map(lambda kw: cls(**kw))
 
 

@@ -12,9 +12,12 @@ from bus.messages import (
     NavResult,
     NavStatus,
     Pose,
+    Request,
     RequestProbability,
-    RequestTriple,
     Scan,
+    TaskEvent,
+    TaskOutcome,
+    TaskState,
 )
 
 
@@ -46,7 +49,7 @@ def test_nested_enums_and_mappings_round_trip() -> None:
     belief = Belief(
         stamp=0.0, task_id="t1", turn=2,
         marginals={"item": {"coke": 0.7, "coffee": 0.3}},
-        top=(RequestProbability(request=RequestTriple(item="coke", room="room2", person="bob"),
+        top=(RequestProbability(request=Request(item="coke", room="room2", person="bob"),
                                 probability=0.4),),
         entropy=2.5,
     )
@@ -99,6 +102,31 @@ def test_enum_value_checked() -> None:
         codec.decode(bad)
 
 
+def test_a_request_is_an_object_of_three_names_on_the_wire_and_a_tuple_in_process() -> None:
+    event = TaskEvent(stamp=1.0, task_id="d1", state=TaskState.FAILED,
+                      request=Request("coke", "room2", "bob"), progress=1.0,
+                      outcome=TaskOutcome.NOT_FULFILLED)
+    obj = json.loads(codec.encode(event))
+    assert obj["request"] == {"item": "coke", "room": "room2", "person": "bob"}
+    assert (obj["state"], obj["outcome"]) == ("failed", "not fulfilled")
+    back = codec.decode(codec.encode(event), TaskEvent)
+    assert type(back.request) is Request and back.request == ("coke", "room2", "bob")
+    assert back.state is TaskState.FAILED and back.outcome is TaskOutcome.NOT_FULFILLED
+    assert back == event
+
+
+def test_task_states_and_outcomes_are_checked_both_ways() -> None:
+    good = json.loads(codec.encode(TaskEvent(stamp=0.0, task_id="d1", state=TaskState.DONE)))
+    with pytest.raises(PayloadError, match=r"state: 'wrong_delivery' is not one of 'dialog'"):
+        codec.decode(json.dumps({**good, "state": "wrong_delivery"}))
+    with pytest.raises(PayloadError, match=r"outcome: expected NoneType or TaskOutcome"):
+        codec.decode(json.dumps({**good, "outcome": "wrong_delivery"}))
+    with pytest.raises(PayloadError, match=r"request: expected NoneType or Request, got dict"):
+        codec.decode(json.dumps({**good, "request": {"item": "coke", "room": "room2"}}))
+    with pytest.raises(PayloadError, match="state: expected TaskState, got str 'done'"):
+        codec.encode(TaskEvent(stamp=0.0, task_id="d1", state="done"))  # type: ignore[arg-type]
+
+
 def test_expected_type_mismatch() -> None:
     data = codec.encode(DeliveryRequest(stamp=0.0, text="a coke"))
     want = r"expected schema 'krr\.pose/1', got 'krr\.delivery_request/1'"
@@ -111,7 +139,7 @@ def test_encode_rejects_nan_and_non_messages() -> None:
         codec.encode(Scan(stamp=0.0, angle_min=0.0, angle_increment=0.1, range_max=5.0,
                           ranges=(1.0, float("nan"))))
     with pytest.raises(PayloadError, match="not a bus message type"):
-        codec.encode(RequestTriple(item="a", room="b", person="c"))  # type: ignore[arg-type]
+        codec.encode(Request(item="a", room="b", person="c"))  # type: ignore[arg-type]
 
 
 def test_no_pickle_or_eval_in_codec() -> None:

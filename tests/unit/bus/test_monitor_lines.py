@@ -23,17 +23,18 @@ from bus.messages import (
     NavStatus,
     Odom,
     Pose,
+    Request,
     RequestProbability,
-    RequestTriple,
     Scan,
     TaskEvent,
+    TaskState,
     Truth,
     Walkers,
 )
 from bus.protocols import BadPayload
 
 K = Keys()
-REQ = RequestTriple(item="coke", room="room2", person="bob")
+REQ = Request(item="coke", room="room2", person="bob")
 BELIEF = Belief(stamp=4.0, task_id="d1", turn=2,
                 marginals={"item": {"coke": 0.8, "coffee": 0.2}, "room": {"room2": 0.5}},
                 top=(RequestProbability(request=REQ, probability=0.4),), entropy=1.5)
@@ -44,7 +45,7 @@ SAMPLES = [
     (K.dialog, DialogTurn(stamp=4.0, task_id="d1", turn=2, heard="coke", confidence=0.9,
                           observation="values", action="confirm_item", utterance="A coke?",
                           slots={"item": "coke"}), 'heard "coke" (0.90, values item=coke)'),
-    (K.task, TaskEvent(stamp=5.0, task_id="d1", state="serving", request=REQ, progress=0.5),
+    (K.task, TaskEvent(stamp=5.0, task_id="d1", state=TaskState.SERVING, request=REQ, progress=0.5),
      "task     d1 serving coke/room2/bob 50%"),
     (K.knowledge, KnowledgeUpdate(stamp=6.0, version=3, rates=(
         LearnedRate(area="ba1", success_rate=0.75, trials=20, factors={"time": "noon"}),),
