@@ -3,7 +3,7 @@
 For long scripted runs (a thousand deliveries) and for tests of the dialog side, the runtime
 can drive its legs in the grid simulator instead of the pybullet world: the same learned
 policies (value iteration on the knowledge base's task MDP), the same truth dynamics from the
-map, the same `LegResult`s; ``nav/result`` and ``pose`` (cell centres, zero covariance) are
+map, the same `NavResult`s; ``nav/result`` and ``pose`` (cell centres, zero covariance) are
 still published so a monitor shows the run.
 """
 
@@ -14,7 +14,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from assistant.runtime.navigation import LegResult, SimWatch
+from assistant.runtime.navigation import SimWatch
 from bus.keys import Keys
 from bus.messages import NavResult, NavStatus, Pose
 from bus.protocols import Transport
@@ -55,7 +55,7 @@ class GridLegs:
 
     async def navigate(self, task_id: str, goal: str, stamp: float = 0.0,
                        factors: Mapping[str, str] | None = None,
-                       timeout_s: float = 600.0) -> LegResult:
+                       timeout_s: float = 600.0) -> NavResult:
         """One leg from the current cell to the region `goal`, move by move."""
         leg_id = f"{task_id}/leg{next(self._ids)}"
         target = self.office.region(goal).anchor
@@ -78,7 +78,7 @@ class GridLegs:
         x, y = self.office.cell_center(cell)
         await self.bus.publish(self.keys.pose, Pose(stamp=self.clock(), x=x, y=y, theta=0.0,
                                                     cell=cell))
-        await self.bus.publish(self.keys.nav_result, NavResult(
-            stamp=self.clock(), task_id=leg_id, success=success, steps=steps,
-            cost=float(steps), status=status, message=message, cell=cell))
-        return LegResult(goal, success, steps, float(steps), status, message)
+        result = NavResult(stamp=self.clock(), task_id=leg_id, success=success, steps=steps,
+                           cost=float(steps), status=status, message=message, cell=cell)
+        await self.bus.publish(self.keys.nav_result, result)
+        return result

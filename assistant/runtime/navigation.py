@@ -1,10 +1,12 @@
 """Navigation legs of a delivery, driven over the bus: `NavGoal` out, `NavResult` back.
 
 The navigation stack (EKF, executor, navigator) serves ``nav/goal`` on the bus; this client is
-what a delivery awaits. It also watches the simulator's liveliness: when the simulator dies
-mid-leg the leg ends as ``interrupted`` at once (within the bus's liveliness delay, well under
-a second for a process that exits), and `resume` waits for a simulator to come back so the
-delivery can drive the leg again.
+what a delivery awaits. A leg's result is the `NavResult` itself, whatever drove it (expected
+failures are data): the stack's answer, or one made here when no answer can come. The client
+also watches the simulator's liveliness: when the simulator dies mid-leg the leg ends as
+``interrupted`` at once (within the bus's liveliness delay, well under a second for a process
+that exits), and `resume` waits for a simulator to come back so the delivery can drive the leg
+again.
 """
 
 from __future__ import annotations
@@ -14,7 +16,6 @@ import contextlib
 import itertools
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from typing import Any, Protocol
 
 from bus.keys import Keys
@@ -22,29 +23,12 @@ from bus.messages import NavGoal, NavResult, NavStatus
 from bus.protocols import Subscription, Transport
 
 
-@dataclass(frozen=True, slots=True)
-class LegResult:
-    """One navigation leg as the delivery sees it (expected failures are data)."""
-
-    goal: str
-    success: bool
-    steps: int
-    cost: float
-    status: NavStatus
-    message: str = ""
-
-    @property
-    def interrupted(self) -> bool:
-        """The leg ended because the simulator (or localisation) went away."""
-        return self.status is NavStatus.INTERRUPTED
-
-
 class Legs(Protocol):
     """What a delivery drives its legs with (the bus and pybullet, or the grid simulator)."""
 
     async def navigate(self, task_id: str, goal: str, stamp: float = 0.0,
                        factors: Mapping[str, str] | None = None,
-                       timeout_s: float = 600.0) -> LegResult:
+                       timeout_s: float = 600.0) -> NavResult:
         """Drive to the region `goal` from wherever the robot is."""
         ...
 
@@ -110,10 +94,10 @@ class BusNavigation:
 
     async def navigate(self, task_id: str, goal: str, stamp: float = 0.0,
                        factors: Mapping[str, str] | None = None,
-                       timeout_s: float = 600.0) -> LegResult:
+                       timeout_s: float = 600.0) -> NavResult:
         """Drive to the region `goal`; returns when the stack reports or the simulator dies."""
-        if not self.sim.alive.is_set():
-            return LegResult(goal, False, 0, 0.0, NavStatus.INTERRUPTED, "simulator not running")
+        if not self.sim.alive.is_set():  # no goal sent: the result names the delivery
+            return self._unanswered(task_id, NavStatus.INTERRUPTED, "simulator not running")
         leg_id = f"{task_id}/leg{next(self._ids)}"
         fut: asyncio.Future[NavResult] = asyncio.get_running_loop().create_future()
         self._waiting[leg_id] = fut
@@ -129,13 +113,17 @@ class BusNavigation:
             died.cancel()
             self._waiting.pop(leg_id, None)
         if fut in done:
-            r = fut.result()
-            return LegResult(goal, r.success, r.steps, r.cost, r.status, r.message)
+            return fut.result()
         fut.cancel()
         if died in done:
-            return LegResult(goal, False, 0, 0.0, NavStatus.INTERRUPTED,
-                             "the simulator stopped during the leg")
-        return LegResult(goal, False, 0, 0.0, NavStatus.FAILED, f"no result in {timeout_s:.0f} s")
+            return self._unanswered(leg_id, NavStatus.INTERRUPTED,
+                                    "the simulator stopped during the leg")
+        return self._unanswered(leg_id, NavStatus.FAILED, f"no result in {timeout_s:.0f} s")
+
+    def _unanswered(self, task_id: str, status: NavStatus, message: str) -> NavResult:
+        """The result of a leg the stack did not answer (nothing driven, as far as we know)."""
+        return NavResult(stamp=self.clock(), task_id=task_id, success=False, steps=0, cost=0.0,
+                         status=status, message=message)
 
     async def resume(self, timeout_s: float | None = None) -> bool:
         """Wait until a simulator is alive again; False on timeout."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from assistant.delivery.lifecycle import Delivery
 from assistant.dialog.actions import DialogAction
 from assistant.dialog.belief import BeliefSummary
 from bus.keys import Keys
@@ -37,6 +38,11 @@ class RuntimePublisher:
         await self.bus.publish(self.keys.task, TaskEvent(
             stamp=self.clock(), task_id=task_id, state=state, request=request,
             progress=progress, outcome=outcome, message=message))
+
+    async def delivery(self, task_id: str, delivery: Delivery, message: str = "") -> None:
+        """The state a delivery has just entered, on ``task`` (its outcome once finished)."""
+        await self.task(task_id, delivery.state, delivery.request, delivery.progress,
+                        delivery.outcome if delivery.finished else None, message)
 
     async def turn(self, task_id: str, turn: int, rec: Recognition, action: DialogAction,
                    next_action: DialogAction) -> None:

@@ -1,10 +1,10 @@
-"""One delivery at run time: the dialog with a person, then the legs driven in the simulator.
+"""One delivery at run time: the lifecycle (`assistant.delivery`) driven with a real person.
 
-The flow follows the paper's Figure 2 with a real person in the loop: the dialog manager asks
-until its policy serves; the robot drives from the shop to the served room and asks whether
-the delivery is right. If not, it drives back to the shop, asks again (a second, real dialog)
-and redelivers once. A leg cut short by the simulator dying is reported as ``interrupted``;
-the session waits for a simulator to come back and drives the leg again.
+The lifecycle says what comes next; this session does it: it runs the dialog with the person,
+drives each leg through `Legs` (the bus and the navigation stack, or the grid simulator), asks
+whether the delivery is right, and says and publishes what happens. Every state the delivery
+enters goes on ``task`` as one `TaskEvent`. A leg cut short by the simulator dying is reported
+as ``interrupted``; the session waits for a simulator to come back and drives the leg again.
 """
 
 from __future__ import annotations
@@ -13,17 +13,17 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from assistant.delivery.lifecycle import Delivery, Leg
 from assistant.dialog.actions import DialogAction
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.policy import DialogPolicy
 from assistant.runtime.console import Console
-from assistant.runtime.navigation import LegResult, Legs
+from assistant.runtime.navigation import Legs
 from assistant.runtime.publish import RuntimePublisher
-from bus.messages import Request, TaskOutcome, TaskState
+from bus.messages import NavResult, Request, TaskState
+from sim_world.map_model import SHOP
 from speech.phrases import item_phrase, say
 from speech.protocols import Expectation, ObservationKind, Recognition
-
-SHOP = "shop"
 
 
 class Listener(Protocol):
@@ -47,15 +47,36 @@ class SessionOutcome:
     """What one delivery came to (data for the console, the bus and the tests)."""
 
     task_id: str
-    served: Request | None = None
+    delivery: Delivery = field(default_factory=Delivery)
+    """The lifecycle's last state."""
     questions: int = 0
     qa_cost: float = 0.0
-    fulfilled: bool = False
-    legs: list[LegResult] = field(default_factory=list)
-    state: TaskState = TaskState.DONE
-    """DONE, CANCELLED (input ended) or FAILED (a leg failed)."""
-    dialogs: int = 0
     questions_per_dialog: list[int] = field(default_factory=list)
+
+    @property
+    def state(self) -> TaskState:
+        """DONE, FAILED or CANCELLED once the session has run."""
+        return self.delivery.state
+
+    @property
+    def fulfilled(self) -> bool:
+        """The person confirmed the delivery."""
+        return self.delivery.fulfilled
+
+    @property
+    def served(self) -> Request | None:
+        """What the latest dialog served (None when none did)."""
+        return self.delivery.served
+
+    @property
+    def legs(self) -> tuple[NavResult, ...]:
+        """Every leg's result, in order (the drive home included)."""
+        return self.delivery.results
+
+    @property
+    def dialogs(self) -> int:
+        """Dialogs begun."""
+        return self.delivery.dialogs
 
 
 class DeliverySession:
@@ -74,13 +95,41 @@ class DeliverySession:
         self.resume_timeout_s = resume_timeout_s
         self.outcome = SessionOutcome(task_id)
 
+    async def run(self, opening: Recognition | None) -> SessionOutcome:
+        """The whole delivery (at most one redelivery), one task event per state entered."""
+        d = self.outcome.delivery
+        message = _message(d)
+        while True:
+            self.outcome.delivery = d
+            await self.pub.delivery(self.task_id, d, message)
+            if d.finished:
+                return self.outcome
+            d, message = await self._step(d, opening)
+            opening = None
+
+    async def _step(self, d: Delivery, opening: Recognition | None) -> tuple[Delivery, str]:
+        """Do what state `d` asks for; the next state and its task event's message."""
+        match d.state:
+            case TaskState.DIALOG:
+                action = await self.dialog(opening)
+                if action is None or action.request is None:
+                    return d.cancel(), "input ended"
+                return d.serve(Request(*action.request)), action.text
+            case TaskState.SERVING:
+                d = d.depart()
+            case TaskState.CONFIRMING:
+                d = await self._confirm(d)
+            case TaskState.INTERRUPTED:
+                d = await self._resume(d)
+            case _:
+                d = await self._drive(d)
+        return d, _message(d)
+
     async def dialog(self, opening: Recognition | None) -> DialogAction | None:
         """One dialog to a serve action (None when the input ended first)."""
         dm = DialogManager(self.policy)
         action = dm.start()
         rec = opening
-        self.outcome.dialogs += 1
-        await self.pub.task(self.task_id, TaskState.DIALOG, message="identifying the request")
         if rec is None:
             await self.say(action.text)
         while not action.is_serve:
@@ -111,78 +160,64 @@ class DeliverySession:
         self.outcome.qa_cost += dm.qa_cost
         self.outcome.questions_per_dialog.append(dm.questions)
 
-    async def leg(self, goal: str, request: Request, progress: float,
-                  state: TaskState = TaskState.NAVIGATING) -> LegResult:
-        """Drive one leg; after an interruption wait for the simulator and drive it again."""
-        while True:
-            await self.pub.task(self.task_id, state, request, progress,
-                                message=f"driving to {goal}")
-            result = await self.nav.navigate(self.task_id, goal)
-            self.outcome.legs.append(result)
-            if not result.interrupted:
-                return result
-            text = f"delivery {self.task_id} interrupted: {result.message}"
-            self.console.warn(text)
-            await self.pub.task(self.task_id, TaskState.INTERRUPTED, request, progress,
-                                message=result.message)
-            if not await self.nav.resume(self.resume_timeout_s):
-                return result
-            self.console.info(f"simulator is back; driving to {goal} again")
+    async def _drive(self, d: Delivery) -> Delivery:
+        leg = d.leg
+        assert leg is not None  # NAVIGATING and RETURNING always have a leg
+        result = await self.nav.navigate(self.task_id, leg.goal)
+        after = d.leg_ended(result)
+        if after.state is TaskState.INTERRUPTED:
+            self.console.warn(f"delivery {self.task_id} interrupted: {result.message}")
+        elif not result.success:
+            await self._failed(leg, result)
+        return after
 
-    async def run(self, opening: Recognition | None) -> SessionOutcome:
-        """The whole delivery (at most one redelivery)."""
-        out = self.outcome
-        for attempt in range(2):
-            action = await self.dialog(opening if attempt == 0 else None)
-            if action is None or action.request is None:
-                out.state = TaskState.CANCELLED
-                await self.pub.task(self.task_id, TaskState.CANCELLED, message="input ended")
-                return out
-            served = Request(*action.request)
-            out.served = served
-            await self.pub.task(self.task_id, TaskState.SERVING, served, 0.1, message=action.text)
-            legs = [(served[1], 0.3)] if attempt == 0 else [(served[1], 0.8)]
-            for goal, progress in legs:
-                result = await self.leg(goal, served, progress)
-                if not result.success:
-                    out.state = TaskState.FAILED
-                    self.console.warn(f"delivery {self.task_id}: the leg to {goal} failed "
-                                      f"({result.status.value}: {result.message})")
-                    await self.say(f"Sorry, I could not get to {say('room', goal)}.")
-                    await self._return_to_shop(served)
-                    await self.pub.task(self.task_id, TaskState.FAILED, served, 1.0,
-                                        outcome=TaskOutcome.NOT_FULFILLED,
-                                        message=f"could not reach {goal}")
-                    return out
-            person = say("person", served[2]).title()
-            await self.say(f"Here is {item_phrase(served[0])} for {person} "
-                           f"in {say('room', served[1])}. Is that right?")
-            answer = await self.listener.confirm(served)
-            if answer is None or answer.observation.kind is not ObservationKind.NO:
-                out.fulfilled = True
-                out.state = TaskState.DONE
-                await self._return_to_shop(served)
-                await self.pub.task(self.task_id, TaskState.DONE, served, 1.0,
-                                    outcome=TaskOutcome.FULFILLED)
-                return out
-            await self.say("Sorry about that. I will go back to the shop and ask again.")
-            back = await self.leg(SHOP, served, 0.5, state=TaskState.RETURNING)
-            if not back.success:
-                break
-            opening = None
-        out.state = TaskState.FAILED
-        await self.pub.task(self.task_id, TaskState.FAILED, out.served, 1.0,
-                            outcome=TaskOutcome.NOT_FULFILLED)
-        return out
+    async def _resume(self, d: Delivery) -> Delivery:
+        leg = d.leg
+        assert leg is not None  # INTERRUPTED always has the leg cut short
+        available = await self.nav.resume(self.resume_timeout_s)
+        if available:
+            self.console.info(f"simulator is back; driving to {leg.goal} again")
+        else:
+            await self._failed(leg, d.results[-1])
+        return d.resumed(available)
 
-    async def _return_to_shop(self, served: Request) -> None:
-        result = await self.leg(SHOP, served, 0.9, state=TaskState.RETURNING)
-        if not result.success:
+    async def _failed(self, leg: Leg, result: NavResult) -> None:
+        if leg.goal == SHOP:
             self.console.warn(f"could not return to the shop: {result.status.value}")
+            return
+        self.console.warn(f"delivery {self.task_id}: the leg to {leg.goal} failed "
+                          f"({result.status.value}: {result.message})")
+        await self.say(f"Sorry, I could not get to {say('room', leg.goal)}.")
+
+    async def _confirm(self, d: Delivery) -> Delivery:
+        served = d.served
+        assert served is not None  # CONFIRMING follows a serve
+        person = say("person", served.person).title()
+        await self.say(f"Here is {item_phrase(served.item)} for {person} "
+                       f"in {say('room', served.room)}. Is that right?")
+        answer = await self.listener.confirm(served)
+        right = answer is None or answer.observation.kind is not ObservationKind.NO
+        if not right:
+            await self.say("Sorry about that. I will go back to the shop and ask again.")
+        return d.confirmed(right)
+
+
+def _message(d: Delivery) -> str:
+    """The one line a task event carries for the state `d` has entered."""
+    if d.state is TaskState.DIALOG:
+        return "identifying the request"
+    if d.state in (TaskState.NAVIGATING, TaskState.RETURNING) and d.leg is not None:
+        return f"driving to {d.leg.goal}"
+    if d.state is TaskState.INTERRUPTED and d.results:
+        return d.results[-1].message
+    if d.state is TaskState.CONFIRMING:
+        return "asking whether the delivery is right"
+    if d.state is TaskState.FAILED and d.failed_leg is not None:
+        return f"could not reach {d.failed_leg.goal}"
+    return ""
 
 
 def _heard(rec: Recognition) -> str:
     kind = rec.observation.kind.value
     slots = dict(rec.observation.slots)
     return kind + (f" {slots}" if slots else "")
-

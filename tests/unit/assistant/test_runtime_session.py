@@ -12,13 +12,12 @@ from assistant.commands.run import parse_truth
 from assistant.dialog.policy import compute_policy
 from assistant.dialog.pomdp import build_model
 from assistant.runtime.console import Console, LineSource
-from assistant.runtime.navigation import LegResult
 from assistant.runtime.publish import RuntimePublisher
 from assistant.runtime.session import DeliverySession
 from bus.errors import BadInputError
 from bus.keys import Keys
 from bus.memory import MemoryHub, MemoryTransport
-from bus.messages import NavStatus, TaskEvent
+from bus.messages import NavResult, NavStatus, Request, TaskEvent, TaskOutcome, TaskState
 from speech.protocols import Expectation, PromptKind, Vocabulary
 from speech.text_frontend import TextRecognizer
 
@@ -52,10 +51,11 @@ class Typed:
 
 
 class Legs:
-    """Fake legs: the first `fail_first` calls are interrupted, then every leg arrives."""
+    """Fake legs: the first `interrupted` are cut short, legs to `fail` fail, the rest arrive."""
 
-    def __init__(self, interrupted: int = 0) -> None:
+    def __init__(self, interrupted: int = 0, fail: frozenset[str] = frozenset()) -> None:
         self.interrupted = interrupted
+        self.fail = fail
         self.goals: list[str] = []
         self.resumed = 0
 
@@ -63,12 +63,36 @@ class Legs:
         self.goals.append(goal)
         if self.interrupted:
             self.interrupted -= 1
-            return LegResult(goal, False, 3, 3.0, NavStatus.INTERRUPTED, "simulator stopped")
-        return LegResult(goal, True, 10, 10.0, NavStatus.SUCCEEDED)
+            return NavResult(stamp=0.0, task_id=task_id, success=False, steps=3, cost=3.0,
+                             status=NavStatus.INTERRUPTED, message="simulator stopped")
+        if goal in self.fail:
+            return NavResult(stamp=0.0, task_id=task_id, success=False, steps=40, cost=40.0,
+                             status=NavStatus.FAILED, message="trapped by walkers")
+        return NavResult(stamp=0.0, task_id=task_id, success=True, steps=10, cost=10.0,
+                         status=NavStatus.SUCCEEDED)
 
     async def resume(self, timeout_s=None):  # type: ignore[no-untyped-def]
         self.resumed += 1
         return True
+
+
+class SaysNoFirst:
+    """A typed person who says "no" to the first delivery and asks again in a whole sentence."""
+
+    def __init__(self, answers: int) -> None:
+        self.person = Typed(answers)
+        self.rec = self.person.rec
+        self.confirmations: list[Request] = []
+
+    async def listen(self, expect: Expectation):  # type: ignore[no-untyped-def]
+        if expect.kind is PromptKind.REQUEST:
+            return self.rec.recognize("a coke for bob to room two", expect)
+        return await self.person.listen(expect)
+
+    async def confirm(self, served):  # type: ignore[no-untyped-def]
+        self.confirmations.append(served)
+        answer = "no" if len(self.confirmations) == 1 else "yes"
+        return self.rec.recognize(answer, Expectation(PromptKind.CONFIRM, "item", served[0]))
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +103,7 @@ def policy():  # type: ignore[no-untyped-def]
     return compute_policy(model, np.random.default_rng(0), n_points=60, refine_points=60)
 
 
-async def _run(policy, legs, answers):  # type: ignore[no-untyped-def]
+async def _run(policy, legs, answers, person=None):  # type: ignore[no-untyped-def]
     async with MemoryTransport(MemoryHub()) as bus:
         keys = Keys()
         sub = bus.subscribe(keys.task, expected=TaskEvent)
@@ -89,43 +113,93 @@ async def _run(policy, legs, answers):  # type: ignore[no-untyped-def]
         async def say(text: str) -> None:
             said.append(text)
 
-        person = Typed(answers)
+        person = person or Typed(answers)
         opening = person.rec.recognize("a coke for bob to room two",
                                        Expectation(PromptKind.REQUEST))
         session = DeliverySession("d1", policy, person, legs, pub,
                                   Console(True, out=io.StringIO()), say)
         outcome = await asyncio.wait_for(session.run(opening), 30)
-        states = []
+        events: list[TaskEvent] = []
         while True:
             try:
                 _, ev = await sub.recv(timeout=0.1)
             except TimeoutError:
                 break
-            states.append(ev.state)
-        return outcome, states, said
+            events.append(ev)
+        return outcome, events, said
+
+
+def _states(events: list[TaskEvent]) -> list[TaskState]:
+    return [ev.state for ev in events]
 
 
 def test_a_delivery_serves_drives_and_returns(policy) -> None:  # type: ignore[no-untyped-def]
     legs = Legs()
-    outcome, states, said = asyncio.run(_run(policy, legs, 20))
-    assert outcome.fulfilled and outcome.served == ("coke", "room2", "bob")
+    outcome, events, said = asyncio.run(_run(policy, legs, 20))
+    coke2 = Request("coke", "room2", "bob")
+    assert outcome.fulfilled and outcome.served == coke2 and outcome.state is TaskState.DONE
     assert legs.goals == ["room2", "shop"]
-    assert states[0] == "dialog" and states[-1] == "done"
+    S = TaskState
+    assert _states(events) == [S.DIALOG, S.SERVING, S.NAVIGATING, S.CONFIRMING, S.RETURNING,
+                               S.DONE]
+    assert [ev.progress for ev in events] == [0.0, 0.1, 0.3, 0.3, 0.9, 1.0]
+    assert [ev.request for ev in events] == [None] + [coke2] * 5
+    assert [ev.outcome for ev in events] == [None] * 5 + [TaskOutcome.FULFILLED]
+    assert [ev.message for ev in events[2:5]] == ["driving to room2",
+                                                  "asking whether the delivery is right",
+                                                  "driving to shop"]
     assert any("Is that right?" in s for s in said)
+    assert [r.cost for r in outcome.legs] == [10.0, 10.0]
+
+
+def test_a_wrong_delivery_goes_back_asks_again_and_redelivers(policy) -> None:  # type: ignore[no-untyped-def]
+    legs, person = Legs(), SaysNoFirst(40)
+    outcome, events, said = asyncio.run(_run(policy, legs, 40, person))
+    S = TaskState
+    states = _states(events)
+    assert states[:6] == [S.DIALOG, S.SERVING, S.NAVIGATING, S.CONFIRMING, S.RETURNING,
+                          S.DIALOG]
+    assert states[6:] == [S.SERVING, S.NAVIGATING, S.CONFIRMING, S.RETURNING, S.DONE]
+    assert [ev.progress for ev in events if ev.state is S.RETURNING] == [0.5, 0.9]
+    assert [ev.progress for ev in events if ev.state is S.NAVIGATING] == [0.3, 0.8]
+    assert legs.goals == ["room2", "shop", "room2", "shop"]
+    assert outcome.fulfilled and outcome.dialogs == 2 and len(person.confirmations) == 2
+    assert len(outcome.questions_per_dialog) == 2
+    assert "Sorry about that. I will go back to the shop and ask again." in said
+
+
+def test_a_failed_leg_fails_the_delivery_and_the_robot_drives_home(policy) -> None:  # type: ignore[no-untyped-def]
+    legs = Legs(fail=frozenset({"room2"}))
+    outcome, events, said = asyncio.run(_run(policy, legs, 20))
+    S = TaskState
+    assert _states(events) == [S.DIALOG, S.SERVING, S.NAVIGATING, S.RETURNING, S.FAILED]
+    assert legs.goals == ["room2", "shop"]
+    last = events[-1]
+    assert (last.outcome, last.progress, last.message) == (TaskOutcome.NOT_FULFILLED, 1.0,
+                                                           "could not reach room2")
+    assert not outcome.fulfilled and outcome.state is S.FAILED
+    assert "Sorry, I could not get to room two." in said
+    assert not any("Is that right?" in s for s in said)
 
 
 def test_an_interrupted_leg_is_driven_again_after_resume(policy) -> None:  # type: ignore[no-untyped-def]
     legs = Legs(interrupted=1)
-    outcome, states, _ = asyncio.run(_run(policy, legs, 20))
+    outcome, events, _ = asyncio.run(_run(policy, legs, 20))
     assert legs.resumed == 1 and legs.goals[:2] == ["room2", "room2"]
-    assert "interrupted" in states and outcome.fulfilled
+    S = TaskState
+    assert _states(events)[2:5] == [S.NAVIGATING, S.INTERRUPTED, S.NAVIGATING]
+    assert events[3].message == "simulator stopped" and events[3].progress == 0.3
+    assert outcome.fulfilled
+    assert [r.status for r in outcome.legs] == [NavStatus.INTERRUPTED, NavStatus.SUCCEEDED,
+                                                NavStatus.SUCCEEDED]
 
 
 def test_input_ending_mid_dialog_cancels_cleanly(policy) -> None:  # type: ignore[no-untyped-def]
     legs = Legs()
-    outcome, states, _ = asyncio.run(_run(policy, legs, 0))
-    if outcome.state == "cancelled":
-        assert states[-1] == "cancelled" and not legs.goals
+    outcome, events, _ = asyncio.run(_run(policy, legs, 0))
+    if outcome.state is TaskState.CANCELLED:
+        assert _states(events) == [TaskState.DIALOG, TaskState.CANCELLED] and not legs.goals
+        assert events[-1].outcome is None and events[-1].message == "input ended"
     else:  # the policy served at once: nothing was asked, the delivery went ahead
         assert outcome.questions == 0
 
@@ -152,7 +226,7 @@ def test_a_cancelled_delivery_reports_the_questions_it_asked(policy) -> None:  #
     for answers in (1, 2):
         legs = Legs()
         outcome, _, said = asyncio.run(_run(policy, legs, answers))
-        if outcome.state != "cancelled":  # the policy served before the input ended
+        if outcome.state is not TaskState.CANCELLED:  # the policy served before the input ended
             continue
         cancelled += 1
         asked = sum(s.endswith("?") for s in said)
