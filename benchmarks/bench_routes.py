@@ -19,10 +19,10 @@ import numpy as np
 
 from assistant.dialog import serve_model
 from experiments import dialog_world as dw
-from experiments.delivery import SHOP
 from nav.mdp import GridMDP, success_probability
 from nav.outcomes import ACTIONS, GridGeometry
 from sim_world.grid_sim import outcome_table
+from sim_world.map_model import SHOP
 from sim_world.office_map import OfficeMap, load_map
 
 

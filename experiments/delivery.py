@@ -1,31 +1,29 @@
-"""A delivery task: dialog identifies the request, navigation fulfils it (with redelivery).
+"""Deliveries in the experiments: simulated people and simulated legs through the one lifecycle.
 
-Lifecycle (the paper's Figure 2): the dialog serves `<item, room, person>`; the robot drives from
-the shop to the served room. If the served request was wrong, it drives back to the shop,
-re-identifies the request (assumed correct the second time, as in the paper) and drives to the
-right room. The delivery is fulfilled only if the dialog and every navigation leg succeed.
+`deliver` runs one delivery and `deliver_batch` many at once (dialogs in lock step, legs in
+batches); both follow `assistant.delivery.lifecycle.Delivery` without the drive home, and
+score it with its `delivery_reward`. The simulated person knows the true request, so the
+experiments answer the robot's "Is that right?" with ``served == truth`` and let the dialog
+after a wrong delivery serve the truth (the paper assumes it is identified the second time).
 
-Navigation is anything that satisfies `Navigator` (one task) or `BatchNavigator` (many tasks
-at once, for experiments): the grid simulator with a learned policy (`experiments`),
-or the pybullet world at run time.
-
-Overall reward of one delivery (what `bench table1` reports):
-``reward = -qa_cost + (success_reward if fulfilled else -failure_penalty) + nav_reward`` with
-``nav_reward = (rmax if fulfilled else -rmax) - step_cost * (moves of every leg driven)``: the
-delivery's navigation task earns its bonus once, on arriving at the true room, or its penalty
-once, when a leg is trapped or cut off; the legs to a wrong room and back only cost moves.
+Legs are driven by anything that satisfies `LegRunner` (one leg) or `BatchLegRunner` (many
+legs with the same start and goal at once): `experiments.dialog_world.GridLegRunner` runs the
+robot's policies in the grid simulator.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
+from assistant.delivery.lifecycle import Delivery, Leg, delivery_reward, navigation_reward
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.policy import DialogPolicy
+from bus.messages import NavResult, NavStatus, Request, TaskState
 from experiments.person import PersonChannel, SimulatedPerson
 from experiments.simulate import DialogBatch, run_dialogs
 
@@ -33,44 +31,34 @@ FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
 
-SHOP = "shop"
-
-
-@dataclass(frozen=True, slots=True)
-class NavOutcome:
-    """The result of one navigation task (expected failures are data, not exceptions)."""
-
-    success: bool
-    steps: int
-    cost: float
-    """Sum of per-move costs (positive)."""
-    reward: float = 0.0
-    """The navigation task's total reward (bonus or penalty included)."""
-
 
 @dataclass(frozen=True, slots=True)
 class NavBatch:
-    """Outcomes of n navigation tasks with the same start and goal."""
+    """The results of n legs with the same start and goal, as arrays (one entry per leg)."""
 
     success: BoolArray
+    """The leg arrived."""
     steps: IntArray
+    """Moves driven."""
     cost: FloatArray
-    reward: FloatArray
+    """Summed cost of the moves (positive)."""
+    truncated: BoolArray
+    """The step limit cut the leg off (a failed leg that is not truncated was trapped)."""
 
 
-class Navigator(Protocol):
-    """Executes one navigation task between two regions ("shop", "room1", ...)."""
+class LegRunner(Protocol):
+    """Drives one leg between two regions ("shop", "room1", ...)."""
 
-    def navigate(self, start: str, goal: str) -> NavOutcome:
+    def navigate(self, start: str, goal: str) -> NavResult:
         """Drive from `start` to `goal` and report what happened."""
         ...
 
 
-class BatchNavigator(Protocol):
-    """Executes many navigation tasks with the same start and goal at once."""
+class BatchLegRunner(Protocol):
+    """Drives many legs with the same start and goal at once."""
 
     def navigate_batch(self, start: str, goal: str, n: int) -> NavBatch:
-        """Run `n` independent tasks from `start` to `goal`."""
+        """Drive `n` independent legs from `start` to `goal`."""
         ...
 
 
@@ -78,12 +66,12 @@ class BatchNavigator(Protocol):
 class DeliveryOutcome:
     """One delivery: the dialog's result, the legs driven, and the overall reward."""
 
-    request: tuple[str, str, str]
-    served: tuple[str, str, str]
+    request: Request
+    served: Request
     qa_cost: float
     questions: int
     truncated: bool
-    legs: tuple[NavOutcome, ...]
+    legs: tuple[NavResult, ...]
     fulfilled: bool
     reward: float
     transcript: tuple[tuple[str, str], ...] = field(default=())
@@ -95,21 +83,60 @@ class DeliveryOutcome:
         return self.request == self.served
 
 
-def _legs_plan(request: tuple[str, str, str], served: tuple[str, str, str]
-               ) -> list[tuple[str, str]]:
-    if request == served:
-        return [(SHOP, request[1])]
-    return [(SHOP, served[1]), (served[1], SHOP), (SHOP, request[1])]
+def drive_with_truth(first: Request, truth: Request, drive: Callable[[Leg], NavResult]
+                     ) -> Delivery:
+    """Take a delivery through the lifecycle when the truth is known.
+
+    Args:
+        first: What the first dialog served.
+        truth: The true request: the second dialog serves it, and a delivery is right when
+            it serves it.
+        drive: Drives one leg.
+
+    Returns:
+        The finished delivery.
+    """
+    d = Delivery(return_home=False)
+    while not d.finished:
+        match d.state:
+            case TaskState.DIALOG:
+                d = d.serve(first if d.dialogs == 1 else truth)
+            case TaskState.SERVING:
+                d = d.depart()
+            case TaskState.CONFIRMING:
+                d = d.confirmed(d.served == truth)
+            case TaskState.INTERRUPTED:  # simulated legs can always be driven again
+                d = d.resumed(True)
+            case _:
+                assert d.leg is not None  # NAVIGATING and RETURNING always have a leg
+                d = d.leg_ended(drive(d.leg))
+    return d
 
 
-def deliver(policy: DialogPolicy, person: SimulatedPerson, navigator: Navigator,
+_ARRIVED = NavResult(stamp=0.0, task_id="", success=True, steps=0, cost=0.0,
+                     status=NavStatus.SUCCEEDED)
+
+
+def planned_legs(first: Request, truth: Request) -> tuple[Leg, ...]:
+    """The legs a delivery drives when every leg arrives; a failed leg ends it (a prefix)."""
+    legs: list[Leg] = []
+
+    def arrive(leg: Leg) -> NavResult:
+        legs.append(leg)
+        return _ARRIVED
+
+    drive_with_truth(first, truth, arrive)
+    return tuple(legs)
+
+
+def deliver(policy: DialogPolicy, person: SimulatedPerson, runner: LegRunner,
             rmax: float = 100.0) -> DeliveryOutcome:
-    """Run one delivery with a simulated person and a navigator.
+    """Run one delivery with a simulated person and a leg runner.
 
     Args:
         policy: The dialog policy.
         person: Answers the robot's questions (knows the true request).
-        navigator: Executes the navigation legs.
+        runner: Drives the navigation legs.
         rmax: The navigation task's arrival bonus / failure penalty.
 
     Returns:
@@ -125,21 +152,13 @@ def deliver(policy: DialogPolicy, person: SimulatedPerson, navigator: Navigator,
         heard = obs.kind.value + ("" if not obs.slots else " " + str(dict(obs.slots)))
         transcript.append((action.text, heard))
         action = dm.step(obs)
-    served = action.request or model.requests[0]
-    request: tuple[str, str, str] = person.request  # type: ignore[assignment]
-    legs: list[NavOutcome] = []
-    for start, goal in _legs_plan(request, served):
-        leg = navigator.navigate(start, goal)
-        legs.append(leg)
-        if not leg.success:
-            break
-    fulfilled = all(leg.success for leg in legs) and len(legs) == len(_legs_plan(request, served))
-    nav_reward = (rmax if fulfilled else -rmax) - sum(leg.cost for leg in legs)
-    reward = (-dm.qa_cost + (model.success_reward if fulfilled else -model.failure_penalty)
-              + nav_reward)
+    served = Request(*(action.request or model.requests[0]))
+    request = Request(*person.request)
+    d = drive_with_truth(served, request, lambda leg: runner.navigate(leg.start, leg.goal))
     transcript.append((action.text, ""))
+    reward = d.reward(dm.qa_cost, model.success_reward, model.failure_penalty, rmax)
     return DeliveryOutcome(request, served, dm.qa_cost, dm.questions, action.truncated,
-                           tuple(legs), fulfilled, reward, tuple(transcript))
+                           d.results, d.fulfilled, reward, tuple(transcript))
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,44 +170,45 @@ class DeliveryBatch:
     nav_reward: FloatArray
     nav_steps: IntArray
     reward: FloatArray
-    """Overall reward (see the module docstring)."""
+    """Overall reward (`assistant.delivery.lifecycle.delivery_reward`)."""
 
 
 def deliver_batch(
     policy: DialogPolicy,
     truth: IntArray,
-    navigator: BatchNavigator,
+    runner: BatchLegRunner,
     rng: np.random.Generator,
     channel: PersonChannel | None = None,
     rmax: float = 100.0,
 ) -> DeliveryBatch:
     """Run one delivery per true request in `truth`: dialogs in lock step, legs batched.
 
-    Navigation legs are grouped by (start, goal) and run as batches; a leg is only attempted
-    when the previous leg of the same delivery succeeded.
+    Each (true, served) pair's legs come from the lifecycle (`planned_legs`). The i-th legs
+    of all deliveries are grouped by (start, goal) and driven as batches, in sorted order; a
+    leg is only driven when the previous leg of the same delivery arrived, so a delivery is
+    fulfilled exactly when all its legs arrive.
     """
     model = policy.model
     d = run_dialogs(policy, truth, rng, channel)
-    m = truth.size
-    rooms = np.array([r[1] for r in model.requests])
-    true_room, served_room = rooms[truth], rooms[d.served]
-    wrong = ~d.correct
+    m, n = truth.size, model.n
+    requests = [Request(*r) for r in model.requests]
+    pairs, inverse = np.unique(truth * n + d.served, return_inverse=True)
+    plans = [planned_legs(requests[int(p) % n], requests[int(p) // n]) for p in pairs]
     ok = np.ones(m, dtype=bool)
-    nav_reward = np.zeros(m)
+    nav_cost = np.zeros(m)
     nav_steps = np.zeros(m, dtype=np.int64)
-    legs = [(np.full(m, SHOP), served_room, np.ones(m, dtype=bool)),
-            (served_room, np.full(m, SHOP), wrong),
-            (np.full(m, SHOP), true_room, wrong)]
-    for starts, goals, needed in legs:
-        todo = needed & ok
-        pairs = {(str(s), str(g)) for s, g in zip(starts[todo], goals[todo], strict=True)}
-        for s, g in sorted(pairs):
+    for i in range(max(len(plan) for plan in plans)):
+        has = np.array([len(plan) > i for plan in plans])[inverse]
+        starts = np.array([plan[i].start if len(plan) > i else "" for plan in plans])[inverse]
+        goals = np.array([plan[i].goal if len(plan) > i else "" for plan in plans])[inverse]
+        todo = has & ok
+        legs = {(str(s), str(g)) for s, g in zip(starts[todo], goals[todo], strict=True)}
+        for s, g in sorted(legs):
             rows = np.flatnonzero(todo & (starts == s) & (goals == g))
-            out = navigator.navigate_batch(s, g, rows.size)
+            out = runner.navigate_batch(s, g, rows.size)
             ok[rows] &= out.success
-            nav_reward[rows] -= out.cost
+            nav_cost[rows] += out.cost
             nav_steps[rows] += out.steps
-    dialog_reward = np.where(ok, model.success_reward, -model.failure_penalty)
-    nav_reward += np.where(ok, rmax, -rmax)
-    reward = -d.qa_cost + dialog_reward + nav_reward
-    return DeliveryBatch(d, ok, nav_reward, nav_steps, reward)
+    reward = delivery_reward(d.qa_cost, ok, nav_cost, model.success_reward,
+                             model.failure_penalty, rmax)
+    return DeliveryBatch(d, ok, navigation_reward(ok, nav_cost, rmax), nav_steps, reward)

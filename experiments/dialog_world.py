@@ -4,7 +4,7 @@ The robot's `NavKnowledge` (`assistant.dialog.serve_model`) under one world come
 pipeline (`learned_knowledge`: R-Max in the grid simulator, written into the P-log knowledge
 base, read back through Procedure 2), or, for diagnostics without R-Max's estimation error,
 from the simulator's outcome table (`from_simulator`: the model R-Max converges to).
-`GridNavigator` executes the robot's policies in the true grid simulator, many episodes at once.
+`GridLegRunner` drives the robot's policies in the true grid simulator, many legs at once.
 """
 
 from __future__ import annotations
@@ -23,7 +23,8 @@ from assistant.dialog.serve_model import (
     from_knowledge_base,
     from_mdp,
 )
-from experiments.delivery import NavBatch, NavOutcome
+from bus.messages import NavResult, NavStatus
+from experiments.delivery import NavBatch
 from nav.mdp import GridMDP
 from nav.outcomes import GridGeometry
 from reasoning.kb import KnowledgeBase
@@ -45,48 +46,54 @@ def from_simulator(office: OfficeMap, br: float, horizon: int = HORIZON) -> NavK
                     horizon)
 
 
-class GridNavigator:
-    """Runs the robot's policies in the true grid simulator (a `BatchNavigator`/`Navigator`)."""
+class GridLegRunner:
+    """Drives the robot's policies in the true grid simulator (a `BatchLegRunner`/`LegRunner`)."""
 
     def __init__(self, world: OfficeMap, knowledge: NavKnowledge, rng: np.random.Generator,
                  max_steps: int = HORIZON) -> None:
-        """Create the navigator.
+        """Create the runner.
 
         Args:
             world: The true office (its blocking rate is the one simulated).
             knowledge: The robot's policies.
             rng: Source of every draw.
-            max_steps: Step limit of a task (truncation counts as failure).
+            max_steps: Step limit of a leg (truncation counts as failure).
         """
         self.world = world
         self.knowledge = knowledge
         self.sim = GridSimulator(world, rng=rng, max_steps=max_steps)
 
     def navigate_batch(self, start: str, goal: str, n: int) -> NavBatch:
-        """Run `n` tasks from region `start` to region `goal`."""
+        """Drive `n` legs from region `start` to region `goal`."""
         policy = self.knowledge.policies[goal]
         geo = self.knowledge.geometry
         cells = self.sim.reset_batch(self.world.region(start).anchor,
                                      self.world.region(goal).anchor, n)
         success = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
         steps = np.zeros(n, dtype=np.int64)
-        reward = np.zeros(n)
         active = np.ones(n, dtype=bool)
         while active.any():
             acts = policy[geo.states(cells)]
             out = self.sim.step_batch(acts)
             steps += active
-            reward += out.reward
             success |= out.terminated & active & (out.outcome != 4)
+            truncated |= out.truncated
             cells = out.cells
             active = self.sim.batch_active
-        return NavBatch(success, steps, steps.astype(np.float64) * self.sim.step_cost, reward)
+        return NavBatch(success, steps, steps.astype(np.float64) * self.sim.step_cost, truncated)
 
-    def navigate(self, start: str, goal: str) -> NavOutcome:
-        """Run one task."""
+    def navigate(self, start: str, goal: str) -> NavResult:
+        """Drive one leg (stamped 0: the experiments have no clock)."""
         b = self.navigate_batch(start, goal, 1)
-        return NavOutcome(bool(b.success[0]), int(b.steps[0]), float(b.cost[0]),
-                          float(b.reward[0]))
+        success, truncated = bool(b.success[0]), bool(b.truncated[0])
+        status = (NavStatus.SUCCEEDED if success
+                  else NavStatus.TRUNCATED if truncated else NavStatus.FAILED)
+        message = ("" if success else "step budget used up" if truncated
+                   else "trapped by walkers")
+        return NavResult(stamp=0.0, task_id=f"{start}->{goal}", success=success,
+                         steps=int(b.steps[0]), cost=float(b.cost[0]), status=status,
+                         message=message)
 
 
 @functools.lru_cache(maxsize=4)

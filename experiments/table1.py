@@ -111,8 +111,8 @@ def run(ctx: BenchContext) -> BenchResult:
         batches = {}
         for name, robot in (("static", static), ("krr-rl", krr)):
             rng = np.random.default_rng([seed, 30 + k])  # same draws for both policies
-            nav = dw.GridNavigator(world, robot.knowledge, rng)
-            batches[name] = deliver_batch(robot.policy, truth, nav, rng)
+            legs = dw.GridLegRunner(world, robot.knowledge, rng)
+            batches[name] = deliver_batch(robot.policy, truth, legs, rng)
         krr_r, static_r = batches["krr-rl"].reward, batches["static"].reward
         welch = stats.ttest_ind(krr_r, static_r, equal_var=False)
         paired = stats.ttest_rel(krr_r, static_r)  # delivery i: the same true request for both

@@ -9,6 +9,7 @@ from assistant.cli import main
 from assistant.dialog import serve_model
 from assistant.dialog.kb_model import model_from_kb
 from assistant.dialog.policy import compute_policy
+from bus.messages import NavStatus
 from experiments import dialog_world as dw
 from experiments.delivery import deliver, deliver_batch
 from experiments.person import SimulatedPerson
@@ -25,14 +26,16 @@ def office():
     return load_map(dw.PAPER_ROUTES_MAP)
 
 
-def test_grid_navigator_matches_the_models_success_rate(office):
+def test_grid_leg_runner_matches_the_models_success_rate(office):
     know = dw.from_simulator(office, 0.5)
-    nav = dw.GridNavigator(office.with_blocking_rate(0.5), know, np.random.default_rng(0))
-    out = nav.navigate_batch("shop", "room5", 3000)
+    legs = dw.GridLegRunner(office.with_blocking_rate(0.5), know, np.random.default_rng(0))
+    out = legs.navigate_batch("shop", "room5", 3000)
     assert abs(out.success.mean() - know.p("shop", "room5")) < 0.04
     assert abs(out.steps.mean() - know.steps[("shop", "room5")]) < 2.0
-    one = nav.navigate("shop", "room4")
-    assert one.steps > 0
+    assert not (out.success & out.truncated).any()
+    one = legs.navigate("shop", "room4")
+    assert one.steps > 0 and one.cost == float(one.steps)
+    assert (one.status is NavStatus.SUCCEEDED) == one.success
 
 
 def test_every_route_of_the_paper_routes_map_is_risky_and_room5_is_hardest(office):
@@ -92,12 +95,14 @@ def test_a_delivery_on_the_knowledge_base_model(office):
     assert model.n == 30
     policy = compute_policy(model, np.random.default_rng(0), n_points=100, refine_points=0,
                             probe_points=0)
-    nav = dw.GridNavigator(office.with_blocking_rate(0.3), know, np.random.default_rng(1))
+    legs = dw.GridLegRunner(office.with_blocking_rate(0.3), know, np.random.default_rng(1))
     person = SimulatedPerson(("coke", "room2", "bob"), model, np.random.default_rng(2))
-    out = deliver(policy, person, nav)
+    out = deliver(policy, person, legs)
     assert out.legs and out.transcript[0][0] == "How can I help you?"
+    assert out.legs[0].task_id == f"shop->{out.served.room}"
+    assert out.fulfilled == all(leg.success for leg in out.legs)
     truth = np.random.default_rng(3).choice(model.n, size=200, p=model.prior)
-    batch = deliver_batch(policy, truth, nav, np.random.default_rng(4))
+    batch = deliver_batch(policy, truth, legs, np.random.default_rng(4))
     assert batch.reward.shape == (200,)
     assert 0.0 < batch.fulfilled.mean() <= 1.0
 

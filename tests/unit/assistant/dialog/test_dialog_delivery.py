@@ -1,9 +1,17 @@
-"""Delivery lifecycle with fake navigators (unit tests of the code around navigation)."""
+"""The experiments' deliveries through the lifecycle, with fake leg runners."""
 
 import numpy as np
 import pytest
 
-from experiments.delivery import NavBatch, NavOutcome, deliver, deliver_batch
+from assistant.delivery.lifecycle import Leg
+from bus.messages import NavResult, NavStatus, Request, TaskState
+from experiments.delivery import (
+    NavBatch,
+    deliver,
+    deliver_batch,
+    drive_with_truth,
+    planned_legs,
+)
 from experiments.person import SimulatedPerson
 
 
@@ -16,13 +24,15 @@ class FakeNav:
     def navigate(self, start, goal):
         self.calls.append((start, goal))
         ok = (start, goal) not in self.fail
-        return NavOutcome(ok, self.steps, float(self.steps), 0.0)
+        return NavResult(stamp=0.0, task_id="", success=ok, steps=self.steps,
+                         cost=float(self.steps),
+                         status=NavStatus.SUCCEEDED if ok else NavStatus.FAILED)
 
     def navigate_batch(self, start, goal, n):
         self.calls.append((start, goal, n))
         ok = (start, goal) not in self.fail
         return NavBatch(np.full(n, ok), np.full(n, self.steps), np.full(n, float(self.steps)),
-                        np.zeros(n))
+                        np.zeros(n, dtype=bool))
 
 
 def _served(toy_policy, seed):
@@ -40,7 +50,8 @@ def test_correct_serve_drives_one_leg(toy_policy):
     else:
         pytest.fail("no correctly identified delivery in 30 seeds")
     assert nav.calls == [("shop", "room2")]
-    assert out.fulfilled
+    assert out.fulfilled and out.served == out.request == ("coke", "room2", "bob")
+    assert [leg.status for leg in out.legs] == [NavStatus.SUCCEEDED]
     assert out.reward == pytest.approx(-out.qa_cost + 80 + 100 - 10)
 
 
@@ -88,3 +99,33 @@ def test_a_leg_is_planned_for_what_the_delivery_loses_when_it_fails(toy_policy):
     assert ok.qa_cost == failed.qa_cost and ok.fulfilled and not failed.fulfilled
     lost = (ok.reward + 10 * len(ok.legs)) - (failed.reward + 10 * len(failed.legs))
     assert lost == pytest.approx(2 * DELIVERY_LEG.rmax)  # goal +180 against trap -180
+
+
+def test_the_legs_planned_for_a_batch_are_the_lifecycles() -> None:
+    coke2, coke1, coffee2 = (Request("coke", "room2", "bob"), Request("coke", "room1", "bob"),
+                             Request("coffee", "room2", "bob"))
+    nav, ret = TaskState.NAVIGATING, TaskState.RETURNING
+    assert planned_legs(coke2, coke2) == (Leg("shop", "room2", nav, 0.3),)
+    assert planned_legs(coke1, coke2) == (Leg("shop", "room1", nav, 0.3),
+                                          Leg("room1", "shop", ret, 0.5),
+                                          Leg("shop", "room2", nav, 0.8))
+    # a wrong item to the right room is still a wrong delivery: back to the shop and again
+    assert [(leg.start, leg.goal) for leg in planned_legs(coffee2, coke2)] == [
+        ("shop", "room2"), ("room2", "shop"), ("shop", "room2")]
+
+
+def test_a_batch_scores_every_delivery_as_the_lifecycle_does_one_by_one(toy_policy):
+    model = toy_policy.model
+    truth = np.random.default_rng(2).choice(model.n, size=200, p=model.prior)
+    b = deliver_batch(toy_policy, truth, FakeNav(steps=3, fail={("room1", "shop")}),
+                      np.random.default_rng(5))
+    assert (~b.dialog.correct).any() and not b.fulfilled.all()  # both cases happened
+    for i in range(truth.size):
+        nav = FakeNav(steps=3, fail={("room1", "shop")})
+        one = drive_with_truth(Request(*model.requests[b.dialog.served[i]]),
+                               Request(*model.requests[truth[i]]),
+                               lambda leg, nav=nav: nav.navigate(leg.start, leg.goal))
+        assert b.fulfilled[i] == one.fulfilled
+        assert b.nav_steps[i] == sum(r.steps for r in one.results)
+        assert b.reward[i] == one.reward(b.dialog.qa_cost[i], model.success_reward,
+                                         model.failure_penalty, 100.0)
