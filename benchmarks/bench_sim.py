@@ -43,6 +43,7 @@ from bus.memory import MemoryHub, MemoryTransport
 from bus.messages import COMMAND_LAG_PERIODS, NavGoal, NavResult, Odom
 from bus.protocols import Transport
 from nav.navigator import NavStack, StackOutput, run_nav_node
+from sim_world.map_model import SHOP
 from sim_world.office_map import OfficeMap, load_map
 from sim_world.sim_node import SimNodeSettings, run_sim_node
 from sim_world.world import OfficeWorld
@@ -52,8 +53,7 @@ TARGET = 30.0
 
 
 def _stack(office: OfficeMap) -> NavStack:
-    regions = {n: office.region(n).anchor for n in ["shop", *office.rooms]}
-    return NavStack(office.free, office.cell_size, office.shop.anchor, regions)
+    return NavStack(office.free, office.cell_size, office.shop.anchor, office.anchors())
 
 
 async def _tour(bus: Transport, keys: Keys, office: OfficeMap, stop: asyncio.Event,
@@ -63,7 +63,7 @@ async def _tour(bus: Transport, keys: Keys, office: OfficeMap, stop: asyncio.Eve
     n = 0
     while not stop.is_set():
         for room in office.rooms:
-            for goal in (room, "shop"):
+            for goal in (room, SHOP):
                 n += 1
                 await bus.publish(keys.nav_goal, NavGoal(stamp=0.0, task_id=f"b{n}", goal=goal))
                 async for _key, msg in results:
@@ -102,7 +102,7 @@ async def bench_memory(sim_seconds: float, seed: int, lag: int = COMMAND_LAG_PER
 def bench_inprocess(sim_seconds: float, seed: int, with_nav: bool = True) -> dict[str, float]:
     """The same loop without a bus (world + navigation called directly), or the world alone."""
     office = load_map()
-    goals = [g for room in office.rooms for g in (room, "shop")]
+    goals = [g for room in office.rooms for g in (room, SHOP)]
     done = ok = 0
     with OfficeWorld(office, np.random.default_rng(seed)) as world:
         stack = _stack(office)
@@ -140,8 +140,7 @@ class _Probe(NavStack):
     child_pid = 0
 
     def __init__(self, office: OfficeMap) -> None:
-        regions = {n: office.region(n).anchor for n in ["shop", *office.rooms]}
-        super().__init__(office.free, office.cell_size, office.shop.anchor, regions)
+        super().__init__(office.free, office.cell_size, office.shop.anchor, office.anchors())
         self.first: tuple[float, float, float, float] | None = None
         self.last: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         self.n = 0

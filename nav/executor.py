@@ -82,7 +82,13 @@ class ExecutorSettings:
 
 @dataclass(frozen=True, slots=True)
 class MoveReport:
-    """How one physically executed move ended (expected failures are data)."""
+    """How one physically executed grid move ended (expected failures are data).
+
+    One move, not a leg: `nav.navigator.NavStack` publishes each as a `bus.messages.MoveResult`
+    on ``nav/move`` (what R-Max learns from), and a leg of many moves ends in one
+    `bus.messages.NavResult`. It stays apart from `MoveResult` because it carries nav's own
+    `Outcome` enum and `timed_out`, which the bus, below nav, cannot name.
+    """
 
     move: Move
     start: Cell
