@@ -43,7 +43,7 @@ from assistant.runtime.wiring import build_nav_stack, relocalise_at_shop, sim_ar
 from assistant.seeds import Streams
 from bus.errors import PayloadError
 from bus.keys import Keys
-from bus.messages import DeliveryRequest, ErrorReply
+from bus.messages import DeliveryRequest, ErrorReply, TaskState
 from bus.protocols import BadPayload, Transport
 from nav.navigator import NavStack, run_nav_node
 from reasoning.protocols import Learner
@@ -156,7 +156,7 @@ class Runtime:
                     relocalise_at_shop(self.stack, self.knowledge.office)
                 elif not event.alive and was_alive:
                     self.console.warn("the simulator stopped (liveliness token gone)")
-                    await self.publisher.task("-", "interrupted",
+                    await self.publisher.task("-", TaskState.INTERRUPTED,
                                               message="simulator stopped")
                     await self._respawn_sim()
         finally:
