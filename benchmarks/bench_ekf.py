@@ -20,6 +20,7 @@ import numpy as np
 
 from bus.messages import NavGoal
 from nav.navigator import NavStack
+from sim_world.map_model import SHOP
 from sim_world.office_map import load_map
 from sim_world.world import OfficeWorld
 
@@ -32,8 +33,8 @@ def run(minutes: float, seed: int, br: float | None) -> dict[str, float]:
     office = load_map()
     if br is not None:
         office = office.with_blocking_rate(br)
-    regions = {n: office.region(n).anchor for n in ["shop", *office.rooms]}
-    goals = [g for room in office.rooms for g in (room, "shop")]
+    regions = office.anchors()
+    goals = [g for room in office.rooms for g in (room, SHOP)]
     pos, head = [], []
     tasks = succeeded = moves = blocked = 0
     t_wall = time.perf_counter()

@@ -41,6 +41,7 @@ from reasoning.kb import KnowledgeBase
 from reasoning.learning import EnvFactory, IdleLearner, LearnConfig, Task
 from reasoning.protocols import KnowledgeSource
 from sim_world.grid_sim import GridSimulator, outcome_table
+from sim_world.map_model import SHOP
 from sim_world.office_map import OfficeMap, default_map_path, load_map, parse_map
 
 NAME = "adaptive"
@@ -57,7 +58,7 @@ CONDITIONS: dict[str, dict[str, float]] = {
     "afternoon": {"ba5": 0.9, "ba1": 0.4, "ba2": 0.4, "ba3": 0.1, "ba4": 0.1},
 }
 """Blocking rate per blocking area in each condition (simulator truth)."""
-START, GOAL = "shop", "room5"
+START, GOAL = SHOP, "room5"
 HORIZON = 200
 LEARN_EPISODES = 300
 """Learning episodes per condition."""

@@ -30,6 +30,7 @@ from reasoning.facts import map_facts, program_text, rules_out, without_lines
 from reasoning.requests import Request, all_requests
 from reasoning.store import MOVES, OUTCOMES, KnowledgeStore
 from reasoning.types import FactorEvidence, LearnedKnowledge
+from sim_world.map_model import SHOP
 from sim_world.office_map import OPEN, OfficeMap
 from speech.protocols import Vocabulary
 
@@ -349,11 +350,11 @@ class KnowledgeBase:
         Raises:
             MapError: unknown region.
         """
-        if start == "shop" and goal != "shop":
+        if start == SHOP and goal != SHOP:
             self.office.region(goal)
             if goal in self.vocabulary.rooms:
                 return self._table(factors).to_room[goal]
-        if goal == "shop" and start != "shop" and start in self.vocabulary.rooms:
+        if goal == SHOP and start != SHOP and start in self.vocabulary.rooms:
             return self._table(factors).to_shop[start]
         s, g = self.office.region(start).anchor, self.office.region(goal).anchor
         return navigation_success(self.navigation_model(factors), s, g,

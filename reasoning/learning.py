@@ -48,6 +48,7 @@ from reasoning.types import EpisodeLog as EpisodeLog
 from reasoning.types import LearnReport as LearnReport
 from reasoning.types import Task as Task
 from sim_world.grid_sim import GridSimulator
+from sim_world.map_model import SHOP
 from sim_world.office_map import OfficeMap
 
 EnvFactory = Callable[[Mapping[str, str], np.random.Generator, int], NavEnvironment]
@@ -85,7 +86,7 @@ def default_tasks(office: OfficeMap, conditions: Sequence[FactorKey]) -> list[Ta
     tasks = []
     for condition in conditions:
         for room in office.rooms:
-            tasks += [Task("shop", room, condition), Task(room, "shop", condition)]
+            tasks += [Task(SHOP, room, condition), Task(room, SHOP, condition)]
     return tasks
 
 

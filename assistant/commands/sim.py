@@ -29,6 +29,7 @@ from bus.messages import NavGoal, NavResult
 from bus.protocols import Transport
 from bus.zenoh_transport import ZenohTransport
 from nav.navigator import NavStack, run_nav_node
+from sim_world.map_model import SHOP
 from sim_world.office_map import OfficeMap, load_map
 
 if TYPE_CHECKING:  # the world imports pybullet: only when the command runs, not for --help
@@ -173,7 +174,7 @@ async def _main(world: OfficeWorld, office: OfficeMap, keys: Keys, config: Zenoh
 
 def _start_demo(bus: Transport, office: OfficeMap, keys: Keys, stop: asyncio.Event
                 ) -> list[asyncio.Task[Any]]:
-    regions = {n: office.region(n).anchor for n in ["shop", *office.rooms]}
+    regions = office.anchors()
     stack = NavStack(office.free, office.cell_size, office.shop.anchor, regions)
     nav = asyncio.create_task(run_nav_node(bus, keys, stack, stop), name="demo-nav")
 
@@ -183,7 +184,7 @@ def _start_demo(bus: Transport, office: OfficeMap, keys: Keys, stop: asyncio.Eve
         n = 0
         while not stop.is_set():
             for room in office.rooms:
-                for goal in (room, "shop"):
+                for goal in (room, SHOP):
                     n += 1
                     await bus.publish(keys.nav_goal, NavGoal(stamp=0.0, task_id=f"demo{n}",
                                                              goal=goal))

@@ -11,13 +11,14 @@ import numpy.typing as npt
 from assistant.dialog.pomdp import DialogModel, ObservationParams, build_model
 from reasoning.protocols import KnowledgeSource
 from reasoning.types import FactorEvidence
+from sim_world.map_model import SHOP
 
 FloatArray = npt.NDArray[np.float64]
 SuccessFn = Callable[[str, str], float]
 
 
 def delivery_success_matrix(requests: Sequence[Any], success: SuccessFn,
-                            shop: str = "shop") -> FloatArray:
+                            shop: str = SHOP) -> FloatArray:
     """T^D from navigation success rates P^N (the paper's dialog-navigation connection).
 
     ``T^D[i, j] = P^N(shop, room_i)`` when serving j is serving request i, and

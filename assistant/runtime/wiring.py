@@ -59,7 +59,7 @@ def channel_of(input_mode: InputMode) -> ObservationParams:
 
 def build_nav_stack(office: OfficeMap, policy_for: PolicyProvider) -> NavStack:
     """The navigation stack of the robot, planning with the knowledge base's task MDP."""
-    regions = {"shop": office.shop.anchor, **{n: r.anchor for n, r in office.rooms.items()}}
+    regions = office.anchors()
     return NavStack(office.free, office.cell_size, office.shop.anchor, regions,
                     policy_for=policy_for)
 
