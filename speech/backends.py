@@ -12,7 +12,7 @@ from pathlib import Path
 
 from bus.errors import BackendUnavailableError, ConfigError
 from speech.protocols import Recognizer, Synthesizer, Vocabulary
-from speech.text_frontend import TextRecognizer
+from speech.text_recognizer import TextRecognizer
 
 ASR_CHOICES: tuple[str, ...] = ("auto", "pocketsphinx", "vosk", "text")
 TTS_CHOICES: tuple[str, ...] = ("pyttsx3", "none")

@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     from assistant.runtime.wiring import dialog_model
     from reasoning.kb import KnowledgeBase
     from sim_world.office_map import load_map
-    from speech.text_frontend import TextRecognizer
+    from speech.text_recognizer import TextRecognizer
 
     chat = ChatSettings.from_args(args)
     settings = chat.common

@@ -22,7 +22,7 @@ from reasoning.construction import DELIVERY_LEG
 from reasoning.protocols import KnowledgeSource
 from sim_world.map_model import OfficeMap
 from speech.protocols import Expectation, PromptKind, Recognition
-from speech.text_frontend import TextRecognizer
+from speech.text_recognizer import TextRecognizer
 
 NAV_POLICY_CACHE = 64
 """Navigation policies kept (per knowledge version, goal and factor values) before the cache

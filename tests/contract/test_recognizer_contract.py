@@ -22,7 +22,7 @@ from speech.protocols import (
     Recognition,
     Recognizer,
 )
-from speech.text_frontend import TextRecognizer
+from speech.text_recognizer import TextRecognizer
 from tests.fixtures.audio import HAVE_ESPEAK, KO_VOCAB, VOCAB, Speaker, ko_model, ko_model_dir
 
 REQUEST = Expectation(PromptKind.REQUEST)

@@ -19,7 +19,7 @@ from bus.keys import Keys
 from bus.memory import MemoryHub, MemoryTransport
 from bus.messages import NavResult, NavStatus, Request, TaskEvent, TaskOutcome, TaskState
 from speech.protocols import Expectation, PromptKind, Vocabulary
-from speech.text_frontend import TextRecognizer
+from speech.text_recognizer import TextRecognizer
 from tests.fixtures.person import TypedPerson
 
 VOCAB = Vocabulary(("coke", "coffee"), ("room1", "room2"), ("bob",))

@@ -3,7 +3,7 @@ from hypothesis import strategies as st
 
 from speech.phrases import PhraseIndex, request_sentence
 from speech.protocols import SLOTS, Expectation, ObservationKind, PromptKind, Vocabulary
-from speech.text_frontend import TextRecognizer
+from speech.text_recognizer import TextRecognizer
 from tests.fixtures.audio import VOCAB
 
 EXPECTS = [Expectation(PromptKind.REQUEST)] + [

@@ -8,7 +8,7 @@ from speech.protocols import (
     Recognizer,
     Vocabulary,
 )
-from speech.text_frontend import TextRecognizer
+from speech.text_recognizer import TextRecognizer
 
 VOCAB = Vocabulary(items=("coke", "coffee", "soda"), rooms=tuple(f"room{i}" for i in range(1, 6)),
                    persons=("john", "bob"))
