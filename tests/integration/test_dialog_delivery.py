@@ -12,13 +12,13 @@ from assistant.dialog.policy import compute_policy
 from bus.messages import NavStatus
 from experiments import dialog_world as dw
 from experiments.delivery import deliver, deliver_batch
-from experiments.person import SimulatedPerson
 from nav.mdp import GridMDP, success_probability
 from nav.outcomes import GridGeometry
 from reasoning.construction import DELIVERY_LEG
 from reasoning.kb import KnowledgeBase
 from sim_world.grid_sim import outcome_table
 from sim_world.office_map import load_map
+from tests.fixtures.person import channel_person
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +96,7 @@ def test_a_delivery_on_the_knowledge_base_model(office):
     policy = compute_policy(model, np.random.default_rng(0), n_points=100, refine_points=0,
                             probe_points=0)
     legs = dw.GridLegRunner(office.with_blocking_rate(0.3), know, np.random.default_rng(1))
-    person = SimulatedPerson(("coke", "room2", "bob"), model, np.random.default_rng(2))
+    person = channel_person(("coke", "room2", "bob"), model, np.random.default_rng(2))
     out = deliver(policy, person, legs)
     assert out.legs and out.transcript[0][0] == "How can I help you?"
     assert out.legs[0].task_id == f"shop->{out.served.room}"

@@ -12,7 +12,7 @@ from experiments.delivery import (
     drive_with_truth,
     planned_legs,
 )
-from experiments.person import SimulatedPerson
+from tests.fixtures.person import channel_person
 
 
 class FakeNav:
@@ -36,7 +36,7 @@ class FakeNav:
 
 
 def _served(toy_policy, seed):
-    person = SimulatedPerson(("coke", "room2", "bob"), toy_policy.model,
+    person = channel_person(("coke", "room2", "bob"), toy_policy.model,
                              np.random.default_rng(seed))
     return person
 

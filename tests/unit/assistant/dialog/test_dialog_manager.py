@@ -3,13 +3,13 @@ import numpy as np
 from assistant.dialog.actions import DialogActionKind, confirm_text, serve_text
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.policy import DialogPolicy
-from experiments.person import SimulatedPerson
 from speech.protocols import Observation, PromptKind
+from tests.fixtures.person import channel_person
 
 
 def test_a_dialog_runs_to_a_serve(toy_policy):
     dm = DialogManager(toy_policy)
-    person = SimulatedPerson(("coke", "room2", "bob"), toy_policy.model, np.random.default_rng(1))
+    person = channel_person(("coke", "room2", "bob"), toy_policy.model, np.random.default_rng(1))
     a = dm.start()
     assert a.kind is DialogActionKind.REQUEST and a.text == "How can I help you?"
     assert a.expectation.kind is PromptKind.REQUEST
