@@ -44,6 +44,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--noise-snr", type=float, default=None, metavar="DB",
                    help="mix white noise at this SNR into --make-recordings")
     p.add_argument("--out", metavar="FILE", help="also write the JSON report here")
+    p.add_argument("--calibrate", metavar="FILE",
+                   help="also write the measured channel (per prompt kind and slot: right value, "
+                        "other value, yes/no, unknown) to FILE, for run/chat --calibration")
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -55,6 +58,29 @@ def _vocabulary(settings: CommonSettings) -> Any:
     office = load_map(settings.map_path)
     state = settings.state_dir if settings.state_dir.exists() else Path(tempfile.mkdtemp())
     return KnowledgeBase.load(office, settings.kb_paths, state).vocabulary
+
+
+def _write_calibration(path: Path, asr: str, vocabulary: Any, folder: Path,
+                       heard: list[tuple[Any, Any, Any]]) -> None:
+    """The channel measured on the folder's in-grammar files (`speech.calibration`)."""
+    from speech.calibration import measure
+    from speech.protocols import PromptKind
+
+    def truths() -> Any:
+        for expect, rec, result in heard:
+            if rec.oov:
+                continue
+            if expect.kind is PromptKind.CONFIRM:
+                yield expect.kind, {expect.slot: bool(rec.answer)}, result
+            else:
+                yield expect.kind, dict(rec.slots), result
+
+    made = f"speech-eval {folder.name} --asr {asr}"
+    calibration = measure(asr, vocabulary, truths(), made=made)
+    try:
+        calibration.write(path)
+    except OSError as exc:
+        raise BadInputError(f"--calibrate {path}: cannot write ({exc})") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -90,7 +116,16 @@ def run(args: argparse.Namespace) -> int:
         def recognise(path: Path, expect: Any, rec: Any) -> Any:
             return frontend.recognize(path, expect)
 
-    report = evaluate(recordings, vocabulary, recognizer.name, recognise)
+    heard: list[tuple[Any, Any, Any]] = []
+
+    def recognise_and_keep(path: Path, expect: Any, rec: Any) -> Any:
+        result = recognise(path, expect, rec)
+        heard.append((expect, rec, result))
+        return result
+
+    report = evaluate(recordings, vocabulary, recognizer.name, recognise_and_keep)
+    if args.calibrate:
+        _write_calibration(Path(args.calibrate), recognizer.name, vocabulary, folder, heard)
     data = report.to_json()
     if args.out:
         Path(args.out).write_text(json.dumps(data, indent=1, ensure_ascii=False) + "\n")

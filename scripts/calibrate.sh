@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Remakes the shipped pocketsphinx calibration (speech/calibrations/pocketsphinx.json): the
+# project's synthesised voice set (three espeak-ng voices, white noise at 20 dB SNR, seed 0),
+# decoded by pocketsphinx under the question each file answers (docs/calibration.md).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+dir=$(mktemp -d)
+trap 'rm -rf "$dir"' EXIT
+.venv/bin/krr-assistant speech-eval "$dir/voices-noise20" --make-recordings \
+    --voices en-us,en-us+f3,en-gb --noise-snr 20 --seed 0
+.venv/bin/krr-assistant speech-eval "$dir/voices-noise20" --asr pocketsphinx \
+    --calibrate speech/calibrations/pocketsphinx.json

@@ -1,0 +1,105 @@
+"""`speech.calibration`: counting what was heard, the file's round trip, and bad files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from types import MappingProxyType
+
+import pytest
+
+from bus.errors import BadInputError
+from speech.calibration import Calibration, load, measure, shipped
+from speech.protocols import Observation, ObservationKind, PromptKind, Recognition, Vocabulary
+
+VOCAB = Vocabulary(("coffee", "coke", "soda"), ("room1", "room2"), ("bob", "john"))
+
+
+def _rec(kind: ObservationKind, confidence: float = 1.0, **slots: str) -> Recognition:
+    return Recognition(Observation(kind, MappingProxyType(slots), confidence), "", "test")
+
+
+def _measured() -> Calibration:
+    values = ObservationKind.VALUES
+    heard = [
+        (PromptKind.REQUEST, {"item": "coke", "room": "room2"},
+         _rec(values, item="coke", room="room1")),                  # item right, room other
+        (PromptKind.REQUEST, {"item": "coke", "person": "bob"},
+         _rec(values, 0.3, item="coke")),                           # person left out: unknown
+        (PromptKind.ASK_SLOT, {"item": "soda"}, _rec(ObservationKind.YES)),  # yes_no
+        (PromptKind.CONFIRM, {"item": True}, _rec(ObservationKind.YES)),     # right
+        (PromptKind.CONFIRM, {"item": False}, _rec(ObservationKind.YES)),    # other
+        (PromptKind.CONFIRM, {"item": True}, _rec(ObservationKind.UNKNOWN)),  # unknown
+    ]
+    return measure("pocketsphinx", VOCAB, heard, made="test")
+
+
+def test_every_slot_of_every_file_is_counted_in_its_kind_and_bin() -> None:
+    cal = _measured()
+    assert cal.files == 6
+    assert dict(cal.cell("request", "item").counts) == {
+        "right": 2, "other": 0, "yes_no": 0, "unknown": 0}
+    assert cal.cell("request", "room").counts["other"] == 1
+    assert cal.cell("request", "person").counts["unknown"] == 1
+    assert cal.cell("ask_slot", "item").counts["yes_no"] == 1
+    confirm = cal.cell("confirm", "item")
+    assert (confirm.counts["right"], confirm.counts["other"], confirm.counts["unknown"]) == (
+        1, 1, 1)
+    assert confirm.rate("right") == pytest.approx(1 / 3)
+    assert sum(b.total for b in cal.bins) == 8
+    assert cal.bins[0].total == 2  # the low-confidence request's two slots
+
+
+def test_a_written_calibration_loads_back(tmp_path: Path) -> None:
+    path = tmp_path / "cal.json"
+    _measured().write(path)
+    back = load(path)
+    assert back.to_json() == _measured().to_json()
+    assert back.describe() == f"{path} (measured on 6 files)"
+    back.check_vocabulary(VOCAB, "here")
+
+
+def _bad(tmp_path: Path, edit: object) -> Path:
+    path = tmp_path / "cal.json"
+    doc = _measured().to_json()
+    if callable(edit):
+        edit(doc)
+        path.write_text(json.dumps(doc))
+    else:
+        path.write_text(str(edit))
+    return path
+
+
+def test_a_missing_file_is_one_line(tmp_path: Path) -> None:
+    with pytest.raises(BadInputError, match=r"--calibration .*nope.json: no such file"):
+        load(tmp_path / "nope.json")
+
+
+@pytest.mark.parametrize(("edit", "says"), [
+    ("{not json", "not JSON"),
+    ("[1, 2]", "not a calibration"),
+    (lambda d: d.update(schema="krr.other/1"), "not a calibration"),
+    (lambda d: d.pop("cells"), "malformed"),
+    (lambda d: d["cells"]["request"]["item"]["rates"].update(right=1.5), "outside \\[0, 1\\]"),
+    (lambda d: d["cells"]["confirm"]["item"]["rates"].update(other=-0.1), "outside \\[0, 1\\]"),
+    (lambda d: d["cells"]["request"]["item"]["counts"].update(right=-1), "none negative"),
+    (lambda d: d["cells"]["request"]["item"]["rates"].update(right=0.5), "does not match"),
+    (lambda d: d["cells"].update(shout={}), "unknown prompt kind"),
+])
+def test_a_bad_file_is_one_line(tmp_path: Path, edit: object, says: str) -> None:
+    with pytest.raises(BadInputError, match=says) as err:
+        load(_bad(tmp_path, edit))
+    assert "\n" not in str(err.value)
+
+
+def test_another_vocabulary_is_refused(tmp_path: Path) -> None:
+    cal = load(_bad(tmp_path, lambda d: d))
+    other = Vocabulary(("tea",), ("room1", "room2"), ("bob", "john"))
+    with pytest.raises(BadInputError, match="measured for another vocabulary \\(item"):
+        cal.check_vocabulary(other, "--calibration x")
+
+
+def test_the_shipped_pocketsphinx_calibration_loads() -> None:
+    cal = shipped("pocketsphinx")
+    assert cal is not None and cal.name == "default" and cal.files > 100
+    assert shipped("no-such-backend") is None
