@@ -11,6 +11,13 @@ counted; target < 50 ms), and (2) the runtime's resident memory after the first 
 after all N (target: growth under 10 %).
 
     .venv/bin/python benchmarks/bench_runtime.py [--deliveries 1000]
+    .venv/bin/python benchmarks/bench_runtime.py --first-reply 20
+
+``--first-reply N`` prints instead the row "first reply while idle learning runs": N fully
+named typed requests, each sent a random 0-2 s after a learning session started (so some meet
+the session running, some the re-solve that follows it), the time from writing the request to
+the robot's first line, median and max (target: max < 0.3 s); beside it the same N requests to
+a runtime with ``--no-learn``.
 
 The legs are driven in the grid simulator (``--sim grid``): a thousand pybullet deliveries
 would take hours and measure the physics, not the runtime.
@@ -19,12 +26,15 @@ would take hours and measure the physics, not the runtime.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import queue
 import subprocess
 import sys
 import tempfile
+import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -53,10 +63,90 @@ def requests(kb: KnowledgeBase, n: int) -> Iterator[tuple[dict[str, str], str]]:
         yield {"item": i, "room": r, "person": p}, request_sentence(*named, template=k)
 
 
+def first_replies(state: Path, n: int, learn: bool, seed: int = 0) -> list[float]:
+    """Seconds from typing a request to the robot's first line, for `n` requests (docstring)."""
+    kb = KnowledgeBase.load(load_map())
+    index = PhraseIndex.build(kb.vocabulary)
+    every = [(r.item, r.room, r.person) for r in kb.requests()]
+    rng = np.random.default_rng(seed)
+    argv = [sys.executable, "-m", "assistant.cli", "run", "--json", "--sim", "grid", "--tts",
+            "none", "--state-dir", str(state), "--bus-port", str(free_port())]
+    proc = subprocess.Popen([*argv, *([] if learn else ["--no-learn"])], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    assert proc.stdout is not None and proc.stdin is not None
+    out: queue.Queue[dict[str, object] | None] = queue.Queue()
+
+    def read() -> None:
+        assert proc.stdout is not None
+        for raw in proc.stdout:
+            with contextlib.suppress(ValueError):
+                out.put(json.loads(raw))
+        out.put(None)
+
+    threading.Thread(target=read, daemon=True).start()
+
+    def until(pred: Callable[[dict[str, object]], bool]) -> dict[str, object]:
+        while True:
+            doc = out.get(timeout=300)
+            if doc is None:
+                raise RuntimeError("the runtime ended early")
+            if pred(doc):
+                return doc
+
+    def send(line: str) -> None:
+        assert proc.stdin is not None
+        proc.stdin.write(line + "\n")
+        proc.stdin.flush()
+
+    until(lambda d: str(d.get("text", "")).startswith("ready"))
+    replies: list[float] = []
+    for k in range(n):
+        if learn:
+            until(lambda d: d.get("event") == "learning")
+        time.sleep(float(rng.uniform(0.0, 2.0)) if learn else 0.6)
+        truth = dict(zip(("item", "room", "person"), every[k % len(every)], strict=True))
+        send(request_sentence(truth["item"], truth["room"], truth["person"], template=k))
+        typed = time.monotonic()  # the runtime stamps with the same clock
+        first = True
+        while True:
+            doc = until(lambda d: d.get("event") in ("say", "outcome"))
+            if doc["event"] == "outcome":
+                break
+            if first:
+                replies.append(float(str(doc["t"])) - typed)
+                first = False
+            text = str(doc["text"])
+            if text.endswith("?"):
+                send(truthful_typed_answer(text, truth, index))
+    proc.stdin.close()
+    proc.wait(timeout=120)
+    return replies
+
+
+def first_reply_row(n: int) -> int:
+    """The row "first reply while idle learning runs", beside ``--no-learn``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        state = Path(tmp) / "state"
+        subprocess.run([sys.executable, "-m", "assistant.cli", "learn", "--episodes", "300",
+                        "--state-dir", str(state)], check=True, capture_output=True)
+        print("| runtime | requests | first reply median (ms) | max (ms) |")
+        print("|---|---|---|---|")
+        for name, learn in (("while idle learning runs", True), ("--no-learn", False)):
+            lat = np.array(first_replies(state, n, learn)) * 1000
+            print(f"| {name} | {len(lat)} | {np.median(lat):.1f} | {lat.max():.1f} |",
+                  flush=True)
+    print("target: max < 300 ms while learning")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--deliveries", type=int, default=1000)
+    ap.add_argument("--first-reply", type=int, default=0, metavar="N",
+                    help="only the row 'first reply while idle learning runs', N requests")
     args = ap.parse_args()
+    if args.first_reply:
+        return first_reply_row(args.first_reply)
     n = args.deliveries
     kb = KnowledgeBase.load(load_map())  # the default office `run` talks about
     index = PhraseIndex.build(kb.vocabulary)

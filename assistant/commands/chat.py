@@ -49,6 +49,9 @@ def add_parser(sub: Any) -> None:
                    metavar="P", help="share of heard slot values the robot assumes right "
                    "(default: %(default)s, a person typing; the speech recogniser's is "
                    f"{ObservationParams().value_accuracy})")
+    p.add_argument("--calibration", metavar="FILE",
+                   help="talk through a measured speech channel (speech-eval --calibrate) "
+                        "instead of the typed one; overrides --accuracy")
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -113,6 +116,10 @@ def run(args: argparse.Namespace) -> int:
     params = dataclasses.replace(TYPED, value_accuracy=chat.accuracy)
     office = load_map(settings.map_path)
     kb = KnowledgeBase.load(office, settings.kb_paths, settings.state_dir)
+    if getattr(args, "calibration", None):
+        from assistant.runtime.wiring import speech_channel
+
+        params, _ = speech_channel(args.calibration, "text", kb.vocabulary)
     note = f"navigation success learned (knowledge base v{kb.version})"
     model = None
     if kb.version > 0:  # T^D from learned pr-atoms; before any learning it means nothing

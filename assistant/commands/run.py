@@ -42,6 +42,10 @@ def add_parser(sub: Any) -> None:
                    help="recogniser for --audio/--mic (auto: vosk when a model is configured, "
                    "else pocketsphinx's bundled US-English model)")
     p.add_argument("--vosk-model", metavar="DIR", help="a vosk model folder (or VOSK_MODEL_PATH)")
+    p.add_argument("--calibration", metavar="FILE",
+                   help="the recogniser's measured channel (speech-eval --calibrate) for "
+                        "--audio/--mic; 'assumed' for the assumed 70/85 channel (default: the "
+                        "shipped calibration of the recogniser, if any)")
     p.add_argument("--tts", choices=[t.value for t in Tts], default=Tts.PYTTSX3.value,
                    help="the robot's voice (pyttsx3 with espeak-ng; none: text only)")
     p.add_argument("--out", metavar="DIR", default="out/run",
@@ -61,6 +65,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--no-learn", action="store_true", help="no idle-time learning")
     p.add_argument("--learn-budget", type=int, default=0, metavar="EPISODES",
                    help="stop idle learning after this many episodes (default: no limit)")
+    p.add_argument("--learn-chunk", type=int, default=None, metavar="EPISODES",
+                   help="episodes per idle-learning session, each ending in a write-back and "
+                        "a re-solve (default: 20)")
     add_common_options(p)
     p.set_defaults(func=run)
 

@@ -9,11 +9,16 @@ idle learner — runs in threads):
   `ErrorReply` on ``request/error``) and queues them;
 * ``idle-learning``: `IdleLearning` runs learning sessions in a thread while the robot is idle
   and reports each end as a `SessionEnded` event;
+* ``fold-learning``: takes each learning session's end, solves the next dialog policy in a
+  thread if the knowledge base's version moved (`RobotKnowledge.solve_next`), publishes the
+  update and, if the robot is still idle, starts the next session;
 * ``main``: waits for whichever comes first of a request (typed line, bus request, the next
-  recorded delivery), the end of a learning session, or the stop event. The end of a session
-  re-solves the dialog policy if the knowledge base's version moved, publishes the update and
-  starts the next session; a request interrupts learning (the learner writes what it has), the
-  policy is re-solved the same way, and the delivery session runs to its end.
+  recorded delivery) or the stop event. A request cuts learning short (`IdleLearning.cut`: the
+  learner writes what it has in its thread) and the delivery starts at once with the policy
+  the robot has; `fold-learning` folds the cut session into the next policy beside the dialog,
+  and announces it only after the robot's first line. Between deliveries, and only there, the
+  main loop adopts the newest solved policy (`RobotKnowledge.adopt`), so a dialog never
+  changes policy half-way and no request waits for learning or for a re-solve.
 
 Shutdown: the end of input, Ctrl-C or a fatal error sets one stop event; the navigation node
 stops, the simulator child gets SIGINT (SIGKILL after a grace period), the bus closes.
@@ -33,7 +38,7 @@ from typing import Any
 from assistant.runtime.console import Console, LineSource
 from assistant.runtime.gridnav import GridLegs
 from assistant.runtime.knowledge import RobotKnowledge
-from assistant.runtime.learning import FIRST_EPISODES, IdleLearning, SessionEnded
+from assistant.runtime.learning import FIRST_EPISODES, IdleLearning, SessionEnd, SessionEnded
 from assistant.runtime.navigation import BusNavigation, SimWatch
 from assistant.runtime.publish import RuntimePublisher
 from assistant.runtime.session import DeliverySession, Listener
@@ -87,7 +92,7 @@ class Stopped(enum.Enum):
     STOPPED = "stopped"
 
 
-Waited = Incoming | Heard | SessionEnded | Stopped
+Waited = Incoming | Heard | Stopped
 """What the main loop can be woken by between deliveries."""
 
 
@@ -136,10 +141,20 @@ class Runtime:
         self.stop = asyncio.Event()
         self.queue: asyncio.Queue[Incoming] = asyncio.Queue(maxsize=16)
         self._ids = itertools.count(1)
+        self._idle = False
+        """True from `IDLE_GRACE_S` after the last delivery until the next request."""
+        self._solving = False
+        """True while `fold-learning` solves the next policy (no learning session starts)."""
+        self._spoke = asyncio.Event()
+        """Set by the robot's first line of each delivery (and between deliveries)."""
+        self._spoke.set()
+        if learning is not None:
+            learning.on_start = self._learning_started
 
     async def say(self, text: str) -> None:
         """Print and speak one robot sentence (speech runs off the loop)."""
         self.console.robot(text)
+        self._spoke.set()
         result = self._say(text)
         if asyncio.iscoroutine(result):
             await result
@@ -204,24 +219,14 @@ class Runtime:
             self.console.warn(f"cannot reply: {exc}")
 
     async def _next_incoming(self) -> Incoming | None:
-        """The next request from any source (None when the input has ended or on stop).
-
-        Ends of learning sessions that arrive meanwhile are handled here (`_learned`), and the
-        next session started.
-        """
+        """The next request from any source (None when the input has ended or on stop)."""
         while True:
             if not self.queue.empty():  # a bus request already waiting goes first
                 return self.queue.get_nowait()
             woken = await self._finished(self._waits())
-            ends = [w for w in woken if isinstance(w, SessionEnded)]
-            for ended in ends:
-                await self._learned(ended)
-            woke = next((w for w in woken if not isinstance(w, SessionEnded)), None)
-            done, incoming = (False, None) if woke is None else await self._take(woke)
+            done, incoming = await self._take(woken[0])
             if done:
                 return incoming
-            if ends and self.learning is not None:  # still idle: the next session
-                self.learning.start()
 
     async def _take(self, woke: Incoming | Heard | Stopped) -> tuple[bool, Incoming | None]:
         """Whether the wait is over, and the request if one came."""
@@ -248,8 +253,6 @@ class Runtime:
         elif self.lines is not None:
             waits["wait-line"] = _tagged(self.lines.get(), Source.CONSOLE)
         waits["wait-stop"] = _stopped(self.stop)
-        if self.learning is not None:
-            waits["wait-learned"] = self.learning.events.get()
         return waits
 
     @staticmethod
@@ -271,9 +274,34 @@ class Runtime:
                         await task
         return [t.result() for t in tasks if t.done() and not t.cancelled()]
 
+    def _learning_started(self) -> None:
+        self.console.event("learning", "", state="started",
+                           kb_version=self.knowledge.kb.version)
+
+    def _became_idle(self) -> None:
+        """`IDLE_GRACE_S` without input: learn, unless a re-solve is still running."""
+        self._idle = True
+        if self.learning is not None and not self._solving:
+            self.learning.start()
+
+    async def _fold_learning(self) -> None:
+        """Task body: fold each learning session's end into the next policy, off the loop."""
+        assert self.learning is not None
+        while True:
+            ended = await self.learning.events.get()
+            if ended.end is SessionEnd.INTERRUPTED:
+                await self._spoke.wait()  # the person hears the robot first
+            self._solving = True
+            try:
+                await self._learned(ended)
+            finally:
+                self._solving = False
+            if self._idle and not self.stop.is_set():  # still idle: the next session
+                self.learning.start()
+
     async def _learned(self, ended: SessionEnded) -> None:
-        """A learning session ended: re-solve the policy if the knowledge moved, say so."""
-        changed = await asyncio.to_thread(self.knowledge.rebuild_policy)
+        """A learning session ended: solve the next policy if the knowledge moved, say so."""
+        changed = await asyncio.to_thread(self.knowledge.solve_next)
         report, kb = ended.report, self.knowledge.kb
         message = (f"idle learning {report.ended} after {len(report.episodes)} episodes "
                    f"({ended.episodes} in all); knowledge base v{kb.version}"
@@ -306,19 +334,19 @@ class Runtime:
             loop = asyncio.get_running_loop()
             while not self.stop.is_set():
                 # Learn only when really idle: scripted input never waits, so it never learns.
-                idle = (loop.call_later(IDLE_GRACE_S, self.learning.start)
-                        if self.learning is not None else None)
+                idle = loop.call_later(IDLE_GRACE_S, self._became_idle)
                 incoming = await self._next_incoming()
-                if idle is not None:
-                    idle.cancel()
+                idle.cancel()
+                self._idle = False
                 if self.learning is not None:
-                    ended = await self.learning.interrupt()
-                    if ended is not None:
-                        await self._learned(ended)
+                    self._spoke.clear()
+                    self.learning.cut()  # its end is folded by `fold-learning`, not awaited
                 if incoming is None:
                     break
+                self.knowledge.adopt()  # the newest solved policy, between deliveries only
                 task_id = f"d{next(self._ids)}"
-                self.console.info(f"delivery {task_id} ({incoming.source.value})")
+                self.console.info(f"delivery {task_id} ({incoming.source.value})",
+                                  policy_version=self.knowledge.policy_version)
                 session = DeliverySession(task_id, self.knowledge.policy, self.listener,
                                           self.navigation, self.publisher, self.console,
                                           self.say)
@@ -330,6 +358,7 @@ class Runtime:
                     task_id=task_id, state=outcome.state, fulfilled=outcome.fulfilled,
                     served=outcome.served, questions=outcome.questions,
                     qa_cost=outcome.qa_cost)
+                self._spoke.set()  # a delivery that said nothing still lets folding go on
         finally:
             self.stop.set()
 
@@ -357,14 +386,21 @@ class Runtime:
                     tasks.append(tg.create_task(
                         run_nav_node(self.bus, self.keys, self.stack, self.stop), name="nav"))
                 tasks.append(tg.create_task(self._bus_requests(), name="bus-requests"))
+                fold: asyncio.Task[None] | None = None
                 if self.learning is not None:
                     tasks.append(tg.create_task(self.learning.run(), name="idle-learning"))
+                    fold = tg.create_task(self._fold_learning(), name="fold-learning")
+                    tasks.append(fold)
                 if self.sim is not None:
                     await self.sim.start()
                     self.console.event("sim", f"  [simulator started, pid {self.sim.pid}]",
                                        pid=self.sim.pid)
                 tasks.append(tg.create_task(self._main(), name="main"))
                 await self.stop.wait()
+                if fold is not None:  # `interrupt` below takes the last end itself
+                    fold.cancel()
+                    with contextlib.suppress(asyncio.CancelledError):
+                        await fold
                 if self.learning is not None:
                     await self.learning.interrupt()  # the learner writes back before we go
                 await self.navigation.close()

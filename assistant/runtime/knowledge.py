@@ -2,10 +2,12 @@
 
 `RobotKnowledge` holds the pieces that change when the robot learns. Idle learning
 (`assistant.runtime.learning`) writes new pr-atoms into the knowledge base; the runtime then
-calls `rebuild_policy`, which re-solves the dialog policy when the knowledge base's version
-moved, so the next delivery already asks differently. Navigation policies are derived per goal
-from the same knowledge, cached by version. Learning and re-solving never overlap: the runtime
-re-solves between learning sessions, and `rebuild_policy` is safe to call from a thread.
+calls `solve_next` in a thread, beside whatever the robot is doing, which solves the next
+dialog policy when the knowledge base's version moved and keeps it aside; `adopt`, called on
+the loop between deliveries only, makes it the policy of the next delivery, so a dialog never
+changes policy half-way. `rebuild_policy` solves and adopts at once (start-up, first practice).
+Navigation policies are derived per goal from the same knowledge, cached by version. Learning
+and re-solving never overlap: the runtime starts the next learning session after the re-solve.
 """
 
 from __future__ import annotations
@@ -50,16 +52,29 @@ class RobotKnowledge:
         self.text = TextRecognizer(kb.vocabulary)
         self._policy: DialogPolicy | None = None
         self._policy_version = -1
+        self._next: tuple[DialogPolicy, int] | None = None
+        """Solved by `solve_next` (with its knowledge version), not yet adopted; one tuple, so
+        the loop reads it whole while a thread may be solving the one after."""
+        self._solved_version = -1
+        """The knowledge version of the newest solve (adopted or not)."""
         self._policies: dict[tuple[int, tuple[int, int], tuple[tuple[str, str], ...]],
                              np.ndarray] = {}
         self._lock = threading.Lock()
+        """Held by a solve (seconds): one solve at a time."""
+        self._swap = threading.Lock()
+        """Held while the solved policy is handed over (microseconds)."""
 
     @property
     def policy(self) -> DialogPolicy:
-        """The dialog policy of the knowledge base's version at the last `rebuild_policy`."""
+        """The dialog policy in use: the last one `rebuild_policy` solved or `adopt` adopted."""
         if self._policy is None:
             raise RuntimeError("no dialog policy yet: call rebuild_policy first")
         return self._policy
+
+    @property
+    def policy_version(self) -> int:
+        """The knowledge base version the policy in use was solved from (-1: none yet)."""
+        return self._policy_version
 
     def rebuild_policy(self) -> bool:
         """Re-solve the dialog policy if the knowledge base version changed; True if it did.
@@ -69,9 +84,36 @@ class RobotKnowledge:
         with self._lock:
             if self.kb.version == self._policy_version:
                 return False
+            version = self.kb.version
             self._policy = runtime_policy(self.kb, self.office, self.params, self.policy_seed)
-            self._policy_version = self.kb.version
+            with self._swap:
+                self._policy_version = self._solved_version = version
+                self._next = None
             return True
+
+    def solve_next(self) -> bool:
+        """Solve the next dialog policy if the knowledge moved since the last solve; keep it aside.
+
+        Blocking: the runtime calls it in a thread while the robot talks with its current
+        policy. True if a policy was solved; `adopt` puts it to use.
+        """
+        with self._lock:
+            version = self.kb.version
+            if version == self._solved_version:
+                return False
+            policy = runtime_policy(self.kb, self.office, self.params, self.policy_seed)
+            with self._swap:
+                self._next, self._solved_version = (policy, version), version
+            return True
+
+    def adopt(self) -> bool:
+        """Between deliveries: use the policy `solve_next` solved, if there is one (True)."""
+        with self._swap:  # held for two assignments only: never blocks the loop for long
+            ready, self._next = self._next, None
+        if ready is None:
+            return False
+        self._policy, self._policy_version = ready
+        return True
 
     def recognize_text(self, text: str) -> Recognition:
         """A typed or bus request under the opening grammar."""

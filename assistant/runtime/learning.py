@@ -4,11 +4,13 @@
 waits until the main loop says the robot is idle (`start`), runs one session of the learner
 (`reasoning.protocols.Learner`, R-Max practice in the grid simulator) with `asyncio.to_thread`,
 and puts a `SessionEnded` on `events` when the session ends: by itself (its episode budget,
-converged) or because the main loop called `interrupt` for a request. The learner writes what it
-learned back to the knowledge base in every case. The next session starts only when the main
-loop calls `start` again, after it has handled the event (re-solved the dialog policy), so
-learning and re-solving never run at the same time. A request waits for the learner to cut its
-running episode short and write back, then for the re-solve (`app.Runtime._learned`).
+converged) or because the runtime called `cut` for a request (or `interrupt` at shutdown). The
+learner writes what it learned back to the knowledge base in every case. The next session starts
+only when the runtime calls `start` again, after it has folded the end into the next dialog
+policy (a re-solve off the loop, `app.Runtime._fold_learning`), so learning and re-solving
+never run at the same time. A request does not wait for any of it: `cut` tells the running
+session to stop and returns at once; the session's end arrives on `events` like any other and
+is folded beside the dialog.
 
 The knowledge itself (knowledge base, policies) lives in `assistant.runtime.knowledge`; this
 module only decides when the learner runs and says what happened.
@@ -19,6 +21,7 @@ from __future__ import annotations
 import asyncio
 import enum
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from reasoning.learning import LearnReport
@@ -45,7 +48,8 @@ class SessionEnd(enum.Enum):
     CONVERGED = "converged"
     """Every task converged: there is nothing left to practise."""
     INTERRUPTED = "interrupted"
-    """A request arrived (`IdleLearning.interrupt`); the session wrote what it had."""
+    """A request arrived (`IdleLearning.cut`) or the runtime stops (`IdleLearning.interrupt`);
+    the session wrote what it had."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,9 +81,12 @@ class IdleLearning:
         self.learner = learner
         self.budget = budget
         self.events: asyncio.Queue[SessionEnded] = asyncio.Queue()
-        """Session ends, in order; the main loop takes them (or `interrupt` hands one back)."""
+        """Session ends, in order; the runtime's fold task takes them (or `interrupt` hands one
+        back)."""
         self.reports: list[LearnReport] = []
         """Every session so far, the newest last."""
+        self.on_start: Callable[[], None] | None = None
+        """Called on the loop as each session starts (the runtime says so in ``--json`` runs)."""
         self._go = asyncio.Event()
         self._stop = threading.Event()
         self._running = False
@@ -122,8 +129,18 @@ class IdleLearning:
         self._stop.clear()
         self._go.set()
 
+    def cut(self) -> None:
+        """A request arrived: tell the running session to stop, and return at once.
+
+        The learner cuts its episode short and writes back in its thread; the session's end
+        then arrives on `events`. A session asked for by `start` but not yet begun never runs.
+        """
+        self._go.clear()
+        if self._running:
+            self._stop.set()
+
     async def interrupt(self) -> SessionEnded | None:
-        """A request arrived: stop the running session and return its end.
+        """Stop the running session and wait for its end (shutdown: nothing may be lost).
 
         The learner writes back before the session ends. An end not yet taken is returned too;
         None when no session ran.
@@ -143,6 +160,8 @@ class IdleLearning:
             if not self._go.is_set():  # interrupted between `start` and this wake-up
                 continue
             self._running = True
+            if self.on_start is not None:
+                self.on_start()
             try:
                 report = await asyncio.to_thread(self.learner.run, self._stop)
             finally:

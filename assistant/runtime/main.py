@@ -7,6 +7,7 @@ own stream of the one `SeedSequence` of `run` (`assistant.seeds.Streams`).
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import io
 from collections.abc import Awaitable, Callable
 from typing import TextIO
@@ -21,7 +22,7 @@ from assistant.runtime.listeners import LiveListener, RecordingListener, TextLis
 from assistant.runtime.session import Listener
 from assistant.runtime.settings import InputMode, RunSettings, Tts
 from assistant.runtime.voice import Voice
-from assistant.runtime.wiring import channel_of
+from assistant.runtime.wiring import channel_of, channel_text, speech_channel
 from assistant.seeds import Streams
 from bus.config import ZenohConfig
 from bus.errors import BackendUnavailableError, BadInputError
@@ -62,7 +63,8 @@ def load_knowledge(settings: RunSettings, streams: Streams
         return knowledge, None, None
     # Both learners draw from the learner stream in turn: the first practice ends before
     # idle learning starts.
-    learning = IdleLearning(IdleLearner(kb, streams.learner, LearnConfig(episodes=LEARN_CHUNK)),
+    chunk = settings.learn_chunk or LEARN_CHUNK
+    learning = IdleLearning(IdleLearner(kb, streams.learner, LearnConfig(episodes=chunk)),
                             settings.learn_budget)
     first = IdleLearner(kb, streams.learner, LearnConfig(episodes=FIRST_EPISODES))
     return knowledge, learning, first
@@ -78,12 +80,12 @@ def _script_lines(settings: RunSettings) -> LineSource:
 
 
 def _recorded(settings: RunSettings, knowledge: RobotKnowledge, console: Console,
-              rng: np.random.Generator) -> tuple[RecordingListener, Openings, str]:
+              rng: np.random.Generator, recognizer: Recognizer
+              ) -> tuple[RecordingListener, Openings, str]:
     """The headless recorded-audio person (drawing from `rng`) and the recogniser hearing it."""
     assert settings.audio_dir is not None
     vocab = knowledge.kb.vocabulary
     recordings = RecordingSet.load(settings.audio_dir, vocab)
-    recognizer = make_recognizer(settings.asr.value, vocab, settings.vosk_model)
     listener = RecordingListener(recordings, AudioFrontend(recognizer), console, rng)
     requests = [tuple(r) if isinstance(r, tuple) else (r.item, r.room, r.person)
                 for r in knowledge.kb.requests()]
@@ -132,9 +134,17 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
     mic = _microphone(settings, knowledge, console) if settings.input is InputMode.MIC else None
     if settings.input is InputMode.MIC and mic is None:
         knowledge.params = channel_of(InputMode.TEXT)  # typed fallback, before the first solve
+    calibration = channel_text(InputMode.TEXT if mic is None else settings.input)
+    heard_by = (make_recognizer(settings.asr.value, knowledge.kb.vocabulary, settings.vosk_model)
+                if settings.input is InputMode.AUDIO else mic[1] if mic is not None else None)
+    if heard_by is not None:  # the speech channel: measured (calibration) or assumed
+        knowledge.params, calibration = speech_channel(settings.calibration, heard_by.name,
+                                                       knowledge.kb.vocabulary)
     await asyncio.to_thread(knowledge.rebuild_policy)
     if settings.input is InputMode.AUDIO:
-        listener, openings, asr = _recorded(settings, knowledge, console, streams.listener)
+        assert heard_by is not None
+        listener, openings, asr = _recorded(settings, knowledge, console, streams.listener,
+                                            heard_by)
         voice = Voice.create(settings.tts, console, settings.out_dir)
         say = voice.say
     elif mic is not None:
@@ -153,8 +163,9 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
         say = voice.say
     kb = knowledge.kb
     console.info(f"map {knowledge.office.name}, knowledge base v{kb.version}, "
-                 f"{len(kb.requests())} requests; speech in: {asr}; "
-                 f"voice: {voice.description}", kb_version=kb.version)
+                 f"{len(kb.requests())} requests; speech in: {asr}, calibration: "
+                 f"{calibration}; voice: {voice.description}", kb_version=kb.version,
+                 asr=asr, calibration=calibration, channel=dataclasses.asdict(knowledge.params))
     try:
         async with await ZenohTransport.open(bus_config(settings)) as bus:
             runtime = Runtime(settings, bus, knowledge, streams, console, lines, listener,

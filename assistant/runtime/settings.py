@@ -78,6 +78,9 @@ class RunSettings:
     """The recogniser of audio and microphone runs."""
     vosk_model: Path | None = None
     """--vosk-model DIR: a vosk model folder (None: $VOSK_MODEL_PATH or vosk's usual folders)."""
+    calibration: str | None = None
+    """--calibration: a calibration file (`speech.calibration`), "assumed" for the assumed
+    channel, or None for the recogniser's shipped calibration (the assumed channel if none)."""
     tts: Tts = Tts.PYTTSX3
     """The robot's voice (scripted runs are always silent)."""
     out_dir: Path = Path("out/run")
@@ -102,6 +105,8 @@ class RunSettings:
     """Idle-time R-Max learning while no delivery is active."""
     learn_budget: int = 0
     """Episodes of learning at most, the first practice included (0: until interrupted)."""
+    learn_chunk: int | None = None
+    """Episodes per idle-learning session (None: `assistant.runtime.learning.LEARN_CHUNK`)."""
     sim_timeout_s: float = 60.0
     """How long to wait for the simulator to come up, in seconds."""
 
@@ -115,6 +120,9 @@ class RunSettings:
         """
         if args.deliveries < 1:
             raise BadInputError(f"--deliveries must be at least 1, not {args.deliveries}")
+        chunk = getattr(args, "learn_chunk", None)
+        if chunk is not None and chunk < 1:
+            raise BadInputError(f"--learn-chunk must be at least 1, not {chunk}")
         if args.br is not None and not 0.0 <= args.br <= 1.0:
             raise BadInputError(f"--br must be in [0, 1], not {args.br}")
         mode = (InputMode.SCRIPT if args.script else InputMode.AUDIO if args.audio
@@ -125,12 +133,13 @@ class RunSettings:
             audio_dir=Path(args.audio) if args.audio else None,
             truth=parse_truth(args.truth), deliveries=int(args.deliveries), asr=Asr(args.asr),
             vosk_model=Path(args.vosk_model) if args.vosk_model else None, tts=Tts(args.tts),
+            calibration=getattr(args, "calibration", None),
             out_dir=Path(args.out), robot=args.robot,
             zenoh_config=Path(args.zenoh_config) if args.zenoh_config else None,
             bus_port=int(args.bus_port),
             sim=SimKind(args.sim), spawn_sim=not args.no_sim, gui=bool(args.gui),
             realtime=bool(args.realtime), br=args.br,
-            learn=not args.no_learn, learn_budget=int(args.learn_budget))
+            learn=not args.no_learn, learn_budget=int(args.learn_budget), learn_chunk=chunk)
 
 
 def parse_truth(text: str | None) -> tuple[str, str, str] | None:

@@ -7,8 +7,11 @@ and the benchmarks time `runtime_policy` as the runtime runs it.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from assistant.dialog.calibrated import params_from
 from assistant.dialog.kb_model import model_from_kb
 from assistant.dialog.policy import DialogPolicy, compute_policy
 from assistant.dialog.pomdp import TYPED, DialogModel, ObservationParams
@@ -17,6 +20,9 @@ from assistant.runtime.settings import InputMode, RunSettings
 from nav.navigator import NavStack, PolicyProvider
 from reasoning.protocols import KnowledgeSource
 from sim_world.map_model import OfficeMap
+from speech.calibration import load as load_calibration
+from speech.calibration import shipped
+from speech.protocols import Vocabulary
 
 
 def dialog_model(kb: KnowledgeSource, office: OfficeMap, params: ObservationParams
@@ -55,6 +61,44 @@ def channel_of(input_mode: InputMode) -> ObservationParams:
     (audio, mic) has the recogniser's error rates (`ObservationParams()`'s defaults).
     """
     return TYPED if input_mode.typed else ObservationParams()
+
+
+ASSUMED = "assumed"
+"""``--calibration assumed``: the assumed speech channel, `ObservationParams()`."""
+
+
+def speech_channel(calibration: str | None, asr: str, vocabulary: Vocabulary
+                   ) -> tuple[ObservationParams, str]:
+    """The speech channel of `run --audio/--mic` and `chat --calibration`, and how to say it.
+
+    A calibration file given (``--calibration FILE``) is read and checked against the knowledge
+    base's vocabulary; without one the recogniser's shipped calibration is used
+    (`speech.calibration.shipped`), and the assumed channel where none is shipped or
+    ``--calibration assumed`` asks for it.
+
+    Raises:
+        BadInputError: A missing, malformed or mismatched calibration file (one line).
+    """
+    if calibration == ASSUMED:
+        return ObservationParams(), ASSUMED_TEXT
+    if calibration is not None:
+        cal = load_calibration(Path(calibration))
+        cal.check_vocabulary(vocabulary, f"--calibration {calibration}")
+        return params_from(cal), cal.describe()
+    default = shipped(asr)
+    if default is None:
+        return ObservationParams(), ASSUMED_TEXT
+    default.check_vocabulary(vocabulary, "the shipped calibration (give --calibration FILE)")
+    return params_from(default), default.describe()
+
+
+def channel_text(input_mode: InputMode) -> str:
+    """How the channel of typed input is said at start-up (speech: `speech_channel`)."""
+    return TYPED_TEXT if input_mode.typed else ASSUMED_TEXT
+
+
+ASSUMED_TEXT = "assumed (70 % of heard values right, 85 % of yes/no)"
+TYPED_TEXT = "typed (assumed: 99 % of values, 99.9 % of yes/no)"
 
 
 def build_nav_stack(office: OfficeMap, policy_for: PolicyProvider) -> NavStack:

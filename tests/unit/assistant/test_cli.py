@@ -46,3 +46,21 @@ def test_trap_overrides_only_the_maps_trap_share() -> None:
     assert tuned.dynamics == dataclasses.replace(base.dynamics, trap=0.1)
     assert (tuned.name, tuned.blocking_areas, tuned.rooms) == (base.name, base.blocking_areas,
                                                                base.rooms)
+
+
+@pytest.mark.parametrize(("content", "says"), [
+    (None, "no such file"),
+    ('{"schema": "krr.calibration/1"', "not JSON"),
+    ('{"schema": "krr.calibration/1", "asr": "x", "files": 1, "vocabulary": {}, "cells": {}}',
+     "malformed"),
+])
+def test_a_bad_calibration_is_one_line_exit_2(tmp_path: Path, content: str | None, says: str,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    cal = tmp_path / "cal.json"
+    if content is not None:
+        cal.write_text(content)
+    argv = ["run", "--audio", str(tmp_path), "--asr", "text", "--sim", "grid", "--no-learn",
+            "--state-dir", str(tmp_path / "state"), "--calibration", str(cal)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert says in err and len(err.splitlines()) == 1, err

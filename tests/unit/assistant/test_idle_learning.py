@@ -141,3 +141,33 @@ def test_the_budget_counts_the_first_practice() -> None:
         assert learner.sessions == 1
 
     _in_loop(body, IdleLearning(learner, budget=6))
+
+
+def test_cut_returns_at_once_and_the_end_arrives_on_events() -> None:
+    learner = ScriptedLearner(["interrupted"])
+
+    async def body(learning: IdleLearning) -> None:
+        learning.start()
+        await asyncio.to_thread(learner.started.wait, TIMEOUT)
+        learning.cut()  # no await: the request does not wait for the write-back
+        ended = await _next(learning)
+        assert ended.end is SessionEnd.INTERRUPTED and ended.report.version == 1
+        assert not learning.running
+
+    _in_loop(body, IdleLearning(learner))
+
+
+def test_each_session_start_is_reported() -> None:
+    learner = ScriptedLearner(["episodes", "episodes"])
+    learning = IdleLearning(learner)
+    started: list[int] = []
+    learning.on_start = lambda: started.append(learner.sessions)
+
+    async def body(learning: IdleLearning) -> None:
+        learning.start()
+        await _next(learning)
+        learning.start()
+        await _next(learning)
+        assert started == [0, 1]
+
+    _in_loop(body, learning)
