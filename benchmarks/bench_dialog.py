@@ -13,6 +13,7 @@ runs on one BLAS thread (set below) unless OPENBLAS_NUM_THREADS says otherwise; 
 itself runs with numpy's default (one thread per core).
 
     .venv/bin/python benchmarks/bench_dialog.py [--dialogs 20] [--pouct-time 0.25] [--no-runtime]
+    .venv/bin/python benchmarks/bench_dialog.py --runtime-only   # the re-solves, warm vs cold
     OPENBLAS_NUM_THREADS=2 .venv/bin/python benchmarks/bench_dialog.py --dialogs 1 --vi-dialogs 0
 """
 
@@ -184,7 +185,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-runtime", action="store_true",
                     help="skip timing the runtime's re-solve on the default knowledge base")
+    ap.add_argument("--runtime-only", action="store_true",
+                    help="only the runtime's re-solves (cold, then warm vs cold after an update)")
     args = ap.parse_args()
+    if args.runtime_only:
+        runtime_resolve(args.seed)
+        return
     random.seed(args.seed)
     model = the_model()
     print(f"POMDP: {model.n} requests + 2 terminal states, {len(model.actions)} actions, "
@@ -310,6 +316,60 @@ def runtime_resolve(seed: int, practice: int = 300) -> None:
             cpu, wall = time.process_time() - t0, time.perf_counter() - w0
             print(f"  {name:<6} channel: {wall:.2f} s wall, {cpu:.2f} s CPU, "
                   f"{pol.result.n_points} beliefs (target < 2 s on 2 cores)")
+        warm_resolve(kb, office, seed)
+
+
+def warm_resolve(kb: KnowledgeBase, office: object, seed: int, more: int = 20) -> None:
+    """A knowledge update (`more` episodes), re-solved warm and cold, on the speech channel.
+
+    Times the solver alone (the dialog model, plingo's T^D, is built once and timed apart),
+    and the value gap warm - cold on a fixed probe set: 300 beliefs reachable from the prior
+    and the partial openings along the cold policy (seed 7), as a share of the cold values'
+    range; beside it the gap between two cold solves with different seeds, the solver's own
+    spread.
+    """
+    from assistant.dialog.policy import (
+        _policy_explorer,
+        partial_opening_beliefs,
+        sample_beliefs,
+        warm_policy,
+    )
+    from assistant.dialog.pomdp import ObservationParams
+    from assistant.runtime.wiring import dialog_model
+    from reasoning.learning import IdleLearner, LearnConfig
+
+    params = ObservationParams()
+    before = compute_policy(dialog_model(kb, office, params), np.random.default_rng(seed),  # type: ignore[arg-type]
+                            partial_openings=True, record_plans=True)
+    IdleLearner(kb, np.random.default_rng(seed + 1), LearnConfig(episodes=more)).run(None)
+    w0 = time.perf_counter()
+    model = dialog_model(kb, office, params)  # type: ignore[arg-type]
+    build = time.perf_counter() - w0
+    w0, c0 = time.perf_counter(), time.process_time()
+    warm = warm_policy(model, before)
+    warm_s, warm_cpu = time.perf_counter() - w0, time.process_time() - c0
+    w0, c0 = time.perf_counter(), time.process_time()
+    cold = compute_policy(model, np.random.default_rng(seed), partial_openings=True)
+    cold_s, cold_cpu = time.perf_counter() - w0, time.process_time() - c0
+    other = compute_policy(model, np.random.default_rng(seed + 1), partial_openings=True)
+    start = np.vstack([model.prior[None, :], partial_opening_beliefs(model)])
+    probe = sample_beliefs(model.pomdp, start, 300, np.random.default_rng(7), depth=20,
+                           explore=_policy_explorer(model, cold.plan.stages[-1]))
+    vc = np.array([cold.value(b) for b in probe])
+    span = float(vc.max() - vc.min())
+
+    def gap(pol: object) -> str:
+        v = np.array([pol.value(b) for b in probe])  # type: ignore[attr-defined]
+        d = np.abs(v - vc)
+        return f"max {100 * d.max() / span:.2f} %, mean {100 * d.mean() / span:.2f} %"
+
+    print(f"  knowledge update (+{more} episodes, T^D moved by at most "
+          f"{np.abs(model.td - before.model.td).max():.3f}); model built in {build:.2f} s:")
+    print(f"  warm re-solve {warm_s:.2f} s wall ({warm_cpu:.2f} s CPU), cold re-solve "
+          f"{cold_s:.2f} s wall ({cold_cpu:.2f} s CPU), x{cold_cpu / warm_cpu:.1f} in CPU; "
+          "value gap warm vs cold on {len(probe)} probe beliefs "
+          f"{gap(warm)} of the value range {span:.1f} (target < 1 %, warm < 0.5 s); "
+          f"two cold solves, seeds {seed} and {seed + 1}: {gap(other)}")
 
 
 if __name__ == "__main__":

@@ -17,6 +17,8 @@ from assistant.dialog.solver import (
     density,
     sample_beliefs,
 )
+from assistant.dialog.warm import Plans, pbvi_horizon_recorded, warm_horizon
+from bus.errors import BadInputError
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -122,6 +124,9 @@ class DialogPolicy:
     model: DialogModel
     plan: HorizonPolicy
     result: SolveResult
+    plans: Plans | None = None
+    """The plans behind `plan`'s vectors, kept by `compute_policy(record_plans=True)` for a
+    warm re-solve (`warm_policy`); None otherwise."""
 
     @property
     def alpha(self) -> AlphaPolicy:
@@ -175,6 +180,7 @@ def compute_policy(
     probe_points: int = 100,
     extra_points: FloatArray | None = None,
     partial_openings: bool = False,
+    record_plans: bool = False,
 ) -> DialogPolicy:
     """Solve the dialog POMDP with finite-horizon PBVI on beliefs reachable from openings.
 
@@ -196,6 +202,8 @@ def compute_policy(
         partial_openings: Also start from every partial opening (`partial_opening_beliefs`),
             for people who name fewer slots than the channel model expects (`run`, `chat`; the
             experiments' simulated people follow the model, so they leave it off).
+        record_plans: Also keep the plans behind the vectors (`DialogPolicy.plans`), the same
+            vectors bit for bit, so `warm_policy` can re-solve from this policy.
 
     Returns:
         The policy.
@@ -210,12 +218,22 @@ def compute_policy(
                          explore=_explorer(model))
     if extra_points is not None:
         pts = np.unique(np.vstack([pts, np.asarray(extra_points, dtype=np.float64)]), axis=0)
-    plan = pbvi_horizon(pomdp, pts, h)
+    plans: Plans | None = None
+    firsts = np.vstack([model.prior[None, :], start[1 + len(b0) + model.n:], b0])
+
+    def pbvi(points: FloatArray) -> HorizonPolicy:
+        nonlocal plans
+        if not record_plans:
+            return pbvi_horizon(pomdp, points, h)
+        solved, plans = pbvi_horizon_recorded(pomdp, points, h, firsts)
+        return solved
+
+    plan = pbvi(pts)
     if refine_points > 0:
         more = sample_beliefs(pomdp, start, refine_points + len(start), rng, depth=h,
                               explore=_policy_explorer(model, plan.stages[-1]))
         pts = np.unique(np.vstack([pts, more]), axis=0)
-        plan = pbvi_horizon(pomdp, pts, h)
+        plan = pbvi(pts)
     eps_b = bound = float("nan")
     if probe_points > 0:
         probe = sample_beliefs(pomdp, start, probe_points, rng, depth=h,
@@ -224,4 +242,22 @@ def compute_policy(
         eps_b = density(pts, probe)
         bound = horizon_bound(pomdp, eps_b, h)
     result = SolveResult(plan.stages[-1], h, True, 0.0, len(pts), eps_b, bound)
-    return DialogPolicy(model, plan, result)
+    return DialogPolicy(model, plan, result, plans)
+
+
+def warm_policy(model: DialogModel, previous: DialogPolicy) -> DialogPolicy:
+    """Re-solve `model` from `previous` (`assistant.dialog.warm`): no belief sampling.
+
+    `previous` must come from `compute_policy(record_plans=True)` or `warm_policy` on a model
+    with the same requests, actions and observations (a knowledge update changes T^D only).
+
+    Raises:
+        BadInputError: `previous` kept no plans, or is of another POMDP.
+    """
+    if previous.plans is None:
+        raise BadInputError("warm re-solve: the previous policy kept no plans")
+    plan, plans = warm_horizon(model.pomdp, previous.plan, previous.plans)
+    old = previous.result
+    result = SolveResult(plan.stages[-1], old.stages, True, 0.0, old.n_points, old.density,
+                         old.bound)
+    return DialogPolicy(model, plan, result, plans)

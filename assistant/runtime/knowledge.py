@@ -31,6 +31,11 @@ NAV_POLICY_CACHE = 64
 is emptied: a delivery needs a handful, and a stale version's are never asked for again."""
 
 
+COLD_EVERY = 10
+"""Every tenth re-solve is cold (fresh belief points, every point backed up): warm re-solves
+chain plans from plans, and a cold one now and then keeps the chain from drifting."""
+
+
 class RobotKnowledge:
     """The office, its knowledge base, the dialog policy solved from it, navigation policies."""
 
@@ -56,6 +61,8 @@ class RobotKnowledge:
         """Solved by `solve_next` (with its knowledge version), not yet adopted; one tuple, so
         the loop reads it whole while a thread may be solving the one after."""
         self._solved_version = -1
+        self._warm = 0
+        """Warm re-solves since the last cold one (`COLD_EVERY`)."""
         """The knowledge version of the newest solve (adopted or not)."""
         self._policies: dict[tuple[int, tuple[int, int], tuple[tuple[str, str], ...]],
                              np.ndarray] = {}
@@ -95,13 +102,18 @@ class RobotKnowledge:
         """Solve the next dialog policy if the knowledge moved since the last solve; keep it aside.
 
         Blocking: the runtime calls it in a thread while the robot talks with its current
-        policy. True if a policy was solved; `adopt` puts it to use.
+        policy. The solve is warm, from the newest policy solved so far
+        (`assistant.dialog.warm`). True if a policy was solved; `adopt` puts it to use.
         """
         with self._lock:
             version = self.kb.version
             if version == self._solved_version:
                 return False
-            policy = runtime_policy(self.kb, self.office, self.params, self.policy_seed)
+            with self._swap:
+                newest = self._policy if self._next is None else self._next[0]
+            self._warm = (self._warm + 1) % COLD_EVERY
+            policy = runtime_policy(self.kb, self.office, self.params, self.policy_seed,
+                                    previous=newest if self._warm else None)
             with self._swap:
                 self._next, self._solved_version = (policy, version), version
             return True

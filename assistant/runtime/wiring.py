@@ -13,7 +13,7 @@ import numpy as np
 
 from assistant.dialog.calibrated import params_from
 from assistant.dialog.kb_model import model_from_kb
-from assistant.dialog.policy import DialogPolicy, compute_policy
+from assistant.dialog.policy import DialogPolicy, compute_policy, warm_policy
 from assistant.dialog.pomdp import TYPED, DialogModel, ObservationParams
 from assistant.dialog.serve_model import from_knowledge_base
 from assistant.runtime.settings import InputMode, RunSettings
@@ -43,15 +43,21 @@ def dialog_model(kb: KnowledgeSource, office: OfficeMap, params: ObservationPara
 
 
 def runtime_policy(kb: KnowledgeSource, office: OfficeMap, params: ObservationParams,
-                   seed: int | np.random.SeedSequence) -> DialogPolicy:
+                   seed: int | np.random.SeedSequence, previous: DialogPolicy | None = None
+                   ) -> DialogPolicy:
     """The dialog policy `run` solves after every knowledge update (`RobotKnowledge`).
 
     The solver also starts from every partial opening ("bring a coke"): people name fewer
     slots than the channel model expects. `seed` starts the solver's Generator afresh (the
-    runtime passes its policy-solve stream, `assistant.seeds.Streams.policy`).
+    runtime passes its policy-solve stream, `assistant.seeds.Streams.policy`). The cold solve
+    keeps its plans, so a later knowledge update re-solves warm from `previous`
+    (`assistant.dialog.warm`): the same channel, only T^D changed.
     """
-    return compute_policy(dialog_model(kb, office, params), np.random.default_rng(seed),
-                          partial_openings=True)
+    model = dialog_model(kb, office, params)
+    if previous is not None and previous.plans is not None and previous.model.params == params:
+        return warm_policy(model, previous)
+    return compute_policy(model, np.random.default_rng(seed), partial_openings=True,
+                          record_plans=True)
 
 
 def channel_of(input_mode: InputMode) -> ObservationParams:

@@ -1,0 +1,55 @@
+"""Warm re-solves: the recorded cold solve is the cold solve, and a warm one is a policy of the
+new model that stays close to a cold solve of it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from assistant.dialog.policy import compute_policy, partial_opening_beliefs, warm_policy
+from assistant.dialog.pomdp import ActionKind, build_model
+from bus.errors import BadInputError
+
+REQUESTS = [(i, r, p) for i in ("coke", "soda") for r in ("room1", "room2", "room3")
+            for p in ("bob", "john")]
+N = len(REQUESTS)
+
+
+def _model(success: float):  # type: ignore[no-untyped-def]
+    td = np.where(np.eye(N, dtype=bool), success, 0.05)
+    return build_model(REQUESTS, np.ones(N), td)
+
+
+def _solve(model, record: bool):  # type: ignore[no-untyped-def]
+    return compute_policy(model, np.random.default_rng(3), n_points=60, refine_points=60,
+                          starts=30, probe_points=0, partial_openings=True, record_plans=record)
+
+
+def test_recording_the_plans_changes_no_vector() -> None:
+    model = _model(0.9)
+    plain, recorded = _solve(model, False), _solve(model, True)
+    assert plain.plans is None and recorded.plans is not None
+    for a, b in zip(plain.plan.stages, recorded.plan.stages, strict=True):
+        assert np.array_equal(a.alphas, b.alphas) and np.array_equal(a.actions, b.actions)
+
+
+def test_a_warm_re_solve_is_close_to_a_cold_one_and_can_be_chained() -> None:
+    before, after = _model(0.9), _model(0.85)  # a knowledge update moves T^D a little
+    warm = warm_policy(after, _solve(before, True))
+    cold = _solve(after, False)
+    probe = np.vstack([after.prior[None, :], partial_opening_beliefs(after)])
+    vw = np.array([warm.value(b) for b in probe])
+    vc = np.array([cold.value(b) for b in probe])
+    span = after.success_reward + after.failure_penalty  # the range of a serve's reward
+    assert np.mean(np.abs(vw - vc)) < 0.03 * span, np.abs(vw - vc).max()
+    for i in range(N):  # a certain belief is served at once, the right request
+        assert warm.act(np.eye(N)[i], 0)[0] == after.serve_index(i)
+    assert warm.model is after and len(warm.plan.stages) == len(cold.plan.stages)
+    again = warm_policy(_model(0.8), warm)
+    serve = {a for a, s in enumerate(after.actions) if s.kind is ActionKind.SERVE}
+    assert all(int(a) in serve for a in again.plan.stages[0].actions)
+
+
+def test_a_policy_without_plans_cannot_be_warmed() -> None:
+    with pytest.raises(BadInputError, match="kept no plans"):
+        warm_policy(_model(0.7), _solve(_model(0.9), False))
