@@ -367,7 +367,7 @@ def warm_resolve(kb: KnowledgeBase, office: object, seed: int, more: int = 20) -
           f"{np.abs(model.td - before.model.td).max():.3f}); model built in {build:.2f} s:")
     print(f"  warm re-solve {warm_s:.2f} s wall ({warm_cpu:.2f} s CPU), cold re-solve "
           f"{cold_s:.2f} s wall ({cold_cpu:.2f} s CPU), x{cold_cpu / warm_cpu:.1f} in CPU; "
-          "value gap warm vs cold on {len(probe)} probe beliefs "
+          f"value gap warm vs cold on {len(probe)} probe beliefs "
           f"{gap(warm)} of the value range {span:.1f} (target < 1 %, warm < 0.5 s); "
           f"two cold solves, seeds {seed} and {seed + 1}: {gap(other)}")
 

@@ -113,27 +113,31 @@ def _unique_only(alphas: FloatArray, acts: IntArray) -> tuple[FloatArray, IntArr
     return alphas[idx], acts[idx]
 
 
-def _select(alphas: FloatArray, beliefs: FloatArray) -> IntArray:
-    """The rows `_keep` keeps, in its order."""
-    _, idx = np.unique(np.round(alphas, 9), axis=0, return_index=True)
-    idx = np.sort(idx)
-    used = np.unique(np.argmax(beliefs @ alphas[idx].T, axis=1))
-    return np.asarray(idx[used], dtype=np.int64)
+def _select(alphas: FloatArray, beliefs: FloatArray) -> tuple[IntArray, IntArray]:
+    """The rows `_keep` keeps, in its order, and per row the kept row standing for it.
 
-
-def _substitutes(candidates: FloatArray, kept: IntArray) -> IntArray:
-    """Per candidate, the kept row that stands for it.
-
-    Itself if kept, else the kept vector that falls least below it anywhere (an equal one when
-    it was a duplicate).
+    A row stands for itself if kept; a duplicate for its kept twin; any other row for the kept
+    vector that falls least below it anywhere.
     """
-    out = np.full(len(candidates), -1, dtype=np.int64)
-    out[kept] = np.arange(kept.size)
+    _, idx, inverse = np.unique(np.round(alphas, 9), axis=0, return_index=True,
+                                return_inverse=True)
+    order = np.argsort(idx)
+    idx = idx[order]
+    used = np.unique(np.argmax(beliefs @ alphas[idx].T, axis=1))
+    kept = np.asarray(idx[used], dtype=np.int64)
+    # unique row u (np.unique's order) -> position among `idx` -> position among `kept`
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    position = np.full(idx.size, -1, dtype=np.int64)
+    position[used] = np.arange(used.size)
+    out = position[rank[inverse.reshape(-1)]]
     lost = np.flatnonzero(out < 0)
     if lost.size:
-        gap = np.min(candidates[kept][None, :, :] - candidates[lost][:, None, :], axis=2)
-        out[lost] = np.argmax(gap, axis=1)
-    return out
+        distinct, back = np.unique(inverse.reshape(-1)[lost], return_inverse=True)
+        rows = idx[rank[distinct]]
+        gap = np.min(alphas[kept][None, :, :] - alphas[rows][:, None, :], axis=2)
+        out[lost] = np.argmax(gap, axis=1)[back.reshape(-1)]
+    return kept, out
 
 
 def warm_horizon(pomdp: Pomdp, previous: HorizonPolicy, plans: Plans,
@@ -141,7 +145,7 @@ def warm_horizon(pomdp: Pomdp, previous: HorizonPolicy, plans: Plans,
     """Re-solve a POMDP whose rewards changed, from the previous solution (module docstring).
 
     A previous plan whose child was pruned continues with the kept vector that falls least
-    below that child anywhere (`_substitutes`); its vector is then re-valued with that child,
+    below that child anywhere (`_select`); its vector is then re-valued with that child,
     so every vector stays the exact value of a plan the robot can follow.
 
     Args:
@@ -184,8 +188,8 @@ def warm_horizon(pomdp: Pomdp, previous: HorizonPolicy, plans: Plans,
         cand = np.vstack([revalued, new_a])
         acts = np.concatenate([old_acts, new_u])
         kids = np.vstack([old_kids, new_c])
-        kept = _select(cand, beliefs)
-        moved = _substitutes(cand, kept)[:len(old_acts)]
+        kept, standing = _select(cand, beliefs)
+        moved = standing[:len(old_acts)]
         stages.append(AlphaPolicy(cand[kept], acts[kept]))
         children.append(kids[kept])
     return HorizonPolicy(tuple(stages)), Plans(tuple(children), plans.points, plans.starts)
