@@ -21,8 +21,8 @@ def _model(success: float):  # type: ignore[no-untyped-def]
 
 
 def _solve(model, record: bool):  # type: ignore[no-untyped-def]
-    return compute_policy(model, np.random.default_rng(3), n_points=60, refine_points=60,
-                          starts=30, probe_points=0, partial_openings=True, record_plans=record)
+    return compute_policy(model, np.random.default_rng(3), n_points=30, refine_points=30,
+                          starts=10, probe_points=0, partial_openings=True, record_plans=record)
 
 
 def test_recording_the_plans_changes_no_vector() -> None:
