@@ -38,3 +38,7 @@ class ConfigError(BadInputError):
 
 class BackendUnavailableError(KrrError):
     """An optional backend (vosk model, espeak-ng, audio device, simulator) is not available."""
+
+
+class DeviceLostError(BackendUnavailableError):
+    """A sound device stopped working while in use (unplugged, its sound server gone)."""

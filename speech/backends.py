@@ -75,8 +75,11 @@ def make_recognizer(name: str, vocabulary: Vocabulary,
     raise ConfigError(f"unknown recogniser {name!r} (choose from {', '.join(ASR_CHOICES)})")
 
 
-def make_synthesizer(name: str, voice: str | None = None, rate: int | None = None) -> Synthesizer:
+def make_synthesizer(name: str, voice: str | None = None, rate: int | None = None,
+                     player: object | None = None) -> Synthesizer:
     """Build the synthesiser `--tts NAME` means ("pyttsx3" or "none").
+
+    `player` plays what it speaks (a `speech.synthesis.WavPlayer`; None: a player command).
 
     Raises:
         ConfigError: Unknown name.
@@ -88,7 +91,8 @@ def make_synthesizer(name: str, voice: str | None = None, rate: int | None = Non
         return SilentSynthesizer()
     if name == "pyttsx3":
         module = _backend("speech.pyttsx3_backend", "pyttsx3")
-        synthesizer: Synthesizer = module.Pyttsx3Synthesizer(voice=voice, rate=rate)
+        synthesizer: Synthesizer = module.Pyttsx3Synthesizer(voice=voice, rate=rate,
+                                                                  player=player)
         return synthesizer
     raise ConfigError(f"unknown synthesiser {name!r} (choose from {', '.join(TTS_CHOICES)})")
 

@@ -5,22 +5,21 @@ noise floor, and when speech starts calls `on_speech_start` (barge-in: stop the 
 and opens the recogniser's stream, fed with a short pre-roll and then every block as it comes.
 When the VAD hears `hangover_s` of silence the stream is finished, so the result arrives the
 hangover plus a few milliseconds after the person stops. No speech within `wait_s` of audio is
-UNKNOWN. `MicrophoneSource` is such an iterable over a sounddevice input stream.
+UNKNOWN. `speech.sounddevice_backend.MicrophoneSource` is such an iterable over a microphone;
+`stop` lets the caller abandon a listen that nobody waits for any more.
 """
 
 from __future__ import annotations
 
 import collections
-import contextlib
-import queue
+import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from bus.errors import BackendUnavailableError
 from speech.audio import TARGET_RATE
 from speech.protocols import Audio, Expectation, Observation, Recognition, Recognizer
 from speech.vad import FRAME_S, EnergyVad, VadSettings, frame_energy_db
@@ -31,7 +30,7 @@ _FRAME = round(TARGET_RATE * FRAME_S)
 def listen(source: Iterable[npt.NDArray[np.int16]], recognizer: Recognizer,
            expect: Expectation, vad: VadSettings | None = None,
            on_speech_start: Callable[[], None] | None = None,
-           wait_s: float = 8.0) -> Recognition:
+           wait_s: float = 8.0, stop: threading.Event | None = None) -> Recognition:
     """Listen for one utterance and recognise it (see the module docstring).
 
     Args:
@@ -41,6 +40,7 @@ def listen(source: Iterable[npt.NDArray[np.int16]], recognizer: Recognizer,
         vad: VAD settings.
         on_speech_start: Called once when speech starts (barge-in hook).
         wait_s: Audio seconds to wait for speech before giving up (UNKNOWN, no error).
+        stop: Set by another thread to give up at the next block (UNKNOWN).
 
     Returns:
         The recognition; ``latency_s`` is the hangover plus the work after the end was heard.
@@ -56,6 +56,8 @@ def listen(source: Iterable[npt.NDArray[np.int16]], recognizer: Recognizer,
     frames_seen = 0
     speech_frames = 0
     for block in source:
+        if stop is not None and stop.is_set():
+            break
         data = np.concatenate([rest, np.asarray(block, dtype=np.int16).reshape(-1)])
         n = len(data) // _FRAME
         rest = data[n * _FRAME:]
@@ -85,7 +87,7 @@ def listen(source: Iterable[npt.NDArray[np.int16]], recognizer: Recognizer,
                 if frames_seen * FRAME_S >= wait_s:
                     return Recognition(Observation.unknown(), "", recognizer.name,
                                        audio_s=frames_seen * FRAME_S)
-    if heard:
+    if heard and not (stop is not None and stop.is_set()):
         return _finish(recognizer, expect, stream, heard, s)
     return Recognition(Observation.unknown(), "", recognizer.name, audio_s=frames_seen * FRAME_S)
 
@@ -101,51 +103,3 @@ def _finish(recognizer: Recognizer, expect: Expectation, stream: Any,
     return Recognition(rec.observation, rec.text, rec.backend,
                        audio_s=len(heard) * FRAME_S, decode_s=rec.decode_s,
                        latency_s=s.hangover_s + after, error=rec.error)
-
-
-class MicrophoneSource:
-    """16 kHz mono int16 blocks from the default input device (needs sounddevice + PortAudio)."""
-
-    def __init__(self, block_s: float = 0.03, device: int | str | None = None,
-                 max_blocks: int = 200) -> None:
-        """Open the input stream.
-
-        Raises:
-            BackendUnavailableError: sounddevice, PortAudio or an input device is missing.
-        """
-        try:
-            import sounddevice  # optional: the `mic` extra
-        except (ImportError, OSError) as exc:
-            raise BackendUnavailableError(
-                f"microphone unavailable ({' '.join(str(exc).split())}); install the mic extra "
-                "and PortAudio, or use --audio DIR, or type"
-            ) from None
-        self._queue: queue.Queue[npt.NDArray[np.int16]] = queue.Queue(maxsize=max_blocks)
-
-        def callback(indata: Any, frames: int, when: Any, status: Any) -> None:
-            # When the reader falls behind, new audio is dropped rather than blocking PortAudio.
-            with contextlib.suppress(queue.Full):
-                self._queue.put_nowait(np.array(indata[:, 0], dtype=np.int16))
-
-        try:
-            self._stream = sounddevice.InputStream(
-                samplerate=TARGET_RATE, channels=1, dtype="int16", device=device,
-                blocksize=round(block_s * TARGET_RATE), callback=callback)
-            self._stream.start()
-        except Exception as exc:  # PortAudioError and friends have no common base we can name
-            raise BackendUnavailableError(
-                f"microphone: cannot open the input device ({' '.join(str(exc).split())})"
-            ) from None
-
-    def __iter__(self) -> Iterator[npt.NDArray[np.int16]]:
-        """Blocks as they arrive (stops when the stream is closed)."""
-        while self._stream.active:
-            try:
-                yield self._queue.get(timeout=1.0)
-            except queue.Empty:
-                continue
-
-    def close(self) -> None:
-        """Stop and close the input stream."""
-        self._stream.stop()
-        self._stream.close()

@@ -11,8 +11,9 @@ reachable:
   first, since a late garbage-collected driver would unhook the new one's callback), queues
   exactly one utterance with `save_to_file` and runs it;
 * empty text writes an empty WAV without touching the engine;
-* speaking is synthesis to a file plus playback by `speech.synthesis.Player`, so it can be
-  cancelled (barge-in) and never depends on the driver's `aplay` call;
+* speaking is synthesis to a file plus playback by a `speech.synthesis.WavPlayer` (a PortAudio
+  device at run time, else a player command), so it can be cancelled (barge-in) and never
+  depends on the driver's `aplay` call;
 * synthesised prompts are cached by (text, voice, rate).
 
 One more, a crash rather than a state bug: espeak-ng's retrieval mode calls the driver's ctypes
@@ -36,7 +37,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from bus.errors import BackendUnavailableError
-from speech.synthesis import Player, PromptCache, write_silent_wav
+from speech.synthesis import Player, PromptCache, WavPlayer, write_silent_wav
 
 try:
     import pyttsx3
@@ -75,13 +76,15 @@ class Pyttsx3Synthesizer:
     name = "pyttsx3"
 
     def __init__(self, voice: str | None = None, rate: int | None = None,
-                 player: Sequence[str] | None = None, cache: PromptCache | None = None) -> None:
+                 player: Sequence[str] | WavPlayer | None = None,
+                 cache: PromptCache | None = None) -> None:
         """Check espeak-ng and start the worker thread.
 
         Args:
             voice: espeak-ng voice name (None: "en-us").
             rate: Words per minute (None: 170).
-            player: Command that plays a WAV (None: autodetect aplay/paplay/play).
+            player: A `WavPlayer` (a PortAudio device's), or a command that plays a WAV
+                (None: autodetect aplay/paplay/play).
             cache: Prompt cache (None: a new one).
 
         Raises:
@@ -95,7 +98,8 @@ class Pyttsx3Synthesizer:
         self.voice = voice or "en-us"
         self.rate = int(rate or 170)
         self.cache = cache or PromptCache()
-        self.player = Player(player)
+        self.player: WavPlayer = (Player(player) if player is None or isinstance(player, Sequence)
+                                  else player)
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pyttsx3")
         self._speak_lock = threading.Lock()
         self.calls = 0

@@ -16,6 +16,7 @@ from collections import OrderedDict
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Protocol
 
 from bus.errors import BackendUnavailableError
 from speech.protocols import Synthesizer
@@ -68,6 +69,18 @@ def default_player() -> tuple[str, ...] | None:
         if found:
             return (found, *args)
     return None
+
+
+class WavPlayer(Protocol):
+    """Plays one WAV file at a time: `Player` (a command) or a PortAudio device's player."""
+
+    def play(self, path: str | Path) -> bool:
+        """Play the file to the end; False when cancelled."""
+        ...
+
+    def cancel(self) -> None:
+        """Stop the file being played now (safe from any thread)."""
+        ...
 
 
 class Player:

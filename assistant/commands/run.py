@@ -16,6 +16,7 @@ examples:
   krr-assistant run --script requests.txt    scripted lines (requests and answers), no person
   krr-assistant run --audio DIR --truth item=coke,room=room2,person=bob
                                              a headless recorded-audio delivery
+  krr-assistant run --mic --sim grid         speak the request and the answers
   krr-assistant run --gui                    watch the robot in the pybullet window
   krr-assistant monitor                      (in another terminal) belief, pose and task live
 """
@@ -34,6 +35,12 @@ def add_parser(sub: Any) -> None:
     src.add_argument("--script", metavar="FILE", help="read input lines from FILE, not stdin")
     src.add_argument("--audio", metavar="DIR", help="headless run on WAV recordings in DIR")
     src.add_argument("--mic", action="store_true", help="speak into the microphone")
+    p.add_argument("--mic-device", metavar="DEVICE",
+                   help="--mic: the input device, by index or name (`krr-assistant devices`; "
+                   "default: the system default)")
+    p.add_argument("--speaker-device", metavar="DEVICE",
+                   help="the output device of the robot's voice, by index or name (default: the "
+                   "system default)")
     p.add_argument("--truth", metavar="item=I,room=R,person=P",
                    help="the simulated person's request in --audio runs (default: from the prior)")
     p.add_argument("--deliveries", type=int, default=1, metavar="N",

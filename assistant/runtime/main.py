@@ -7,9 +7,10 @@ own stream of the one `SeedSequence` of `run` (`assistant.seeds.Streams`).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import io
 from collections.abc import Awaitable, Callable
-from typing import TextIO
+from typing import Any, TextIO
 
 import numpy as np
 
@@ -31,7 +32,6 @@ from reasoning.learning import IdleLearner, LearnConfig
 from sim_world.office_map import load_map
 from speech.backends import make_recognizer
 from speech.frontend import AudioFrontend
-from speech.live import MicrophoneSource
 from speech.protocols import Recognition, Recognizer
 from speech.recordings import RecordingSet
 
@@ -108,20 +108,48 @@ def _recorded(settings: RunSettings, knowledge: RobotKnowledge, console: Console
 
 
 def _microphone(settings: RunSettings, knowledge: RobotKnowledge, console: Console
-                ) -> tuple[MicrophoneSource, Recognizer] | None:
-    """The microphone and its recogniser, or None (said in one line) to carry on in text."""
+                ) -> tuple[Any, Recognizer] | None:
+    """The microphone and its recogniser, or None (said in one line) to carry on in text.
+
+    Raises:
+        BadInputError: ``--mic-device`` names no input device.
+    """
     try:
         recognizer = make_recognizer(settings.asr.value, knowledge.kb.vocabulary,
                                      settings.vosk_model)
-        return MicrophoneSource(), recognizer
+        from speech.sounddevice_backend import MicrophoneSource  # the mic extra
+
+        return MicrophoneSource(settings.mic_device), recognizer
+    except ImportError as exc:
+        console.warn(f"microphone unavailable ({exc}); install the mic extra; carrying on in text")
     except BackendUnavailableError as exc:
         console.warn(f"{exc}; carrying on in text")
-        return None
+    return None
+
+
+def check_devices(settings: RunSettings) -> None:
+    """Fail at once, before the knowledge is loaded, on a device name that fits no device.
+
+    Raises:
+        BadInputError: ``--mic-device`` or ``--speaker-device`` names no such device.
+    """
+    wanted = [(settings.mic_device, "input"), (settings.speaker_device, "output")]
+    if all(spec is None for spec, _ in wanted):
+        return
+    try:
+        from speech.sounddevice_backend import find_device
+    except ImportError:  # said later, in one line, where the device is opened
+        return
+    for spec, kind in wanted:
+        if spec is not None:
+            with contextlib.suppress(BackendUnavailableError):  # no device at all: said later
+                find_device(spec, kind)  # type: ignore[arg-type]
 
 
 async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
     """Run `krr-assistant run` to its end and return the exit code."""
     console = Console(settings.common.json)
+    check_devices(settings)
     streams = Streams.from_seed(settings.common.seed)
     console.info("loading the knowledge base and solving the dialog policy")
     knowledge, learning, first = await asyncio.to_thread(load_knowledge, settings, streams)
@@ -139,8 +167,10 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
         say = voice.say
     elif mic is not None:
         blocks, recognizer = mic
-        voice = Voice.create(settings.tts, console, None)
-        live = LiveListener(blocks, recognizer, console, on_speech_start=voice.interrupt)
+        voice = Voice.create(settings.tts, console, None, settings.speaker_device)
+        typed = LineSource(stdin)  # started only once the microphone is gone
+        live = LiveListener(blocks, recognizer, console, on_speech_start=voice.interrupt,
+                            fallback=TextListener(typed, knowledge.text, console))
         listener, openings, asr = live, live.opening, recognizer.name
         say = voice.say_background
     else:
@@ -149,7 +179,8 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
         lines.start()
         listener = TextListener(lines, knowledge.text, console, echo=script)
         asr = "text"
-        voice = Voice.create(Tts.NONE if script else settings.tts, console, None)
+        voice = Voice.create(Tts.NONE if script else settings.tts, console, None,
+                             settings.speaker_device)
         say = voice.say
     kb = knowledge.kb
     console.info(f"map {knowledge.office.name}, knowledge base v{kb.version}, "
@@ -163,3 +194,6 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
             return await runtime.run()
     finally:
         voice.close()
+        if mic is not None:
+            mic[0].close()
+

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from bus.errors import BackendUnavailableError
-from speech.live import MicrophoneSource, listen
+from speech.live import listen
 from speech.protocols import Expectation, ObservationKind, PromptKind
+from speech.sounddevice_backend import MicrophoneSource
 from tests.fixtures.audio import HAVE_ESPEAK, VOCAB, Speaker, noisy
 
 pytestmark = pytest.mark.skipif(not HAVE_ESPEAK, reason="espeak-ng not installed")
