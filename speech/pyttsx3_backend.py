@@ -173,13 +173,14 @@ class Pyttsx3Synthesizer:
         """Speak aloud and return when done or cancelled (one utterance at a time)."""
         if not " ".join(text.split()):
             return
+        since = self.player.epoch  # a barge-in while this is synthesised cancels it too
         data = self.synthesise(text)
         with self._speak_lock:
             fd, tmp = tempfile.mkstemp(suffix=".wav")
             os.close(fd)
             try:
                 Path(tmp).write_bytes(data)
-                self.player.play(tmp)
+                self.player.play(tmp, since)
             finally:
                 Path(tmp).unlink(missing_ok=True)
 

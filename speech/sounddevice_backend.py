@@ -290,7 +290,9 @@ class PortAudioPlayer:
         self._sd = _lib()
         self.device = find_device(device, "output")
         self.latency_s = latency_s
-        self._cancel = threading.Event()
+        self.epoch = 0
+        """Counts `cancel()` calls: a playback asked for before the latest one never starts."""
+        self._wake = threading.Event()
         self.last: Playback | None = None
         """The latest playback's timing (None before the first)."""
 
@@ -302,8 +304,11 @@ class PortAudioPlayer:
         except Exception:  # the device does not take this rate: resample to its own
             return round(self.device.default_rate)
 
-    def play(self, path: str | Path) -> bool:
+    def play(self, path: str | Path, since: int | None = None) -> bool:
         """Play a WAV file to the end; False when cancelled.
+
+        `since` is the `epoch` when the caller decided to play (before synthesising): a
+        `cancel()` after that stops this playback too, even before it began.
 
         Raises:
             DeviceLostError: The device failed to open or stopped mid-playback.
@@ -311,16 +316,22 @@ class PortAudioPlayer:
         """
         data = Path(path).read_bytes()
         audio = _wav_samples(data, str(path))
-        return self.play_samples(*audio)
+        return self.play_samples(*audio, since=since)
 
-    def play_samples(self, samples: npt.NDArray[np.int16], rate: int) -> bool:
+    def play_samples(self, samples: npt.NDArray[np.int16], rate: int,
+                     since: int | None = None) -> bool:
         """Play mono int16 samples at `rate` Hz (see `play`)."""
+        epoch = self.epoch if since is None else since
+        if epoch != self.epoch:  # cut off before it began
+            now = time.monotonic()
+            self.last = Playback(now, now, True)
+            return False
         out_rate = self._rate_for(rate)
         if out_rate != rate:
             g = math.gcd(out_rate, rate)
             samples = np.clip(resample_poly(samples.astype(np.float64), out_rate // g,
                                             rate // g), -32768, 32767).astype(np.int16)
-        self._cancel.clear()
+        self._wake.clear()
         pos = 0
         first: list[float] = []
         completed = threading.Event()
@@ -332,7 +343,7 @@ class PortAudioPlayer:
             if not first:
                 first.append(time.monotonic()
                              + max(0.0, when.outputBufferDacTime - when.currentTime))
-            if self._cancel.is_set():
+            if self.epoch != epoch:
                 raise sd.CallbackAbort
             chunk = samples[pos:pos + frames]
             pos += frames
@@ -348,13 +359,14 @@ class PortAudioPlayer:
                                      callback=callback, finished_callback=finished.set)
             with stream:
                 while not finished.is_set():
-                    if self._cancel.wait(0.01):
+                    self._wake.wait(0.01)
+                    if self.epoch != epoch:
                         stream.abort()  # drops what is buffered: silence within a period
                         break
         except Exception as exc:  # PortAudioError: the device is gone or refuses
             raise DeviceLostError(f"the loudspeaker {self.device.name!r} failed "
                                   f"({_one_line(exc)})") from None
-        cut = self._cancel.is_set()
+        cut = self.epoch != epoch
         end = time.monotonic()
         self.last = Playback(first[0] if first else end, end, cut)
         if not cut and not completed.is_set():
@@ -362,8 +374,9 @@ class PortAudioPlayer:
         return not cut
 
     def cancel(self) -> None:
-        """Barge-in: stop the playback in progress (safe from any thread)."""
-        self._cancel.set()
+        """Barge-in: stop the playback in progress, and any asked for before now (any thread)."""
+        self.epoch += 1
+        self._wake.set()
 
 
 def _wav_samples(data: bytes, name: str) -> tuple[npt.NDArray[np.int16], int]:

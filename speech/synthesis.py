@@ -74,12 +74,19 @@ def default_player() -> tuple[str, ...] | None:
 class WavPlayer(Protocol):
     """Plays one WAV file at a time: `Player` (a command) or a PortAudio device's player."""
 
-    def play(self, path: str | Path) -> bool:
-        """Play the file to the end; False when cancelled."""
+    epoch: int
+    """How many times `cancel()` was called."""
+
+    def play(self, path: str | Path, since: int | None = None) -> bool:
+        """Play the file to the end; False when cancelled.
+
+        `since`: the `epoch` when the caller decided to play; a `cancel()` after it stops this
+        playback too, even one that has not begun (None: only later cancels count).
+        """
         ...
 
     def cancel(self) -> None:
-        """Stop the file being played now (safe from any thread)."""
+        """Stop the file being played now, and those asked for before (any thread)."""
         ...
 
 
@@ -92,11 +99,12 @@ class Player:
         self._current: subprocess.Popen[bytes] | None = None
         self._lock = threading.Lock()
         self._cancelled = threading.Event()
+        self.epoch = 0
         self.started = threading.Event()
         """Set while a file is playing (tests and barge-in logic can wait on it)."""
 
-    def play(self, path: str | Path) -> bool:
-        """Play a file to the end; False when cancelled.
+    def play(self, path: str | Path, since: int | None = None) -> bool:
+        """Play a file to the end; False when cancelled (see `WavPlayer.play` for `since`).
 
         Raises:
             BackendUnavailableError: No player command is available.
@@ -106,6 +114,8 @@ class Player:
                 "no audio player found (aplay, paplay or sox's play); use --tts none"
             )
         self._cancelled.clear()
+        if since is not None and since != self.epoch:
+            return False
         with self._lock:
             proc = subprocess.Popen([*self.command, str(path)], stdout=subprocess.DEVNULL,
                                     stderr=subprocess.DEVNULL)
@@ -122,6 +132,7 @@ class Player:
     def cancel(self) -> None:
         """Stop the file being played, if any."""
         with self._lock:
+            self.epoch += 1
             self._cancelled.set()
             if self._current is not None and self._current.poll() is None:
                 self._current.terminate()

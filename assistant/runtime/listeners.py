@@ -112,14 +112,13 @@ class LiveListener:
         self._pending: asyncio.Future[Recognition] | None = None
         self._pending_expect: Expectation | None = None
         self._stop = threading.Event()
-        self._fresh = True
 
     def _listen_now(self, expect: Expectation, stop: threading.Event) -> Recognition:
-        if self._fresh:  # audio from before the robot was ready is nobody's answer
-            self._fresh = False
-            drain = getattr(self.blocks, "drain", None)
-            if callable(drain):
-                drain()
+        # Audio from before this question was asked (the robot getting ready, a drive) is
+        # nobody's answer to it.
+        drain = getattr(self.blocks, "drain", None)
+        if callable(drain):
+            drain()
         return live.listen(self.blocks, self.recognizer, expect, None, self.on_speech_start,
                            self.wait_s, stop)
 

@@ -35,6 +35,8 @@ class Voice:
         self.aloud = aloud
         self.description = description
         self._n = 0
+        self._generation = 0
+        """Counts barge-ins: a sentence queued before the latest one is dropped."""
         self._speaking: asyncio.Future[None] | None = None
 
     @classmethod
@@ -97,16 +99,21 @@ class Voice:
         With a microphone the robot listens while it talks, so a person can cut it off.
         """
         previous = self._speaking
+        generation = self._generation
 
         async def chain() -> None:
             if previous is not None:
                 await asyncio.gather(previous, return_exceptions=True)
-            await self.say(text)
+            if generation == self._generation:  # not cut off while it waited its turn
+                await self.say(text)
+            elif self.console is not None and self.aloud:  # one voice event per sentence
+                self.console.event("voice", "", text=text, cut=True, dropped=True)
 
         self._speaking = asyncio.ensure_future(chain())
 
     def interrupt(self) -> None:
-        """Barge-in: stop what is being said now."""
+        """Barge-in: stop what is being said now and drop what was queued (any thread)."""
+        self._generation += 1
         if self.synth is not None:
             self.synth.cancel()
 
