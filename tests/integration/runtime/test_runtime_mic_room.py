@@ -48,15 +48,15 @@ async def _speak_answers(rt: RuntimeProcess, room: Room, person: TypedPerson,
             question = None
 
 
-def test_a_request_spoken_at_ready_is_heard_and_delivered(tmp_path: Path) -> None:
-    """Spoken at once after `ready` (idle learning starting meanwhile), with the robot's
-    questions spoken into the loudspeaker and answered after each: a delivery."""
+def _spoken_delivery(tmp_path: Path, argv: list[str], timeout: float) -> None:
+    """A request spoken as soon as the runtime is ready, the robot's questions spoken into
+    the loudspeaker, each answered aloud after it ended: the delivery of the true request."""
     person = TypedPerson(TRUTH)
 
     async def main() -> tuple[int, RuntimeProcess, Room]:
         with Room(tmp_path / "room") as room:
             async with watched_bus() as (port, _got, _hub):
-                rt = RuntimeProcess([*MIC, "--tts", "pyttsx3"], port, tmp_path / "state",
+                rt = RuntimeProcess([*argv, "--tts", "pyttsx3"], port, tmp_path / "state",
                                     env=room.env)
                 await rt.start(stdin=True)
                 await rt.wait_event(_ready, timeout=240)
@@ -64,7 +64,7 @@ def test_a_request_spoken_at_ready_is_heard_and_delivered(tmp_path: Path) -> Non
                 answers = asyncio.create_task(_speak_answers(rt, room, person, True))
                 heard = await rt.wait_event(lambda d: d.get("event") == "spoken", timeout=60)
                 assert heard["text"], f"the first request was not heard: {heard}"
-                await rt.wait_event(_outcome, timeout=240)
+                await rt.wait_event(_outcome, timeout=timeout)
                 answers.cancel()
                 await rt.close_stdin()
                 rt.interrupt()
@@ -82,6 +82,19 @@ def test_a_request_spoken_at_ready_is_heard_and_delivered(tmp_path: Path) -> Non
     assert voices and not any(v["cut"] for v in voices), [v for v in voices if v["cut"]]
     assert room.sounds(), "nothing reached the loudspeaker"
     assert "Traceback" not in rt.stderr.decode()
+
+
+def test_a_request_spoken_at_ready_is_heard_and_delivered(tmp_path: Path) -> None:
+    """With idle learning on: its sessions end (and wake the main loop) while the person
+    speaks, which lost the first request before."""
+    _spoken_delivery(tmp_path, MIC, timeout=240)
+
+
+@pytest.mark.slow
+@pytest.mark.sim
+@pytest.mark.timeout(900)
+def test_a_spoken_delivery_in_the_pybullet_office(tmp_path: Path) -> None:
+    _spoken_delivery(tmp_path, ["--mic", "--asr", "pocketsphinx", "--no-learn"], timeout=600)
 
 
 def test_barge_in_stops_the_robot_within_0_3_s(tmp_path: Path) -> None:
@@ -127,7 +140,7 @@ def test_silence_is_an_unknown_answer(tmp_path: Path) -> None:
                                     env=room.env)
                 await rt.start(stdin=True)
                 await rt.wait_event(_ready, timeout=240)
-                room.say("a coke")
+                room.say("a coke for bob")  # no room: the robot asks
                 await rt.wait_event(is_question, timeout=60)
                 # Nobody answers: the listen gives up after its wait, UNKNOWN.
                 await rt.wait_event(lambda d: d.get("event") == "heard"
@@ -151,7 +164,7 @@ def test_sound_server_killed_mid_dialog_falls_back_to_typed_input(tmp_path: Path
                                     tmp_path / "state", env=room.env)
                 await rt.start(stdin=True)
                 await rt.wait_event(_ready, timeout=240)
-                room.say("a coke")
+                room.say("a coke for bob")  # no room: the robot asks
                 question = await rt.wait_event(is_question, timeout=60)
                 room.kill()
                 await rt.wait_event(lambda d: d.get("event") == "warning"
