@@ -109,6 +109,10 @@ class RunSettings:
     """Episodes per idle-learning session (None: `assistant.runtime.learning.LEARN_CHUNK`)."""
     sim_timeout_s: float = 60.0
     """How long to wait for the simulator to come up, in seconds."""
+    mic_device: str | None = None
+    """--mic-device: the input device's index or (part of its) name (None: the default)."""
+    speaker_device: str | None = None
+    """--speaker-device: the output device's index or (part of its) name (None: the default)."""
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> RunSettings:
@@ -139,7 +143,9 @@ class RunSettings:
             bus_port=int(args.bus_port),
             sim=SimKind(args.sim), spawn_sim=not args.no_sim, gui=bool(args.gui),
             realtime=bool(args.realtime), br=args.br,
-            learn=not args.no_learn, learn_budget=int(args.learn_budget), learn_chunk=chunk)
+            learn=not args.no_learn, learn_budget=int(args.learn_budget), learn_chunk=chunk,
+            mic_device=getattr(args, "mic_device", None),
+            speaker_device=getattr(args, "speaker_device", None))
 
 
 def parse_truth(text: str | None) -> tuple[str, str, str] | None:
