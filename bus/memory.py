@@ -22,14 +22,16 @@ from bus import codec
 from bus.keyexpr import check_expr, check_key, matches
 from bus.messages import Message
 from bus.protocols import LivelinessEvent
-from bus.streams import QueueLivelinessWatch, QueueSubscription
+from bus.streams import QueueLivelinessWatch, QueueSubscription, RawQueueSubscription
+
+AnySubscription = QueueSubscription | RawQueueSubscription
 
 
 class MemoryHub:
     """The shared switchboard of in-process transports (one per simulated bus)."""
 
     def __init__(self) -> None:
-        self.subscriptions: set[QueueSubscription] = set()
+        self.subscriptions: set[AnySubscription] = set()
         self.watches: set[tuple[QueueLivelinessWatch, str]] = set()
         self.tokens: dict[int, str] = {}
         self._ids = itertools.count()
@@ -41,7 +43,7 @@ class MemoryHub:
             if matches(sub.key_expr, key):
                 sub.deliver(key, payload)
 
-    def add_subscription(self, sub: QueueSubscription) -> None:
+    def add_subscription(self, sub: AnySubscription) -> None:
         """Register a subscription and wake `wait_for_subscribers` callers."""
         self.subscriptions.add(sub)
         self._changed.set()
@@ -99,7 +101,7 @@ class MemoryTransport:
 
     def __init__(self, hub: MemoryHub) -> None:
         self.hub = hub
-        self.subscriptions: set[QueueSubscription] = set()
+        self.subscriptions: set[AnySubscription] = set()
         self.watches: set[QueueLivelinessWatch] = set()
         self.tokens: set[MemoryToken] = set()
         self._closed = False
@@ -129,6 +131,20 @@ class MemoryTransport:
             self.hub.subscriptions.discard(sub)
 
         sub = QueueSubscription(key_expr, expected=expected, maxsize=maxsize, on_close=forget)
+        self.subscriptions.add(sub)
+        self.hub.add_subscription(sub)
+        return sub
+
+    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256) -> RawQueueSubscription:
+        """Subscribe to payloads as sent (see `bus.protocols`)."""
+        self._check_open()
+        check_expr(key_expr)
+
+        def forget() -> None:
+            self.subscriptions.discard(sub)
+            self.hub.subscriptions.discard(sub)
+
+        sub = RawQueueSubscription(key_expr, maxsize, forget)
         self.subscriptions.add(sub)
         self.hub.add_subscription(sub)
         return sub

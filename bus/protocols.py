@@ -20,6 +20,8 @@ Semantics every transport keeps:
   lives; ``watch_liveliness(expr)`` yields `LivelinessEvent` (alive True on appearance, False
   on disappearance: token undeclared, transport closed or process dead), with the tokens
   already alive reported first when ``history`` is True.
+* ``subscribe_raw(key_expr)`` is the same stream undecoded: ``(key, payload)`` with the bytes
+  exactly as they were sent (what a recorder writes).
 * ``close()`` is idempotent and quick: it ends every subscription's and watch's iteration
   (after the items already queued), undeclares the tokens and releases the session. A
   transport is an async context manager that closes on exit.
@@ -101,6 +103,38 @@ class Subscription(Protocol):
 
 
 @runtime_checkable
+class RawSubscription(Protocol):
+    """Like `Subscription`, but yields ``(key, payload)`` with the bytes exactly as sent."""
+
+    key_expr: str
+
+    @property
+    def dropped(self) -> int:
+        """Items lost to the bounded queue so far."""
+        ...
+
+    def __aiter__(self) -> AsyncIterator[tuple[str, bytes]]:
+        """Iterate until the subscription or its transport is closed."""
+        ...
+
+    async def __anext__(self) -> tuple[str, bytes]:
+        """The next item; raises StopAsyncIteration once closed and drained."""
+        ...
+
+    def take_ready(self) -> list[tuple[str, bytes]]:
+        """Every item queued now, oldest first, without waiting (maybe none)."""
+        ...
+
+    async def recv(self, timeout: float | None = None) -> tuple[str, bytes]:
+        """The next item within ``timeout`` seconds (TimeoutError); EOFError once closed."""
+        ...
+
+    async def close(self) -> None:
+        """Stop receiving (idempotent)."""
+        ...
+
+
+@runtime_checkable
 class LivelinessWatch(Protocol):
     """A stream of liveliness appear/disappear events."""
 
@@ -135,6 +169,31 @@ class Token(Protocol):
 
 
 @runtime_checkable
+class BusReader(Protocol):
+    """The bus as a watcher sees it: it can subscribe and watch, and has no way to publish.
+
+    Monitors, the Foxglove bridge and recorders are typed against this, so that they are
+    read-only by construction (mypy rejects a publish); a `Transport` is a `BusReader`.
+    """
+
+    def subscribe(
+        self, key_expr: str, *, expected: type | None = None, maxsize: int = 256
+    ) -> Subscription:
+        """Subscribe; decoded messages (see `Transport.subscribe`)."""
+        ...
+
+    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256) -> RawSubscription:
+        """Subscribe to the payloads as sent, undecoded."""
+        ...
+
+    def watch_liveliness(
+        self, key_expr: str, *, history: bool = True, maxsize: int = 1024
+    ) -> LivelinessWatch:
+        """Watch tokens matching ``key_expr``."""
+        ...
+
+
+@runtime_checkable
 class Transport(Protocol):
     """The bus as one process sees it."""
 
@@ -150,6 +209,10 @@ class Transport(Protocol):
         self, key_expr: str, *, expected: type | None = None, maxsize: int = 256
     ) -> Subscription:
         """Subscribe; with ``expected``, payloads of any other schema arrive as `BadPayload`."""
+        ...
+
+    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256) -> RawSubscription:
+        """Subscribe to the payloads as sent, undecoded (recorders, bridges)."""
         ...
 
     async def wait_for_subscribers(self, key: str, timeout: float) -> bool:

@@ -169,6 +169,39 @@ class QueueSubscription(_StreamBase[tuple[str, bytes]]):
         return self._decode(key, payload)
 
 
+class RawQueueSubscription(_StreamBase[tuple[str, bytes]]):
+    """A `bus.protocols.RawSubscription`: payloads exactly as they were sent, never decoded.
+
+    What recorders and bridges take: the bytes go into a recording unchanged, and whoever wants
+    the message decodes it (`bus.codec.decode`).
+    """
+
+    def deliver(self, key: str, payload: bytes) -> None:
+        """Queue one raw payload (event-loop thread only)."""
+        self._stream.push((key, payload))
+
+    async def __anext__(self) -> tuple[str, bytes]:
+        try:
+            return await self._stream.get()
+        except EOFError:
+            raise StopAsyncIteration from None
+
+    def take_ready(self) -> list[tuple[str, bytes]]:
+        """Every item queued now, oldest first, without waiting or yielding (maybe none)."""
+        out = []
+        while self._stream.pending():
+            out.append(self._stream.get_nowait())
+        return out
+
+    async def recv(self, timeout: float | None = None) -> tuple[str, bytes]:
+        """The next ``(key, payload)`` within ``timeout`` s (TimeoutError); EOFError once closed."""
+        if self._stream.pending():
+            return self._stream.get_nowait()
+        _poll_empty(self._stream, timeout)
+        async with asyncio.timeout(timeout):
+            return await self._stream.get()
+
+
 class QueueLivelinessWatch(_StreamBase[LivelinessEvent]):
     """A `bus.protocols.LivelinessWatch` over a bounded stream."""
 

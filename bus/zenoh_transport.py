@@ -29,7 +29,7 @@ from bus.errors import ConfigError
 from bus.keyexpr import check_expr, check_key
 from bus.messages import Message
 from bus.protocols import LivelinessEvent
-from bus.streams import QueueLivelinessWatch, QueueSubscription
+from bus.streams import QueueLivelinessWatch, QueueSubscription, RawQueueSubscription
 
 MAX_PUBLISHERS = 256
 """Declared publishers kept per transport (one per key published on)."""
@@ -106,7 +106,7 @@ class ZenohTransport:
         self.role = role
         """"hub" when this process listens on the hub endpoint, "member" or "file" otherwise."""
         self.config = config
-        self.subscriptions: dict[QueueSubscription, Any] = {}
+        self.subscriptions: dict[QueueSubscription | RawQueueSubscription, Any] = {}
         self.watches: dict[QueueLivelinessWatch, Any] = {}
         self.tokens: set[ZenohToken] = set()
         self._publishers: dict[str, Any] = {}
@@ -211,6 +211,27 @@ class ZenohTransport:
                 zsub.undeclare()
 
         sub = QueueSubscription(key_expr, expected=expected, maxsize=maxsize, on_close=forget)
+        deliver = sub.deliver
+        put = zenoh.SampleKind.PUT
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind == put:
+                self._handoff(deliver, str(sample.key_expr), sample.payload.to_bytes())
+
+        self.subscriptions[sub] = self.session.declare_subscriber(key_expr, on_sample)
+        return sub
+
+    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256) -> RawQueueSubscription:
+        """Subscribe to payloads as sent (see `bus.protocols`)."""
+        self._check_open()
+        check_expr(key_expr)
+
+        def forget() -> None:
+            zsub = self.subscriptions.pop(sub, None)
+            if zsub is not None:
+                zsub.undeclare()
+
+        sub = RawQueueSubscription(key_expr, maxsize, forget)
         deliver = sub.deliver
         put = zenoh.SampleKind.PUT
 

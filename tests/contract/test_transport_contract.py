@@ -94,6 +94,23 @@ def test_publish_subscribe_round_trip(bus: Bus) -> None:
     run(scenario())
 
 
+def test_raw_subscription_yields_the_bytes_as_sent(bus: Bus) -> None:
+    async def scenario() -> None:
+        async with transports(bus, 2) as (a, b):
+            raw = b.subscribe_raw("krr/robot1/**")
+            await ready(a, KEYS.pose)
+            await a.publish(KEYS.pose, pose(1.0))
+            await a.publish_raw(KEYS.belief, b"not json at all")
+            key, payload = await raw.recv(T)
+            assert key == KEYS.pose and json.loads(payload)["schema"] == "krr.pose/1"
+            assert await raw.recv(T) == (KEYS.belief, b"not json at all")
+            await raw.close()
+            with pytest.raises(EOFError):
+                await raw.recv(T)
+
+    run(scenario())
+
+
 def test_nested_message_crosses_intact(bus: Bus) -> None:
     belief = Belief(
         stamp=3.0, task_id="d1", turn=2, marginals={"item": {"coke": 0.9, "coffee": 0.1}},
