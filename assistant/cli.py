@@ -27,6 +27,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "assistant.commands.monitor",
     "assistant.commands.sim",
     "assistant.commands.speech_eval",
+    "assistant.commands.replay",
 )
 
 EPILOG = """\

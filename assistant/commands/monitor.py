@@ -6,6 +6,11 @@ instead (``{"key": ..., "schema": ..., ...fields}``, ``{"key": ..., "error": ...
 payload, ``{"key": ..., "alive": true|false}`` for liveliness). High-rate streams (sim/*, pose,
 cmd_vel) are thinned to one line per key every ``--throttle`` seconds; events never are.
 Ctrl-C (or SIGTERM) stops it at once and closes the zenoh session.
+
+``--foxglove`` serves a live view to Foxglove-compatible viewers instead of printing (port
+``--port``, default 8765) and ``--record FILE.mcap`` records every sample as sent plus the view
+channels (`assistant.watch.foxglove_view`); the two combine. Either way the monitor is
+read-only: it declares no publisher (`assistant.watch.bridge` takes a `bus.protocols.BusReader`).
 """
 
 from __future__ import annotations
@@ -21,10 +26,13 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TextIO
 
 from assistant.bars import bar
 from assistant.settings import CommonSettings, add_common_options
+from assistant.watch.bridge import BridgeStats, bridge
+from assistant.watch.foxglove_view import FoxgloveView
 from bus import codec
 from bus.config import ZenohConfig
 from bus.errors import BadInputError
@@ -51,6 +59,7 @@ from bus.messages import (
 )
 from bus.protocols import BadPayload, LivelinessEvent, Received, Transport
 from bus.zenoh_transport import ZenohTransport
+from sim_world.office_map import load_map
 
 STREAMS: tuple[type, ...] = (Clock, Scan, Odom, Truth, Walkers, CmdVel, Pose)
 """Message types published at sensor/control rates (thinned by --throttle)."""
@@ -81,6 +90,15 @@ def add_parser(sub: Any) -> None:
         help="at most one line per stream key every S seconds (0: print all; default 0.5)",
     )
     p.add_argument("--no-liveliness", action="store_true", help="do not report alive/gone")
+    view = p.add_argument_group("live view and recording (instead of printing)")
+    view.add_argument("--foxglove", action="store_true",
+                      help="serve a live view to Foxglove-compatible viewers (ws://HOST:PORT)")
+    view.add_argument("--port", type=int, default=8765, metavar="PORT",
+                      help="port of the live view (default: 8765; 0: any free port)")
+    view.add_argument("--host", default="127.0.0.1", metavar="ADDR",
+                      help="address the live view listens on (default: 127.0.0.1)")
+    view.add_argument("--record", metavar="FILE.mcap",
+                      help="record every sample as sent, plus the view channels, to an MCAP file")
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -105,6 +123,19 @@ class MonitorSettings:
     """Stop after this many seconds, positive (None: until Ctrl-C)."""
     throttle: float
     """At most one line per stream key every this many seconds, not negative (0: all)."""
+    foxglove: bool = False
+    """Serve the live view (``--foxglove``) instead of printing."""
+    port: int = 8765
+    """Port of the live view, in [0, 65535] (0: any free port)."""
+    host: str = "127.0.0.1"
+    """Address the live view listens on."""
+    record: Path | None = None
+    """MCAP file to record to (``--record``), or None."""
+
+    @property
+    def viewing(self) -> bool:
+        """True when the monitor serves a view or records instead of printing."""
+        return self.foxglove or self.record is not None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> MonitorSettings:
@@ -125,15 +156,26 @@ class MonitorSettings:
         expr = check_expr(args.key or (Keys(args.robot).everything if args.robot
                                        else ALL_ROBOTS))
         live_expr = Keys(args.robot).alive_all if args.robot else "krr/*/alive/*"
+        port = getattr(args, "port", 8765)
+        if not 0 <= port < 65536:
+            raise BadInputError(f"--port must be in [0, 65535], not {port}")
+        record = getattr(args, "record", None)
+        if record is not None and Path(record).is_dir():
+            raise BadInputError(f"--record {record}: is a folder, give a file name")
         return cls(common=common, expr=expr, live_expr=None if args.no_liveliness else live_expr,
                    zenoh_config=args.zenoh_config, connect=tuple(args.connect),
-                   count=args.count, duration=args.duration, throttle=float(args.throttle))
+                   count=args.count, duration=args.duration, throttle=float(args.throttle),
+                   foxglove=bool(getattr(args, "foxglove", False)), port=port,
+                   host=getattr(args, "host", "127.0.0.1"),
+                   record=Path(record) if record else None)
 
 
 def run(args: argparse.Namespace) -> int:
     """Monitor until Ctrl-C, --count or --duration."""
     settings = MonitorSettings.from_args(args)
     config = ZenohConfig.from_options(settings.zenoh_config, settings.connect)
+    if settings.viewing:
+        return run_view(settings, config)
     monitor = Monitor(out=sys.stdout, as_json=settings.common.json, throttle=settings.throttle,
                       count=settings.count)
     asyncio.run(_main(config, settings.expr, settings.live_expr, monitor, settings.duration))
@@ -159,6 +201,54 @@ async def _main(
             role = f"connected to {', '.join(config.connect)}"
         print(f"monitor: {expr} ({role}); Ctrl-C to stop", file=sys.stderr, flush=True)
         await watch(bus, expr, live_expr, monitor, stop, duration)
+
+
+def run_view(settings: MonitorSettings, config: ZenohConfig) -> int:
+    """Serve the live view and/or record until Ctrl-C, SIGTERM or --duration."""
+    office = load_map(settings.common.map_path)
+    view = FoxgloveView(office, serve=settings.foxglove, host=settings.host, port=settings.port,
+                        record=settings.record)
+    try:
+        stats = asyncio.run(_view_main(config, settings, view))
+    finally:
+        view.close()
+    where = f" to {settings.record}" if settings.record else ""
+    if settings.common.json:
+        print(json.dumps({"event": "stopped", "samples": stats.samples, "bad": stats.bad,
+                          "dropped": stats.dropped, "counts": stats.counts,
+                          "record": None if settings.record is None else str(settings.record)}),
+              flush=True)
+    else:
+        print(f"monitor: {stats.samples} samples on {len(stats.counts)} keys{where}"
+              + (f", {stats.dropped} DROPPED" if stats.dropped else ""), file=sys.stderr)
+    return 0
+
+
+async def _view_main(config: ZenohConfig, settings: MonitorSettings, view: FoxgloveView
+                     ) -> BridgeStats:
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, stop.set)
+
+    def ready() -> None:
+        parts = []
+        if view.port is not None:
+            parts.append(f"live view on ws://{settings.host}:{view.port}")
+        if settings.record is not None:
+            parts.append(f"recording to {settings.record}")
+        if settings.common.json:
+            print(json.dumps({"event": "ready", "expr": settings.expr, "port": view.port,
+                              "record": None if settings.record is None
+                              else str(settings.record)}), flush=True)
+        print(f"monitor: {'; '.join(parts)} ({settings.expr}); Ctrl-C to stop",
+              file=sys.stderr, flush=True)
+
+    async with await ZenohTransport.open(config) as bus:
+        if settings.duration is not None:
+            loop.call_later(settings.duration, stop.set)
+        return await bridge(bus, settings.expr, view, stop, clock_ns=time.time_ns, ready=ready)
 
 
 async def watch(

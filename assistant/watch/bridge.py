@@ -1,0 +1,111 @@
+"""The bridge loop: bus samples, as sent, into a view (the live server, a recording or both).
+
+Read-only by construction: it takes a `bus.protocols.BusReader`, which has no way to publish.
+It subscribes once, undecoded (`subscribe_raw`), so every sample reaches the view exactly as it
+was sent, with the time it arrived as its log time; the decoded message then feeds the typed
+view channels (a payload that does not decode is still recorded raw, and only that). The queue
+is large (a recording must not lose samples to a burst); `BridgeStats.dropped` says if it ever
+did. Timers re-log the map (for viewers that join late) and close the recording's chunk in
+progress (so a recorder killed outright loses at most one period).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from bus import codec
+from bus.errors import PayloadError
+from bus.messages import Message
+from bus.protocols import BusReader
+
+QUEUE = 100_000
+"""Samples the bridge's subscription holds before dropping the oldest."""
+
+
+class ViewSink(Protocol):
+    """Where the bridge puts samples (`assistant.watch.foxglove_view.FoxgloveView`)."""
+
+    def raw(self, key: str, payload: bytes, log_time: int) -> None:
+        """Log one sample as sent; ``log_time`` in nanoseconds."""
+        ...
+
+    def message(self, msg: Message, log_time: int) -> None:
+        """Log the typed view of one decoded message."""
+        ...
+
+    def show_map(self, log_time: int) -> None:
+        """Log the map scene."""
+        ...
+
+    def flush(self) -> None:
+        """Close the recording's chunk in progress (no-op without a recording)."""
+        ...
+
+
+@dataclass
+class BridgeStats:
+    """What the bridge saw."""
+
+    samples: int = 0
+    """Samples logged."""
+    bad: int = 0
+    """Of those, payloads that did not decode (logged raw only)."""
+    dropped: int = 0
+    """Samples lost to the bounded queue (0 unless the view fell behind)."""
+    counts: dict[str, int] = field(default_factory=dict)
+    """Samples per key."""
+
+
+async def bridge(bus: BusReader, expr: str, view: ViewSink, stop: asyncio.Event, *,
+                 clock_ns: Callable[[], int], map_period: float = 2.0,
+                 flush_period: float = 1.0, ready: Callable[[], None] | None = None
+                 ) -> BridgeStats:
+    """Feed ``view`` from ``expr`` until ``stop`` is set; then drain what is queued."""
+    stats = BridgeStats()
+    counts = stats.counts
+    sub = bus.subscribe_raw(expr, maxsize=QUEUE)
+    view.show_map(clock_ns())
+    if ready is not None:
+        ready()
+
+    def take(key: str, payload: bytes) -> None:
+        t = clock_ns()
+        view.raw(key, payload, t)
+        stats.samples += 1
+        counts[key] = counts.get(key, 0) + 1
+        try:
+            msg: Message = codec.decode(payload)
+        except PayloadError:
+            stats.bad += 1
+            return
+        view.message(msg, t)
+
+    async def pump() -> None:
+        async for key, payload in sub:
+            take(key, payload)
+
+    async def every(period: float, fn: Callable[[], None]) -> None:
+        while True:
+            await asyncio.sleep(period)
+            fn()
+
+    async with asyncio.TaskGroup() as tg:
+        tasks = [
+            tg.create_task(pump(), name="bridge-pump"),
+            tg.create_task(every(map_period, lambda: view.show_map(clock_ns())),
+                           name="bridge-map"),
+            tg.create_task(every(flush_period, view.flush), name="bridge-flush"),
+        ]
+        await stop.wait()
+        for task in tasks:
+            task.cancel()
+    for key, payload in sub.take_ready():
+        take(key, payload)
+    stats.dropped = sub.dropped
+    with contextlib.suppress(Exception):
+        await sub.close()
+    return stats
