@@ -122,6 +122,13 @@ class FoxgloveView:
         self._blocking = [b for b in scene.map_boxes(office) if b.kind == "blocking"]
 
     @property
+    def topics(self) -> tuple[str, ...]:
+        """The typed view channels' topics (the module docstring's table)."""
+        return tuple(c.topic() for c in (
+            self._map, self._walkers, self._tf, self._pose, self._ekf, self._truth, self._scan,
+            self._goal, self._result, self._belief, self._log))
+
+    @property
     def port(self) -> int | None:
         """The live server's port (None without one)."""
         return None if self.server is None else int(self.server.port)

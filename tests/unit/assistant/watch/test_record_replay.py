@@ -24,6 +24,7 @@ from tests.fixtures.maps import corridor_map
 from tests.fixtures.net import free_port
 
 K = Keys()
+ROOT = Path(__file__).resolve().parents[4]
 T = 5.0
 
 
@@ -95,6 +96,27 @@ def test_every_sample_is_recorded_as_sent_beside_the_view_channels(tmp_path: Pat
     assert [s.log_time for s in rec.samples] == sorted(s.log_time for s in rec.samples)
     only = read_recording(path, "krr/*/sim/**")
     assert only.counts() == {K.scan: 20}
+
+
+def layout_topics() -> set[str]:
+    doc = json.loads((ROOT / "config" / "foxglove-layout.json").read_text())
+    named: set[str] = set()
+    for config in doc["configById"].values():
+        named |= set(config.get("topics", {}))
+        named |= {p["value"].split(".")[0] for p in config.get("paths", [])}
+        for field in ("topicPath", "topicToRender"):
+            if field in config:
+                named.add(config[field].split(".")[0])
+    return named
+
+
+def test_the_shipped_layout_shows_channels_the_view_has() -> None:
+    view = FoxgloveView(corridor_map())
+    try:
+        assert set(view.topics) >= layout_topics()
+        assert len(view.topics) == 11
+    finally:
+        view.close()
 
 
 def test_a_cut_recording_gives_back_what_it_holds_and_says_so(tmp_path: Path) -> None:
