@@ -28,6 +28,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "assistant.commands.sim",
     "assistant.commands.speech_eval",
     "assistant.commands.replay",
+    "assistant.commands.router",
 )
 
 EPILOG = """\

@@ -39,7 +39,7 @@ DEFAULT_LEASE_MS = 2000
 """Link lease: a hung (not exited) peer is dropped, and its tokens vanish, after this long.
 A process that exits or is killed is noticed at once, because its TCP links close."""
 
-MODES = ("peer", "client")
+MODES = ("peer", "client", "router")
 
 RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
 """How often a peer retries an endpoint it lost or never reached."""
@@ -66,7 +66,8 @@ class ZenohConfig:
     hub: str = DEFAULT_HUB
     """The well-known endpoint one process listens on and the others connect to."""
     mode: str = "peer"
-    """"peer" (default) or "client" (connects only, routes through the peer it reaches)."""
+    """"peer" (default), "client" (connects only, routes through the router or peer it
+    reaches) or "router" (`krr-assistant router`: listens and routes for clients and peers)."""
     connect: tuple[str, ...] = ()
     """Extra endpoints to connect to (e.g. a router on another machine)."""
     listen: tuple[str, ...] | None = None
@@ -115,20 +116,55 @@ class ZenohConfig:
         return cls(connect=tuple(connect), file=p, file_text=text)
 
     @classmethod
-    def from_options(cls, zenoh_config: str | None, connect: Sequence[str] = ()) -> ZenohConfig:
-        """Settings from ``--zenoh-config FILE`` and ``--connect ENDPOINT`` (repeatable)."""
+    def from_options(cls, zenoh_config: str | None, connect: Sequence[str] = (), *,
+                     client: bool = False) -> ZenohConfig:
+        """Settings from ``--zenoh-config FILE``, ``--connect ENDPOINT`` and ``--client``.
+
+        ``--client`` joins as a zenoh client of the ``--connect`` endpoints (e.g. a router).
+
+        Raises:
+            ConfigError: ``--client`` without an endpoint to connect to.
+        """
         if zenoh_config:
             return cls.from_file(zenoh_config, connect)
+        if client:
+            if not connect:
+                raise ConfigError("--client needs --connect ENDPOINT (the router to join)")
+            return cls(mode="client", connect=tuple(connect), listen=())
         if connect:
             # Joining a given endpoint: do not compete for the local hub port.
             return cls(connect=tuple(connect), listen=(EPHEMERAL,))
         return cls()
 
+    @classmethod
+    def router(cls, listen: Sequence[str], zenoh_config: str | None = None) -> ZenohConfig:
+        """A zenoh router listening on ``listen`` (`krr-assistant router`).
+
+        From the user's file when given, its listen endpoints replaced by ``listen`` if any.
+        """
+        if zenoh_config:
+            base = cls.from_file(zenoh_config)
+            return cls(mode="router", listen=tuple(listen) or None, file=base.file,
+                       file_text=base.file_text)
+        if not listen:
+            raise ConfigError("a router needs at least one --listen ENDPOINT")
+        return cls(mode="router", listen=tuple(listen))
+
     def attempts(self) -> tuple[OpenAttempt, ...]:
         """The session configurations to try, in order."""
         extra = _connect_inserts(self.connect)
         if self.file_text is not None:
+            if self.mode == "router":
+                extra = (("mode", '"router"'), *extra)
+            if self.listen:
+                extra = (*extra, ("listen/endpoints", json.dumps(list(self.listen))))
             return (OpenAttempt(inserts=extra, base_json5=self.file_text, role="file"),)
+        if self.mode == "router":
+            return (OpenAttempt(inserts=(
+                ("mode", '"router"'), ("scouting/multicast/enabled", "false"),
+                ("transport/link/tx/lease", str(self.lease_ms)),
+                ("listen/endpoints", json.dumps(list(self.listen or ()))), *extra),
+                role="router"),)
         common = (
             ("mode", json.dumps(self.mode)),
             ("scouting/multicast/enabled", "false"),
@@ -164,7 +200,8 @@ class ZenohConfig:
             return f"zenoh config {self.file}"
         connect = f", connect {', '.join(self.connect)}" if self.connect else ""
         if self.listen is not None:
-            return f"zenoh {self.mode}{connect}"
+            listen = f", listening on {', '.join(self.listen)}" if self.listen else ""
+            return f"zenoh {self.mode}{listen}{connect}"
         return f"zenoh {self.mode}, hub {self.hub}{connect}"
 
 

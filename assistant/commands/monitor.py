@@ -83,6 +83,8 @@ def add_parser(sub: Any) -> None:
         "--connect", metavar="ENDPOINT", action="append", default=[],
         help="zenoh endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable)",
     )
+    p.add_argument("--client", action="store_true",
+                   help="join as a zenoh client of the --connect endpoints (e.g. a router)")
     p.add_argument("--count", type=int, metavar="N", help="stop after N messages")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument(
@@ -123,6 +125,8 @@ class MonitorSettings:
     """Stop after this many seconds, positive (None: until Ctrl-C)."""
     throttle: float
     """At most one line per stream key every this many seconds, not negative (0: all)."""
+    client: bool = False
+    """Join as a zenoh client of the `connect` endpoints (``--client``)."""
     foxglove: bool = False
     """Serve the live view (``--foxglove``) instead of printing."""
     port: int = 8765
@@ -165,6 +169,7 @@ class MonitorSettings:
         return cls(common=common, expr=expr, live_expr=None if args.no_liveliness else live_expr,
                    zenoh_config=args.zenoh_config, connect=tuple(args.connect),
                    count=args.count, duration=args.duration, throttle=float(args.throttle),
+                   client=bool(getattr(args, "client", False)),
                    foxglove=bool(getattr(args, "foxglove", False)), port=port,
                    host=getattr(args, "host", "127.0.0.1"),
                    record=Path(record) if record else None)
@@ -173,7 +178,8 @@ class MonitorSettings:
 def run(args: argparse.Namespace) -> int:
     """Monitor until Ctrl-C, --count or --duration."""
     settings = MonitorSettings.from_args(args)
-    config = ZenohConfig.from_options(settings.zenoh_config, settings.connect)
+    config = ZenohConfig.from_options(settings.zenoh_config, settings.connect,
+                                      client=settings.client)
     if settings.viewing:
         return run_view(settings, config)
     monitor = Monitor(out=sys.stdout, as_json=settings.common.json, throttle=settings.throttle,

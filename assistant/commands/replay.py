@@ -53,6 +53,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--zenoh-config", metavar="FILE", help="zenoh JSON5 config (overrides all)")
     p.add_argument("--connect", metavar="ENDPOINT", action="append", default=[],
                    help="zenoh endpoint to connect to (repeatable)")
+    p.add_argument("--client", action="store_true",
+                   help="join as a zenoh client of the --connect endpoints (e.g. a router)")
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -79,6 +81,8 @@ class ReplaySettings:
     """A zenoh JSON5 config file."""
     connect: tuple[str, ...]
     """Zenoh endpoints to connect to."""
+    client: bool = False
+    """Join as a zenoh client of the `connect` endpoints (``--client``)."""
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> ReplaySettings:
@@ -95,7 +99,8 @@ class ReplaySettings:
                    speed=float(args.speed), start=float(args.start),
                    key=None if args.key is None else check_expr(args.key),
                    recover=bool(args.recover), wait=float(args.wait),
-                   zenoh_config=args.zenoh_config, connect=tuple(args.connect))
+                   zenoh_config=args.zenoh_config, connect=tuple(args.connect),
+                   client=bool(args.client))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -105,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
     if not rec.complete and not settings.recover:
         raise BadInputError(f"{rec.describe()}; replay them with --recover")
     samples = window(rec, settings.start)
-    config = ZenohConfig.from_options(settings.zenoh_config, settings.connect)
+    config = ZenohConfig.from_options(settings.zenoh_config, settings.connect,
+                                      client=settings.client)
     print(f"replay: {rec.describe()}; sending {len(samples)} from {settings.start:g} s at "
           f"x{settings.speed:g}", file=sys.stderr, flush=True)
     sent = asyncio.run(_main(config, samples, settings))

@@ -56,6 +56,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--zenoh-config", metavar="FILE", help="zenoh JSON5 config (overrides all)")
     p.add_argument("--connect", metavar="ENDPOINT", action="append", default=[],
                    help="zenoh endpoint to connect to (repeatable)")
+    p.add_argument("--client", action="store_true",
+                   help="join as a zenoh client of the --connect endpoints (e.g. a router)")
     p.add_argument("--demo", action="store_true",
                    help="also run navigation here and drive a tour: shop -> each room -> shop")
     p.add_argument("--sim-time", type=float, metavar="S",
@@ -86,6 +88,8 @@ class SimSettings:
     """Also run navigation here and drive a tour: shop -> each room -> shop."""
     sim_time: float | None
     """Stop after this many simulated seconds, positive (None: run until Ctrl-C)."""
+    client: bool = False
+    """Join as a zenoh client of the `connect` endpoints (``--client``)."""
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> SimSettings:
@@ -103,7 +107,8 @@ class SimSettings:
                                 f"{args.sim_time}")
         return cls(common=common, gui=bool(args.gui), realtime=bool(args.realtime), br=args.br,
                    robot=args.robot, zenoh_config=args.zenoh_config,
-                   connect=tuple(args.connect), demo=bool(args.demo), sim_time=args.sim_time)
+                   connect=tuple(args.connect), demo=bool(args.demo), sim_time=args.sim_time,
+                   client=bool(args.client))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -116,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
     from sim_world.sim_node import SimNodeSettings
     from sim_world.world import OfficeWorld
 
-    config = ZenohConfig.from_options(settings.zenoh_config, list(settings.connect))
+    config = ZenohConfig.from_options(settings.zenoh_config, list(settings.connect),
+                                      client=settings.client)
     node = SimNodeSettings(realtime=settings.realtime, max_sim_time=settings.sim_time)
     world = OfficeWorld(office, Streams.from_seed(settings.common.seed).world, gui=settings.gui)
     try:

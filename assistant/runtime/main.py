@@ -39,9 +39,11 @@ Openings = Callable[[], Awaitable[Recognition | None]]
 
 
 def bus_config(settings: RunSettings) -> ZenohConfig:
-    """The runtime's zenoh settings: the user's file, or the loopback hub on `bus_port`."""
+    """The runtime's zenoh settings: the user's file, ``--connect`` endpoints or the 7447 hub."""
     if settings.zenoh_config is not None:
-        return ZenohConfig.from_file(settings.zenoh_config)
+        return ZenohConfig.from_file(settings.zenoh_config, settings.connect)
+    if settings.connect:
+        return ZenohConfig.from_options(None, settings.connect, client=settings.client)
     return ZenohConfig.loopback(settings.bus_port)
 
 

@@ -104,6 +104,10 @@ class RunSettings:
     """Episodes of learning at most, the first practice included (0: until interrupted)."""
     sim_timeout_s: float = 60.0
     """How long to wait for the simulator to come up, in seconds."""
+    connect: tuple[str, ...] = ()
+    """Zenoh endpoints to join instead of the loopback hub (``--connect``, e.g. a router)."""
+    client: bool = False
+    """Join as a zenoh client of the `connect` endpoints (``--client``)."""
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> RunSettings:
@@ -130,7 +134,9 @@ class RunSettings:
             bus_port=int(args.bus_port),
             sim=SimKind(args.sim), spawn_sim=not args.no_sim, gui=bool(args.gui),
             realtime=bool(args.realtime), br=args.br,
-            learn=not args.no_learn, learn_budget=int(args.learn_budget))
+            learn=not args.no_learn, learn_budget=int(args.learn_budget),
+            connect=tuple(getattr(args, "connect", ())),
+            client=bool(getattr(args, "client", False)))
 
 
 def parse_truth(text: str | None) -> tuple[str, str, str] | None:

@@ -80,8 +80,11 @@ def sim_argv(settings: RunSettings) -> list[str]:
         argv += ["--br", str(settings.br)]
     if settings.zenoh_config is not None:
         argv += ["--zenoh-config", str(settings.zenoh_config)]
-    else:
-        argv += ["--connect", f"tcp/127.0.0.1:{settings.bus_port}"]
+    hub = () if settings.zenoh_config is not None else (f"tcp/127.0.0.1:{settings.bus_port}",)
+    for endpoint in settings.connect or hub:
+        argv += ["--connect", endpoint]
+    if settings.client and settings.zenoh_config is None:
+        argv.append("--client")
     if settings.gui:
         argv.append("--gui")
     if settings.realtime:

@@ -65,7 +65,7 @@ def test_bad_files(tmp_path: Path, content: str | bytes | None, match: str) -> N
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"mode": "router"}, "bad zenoh mode"), ({"hub": "127.0.0.1:7447"}, "bad zenoh endpoint"),
+    [({"mode": "broker"}, "bad zenoh mode"), ({"hub": "127.0.0.1:7447"}, "bad zenoh endpoint"),
      ({"connect": ("tcp",)}, "bad zenoh endpoint"), ({"lease_ms": 5}, "lease")],
 )
 def test_bad_settings(kwargs: dict[str, object], match: str) -> None:
