@@ -160,8 +160,11 @@ class _Probe(NavStack):
         return self.last[3]
 
 
-async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
-                      ) -> dict[str, float]:
+async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True,
+                      attach: tuple[tuple[str, ...], ...] = ()) -> dict[str, float]:
+    """The loop over zenoh; ``attach``: further `krr-assistant` commands (e.g. a monitor)
+    joined to the same bus before the simulator starts, each told ``--connect`` the hub and
+    awaited until it prints its first stdout line (its ready line)."""
     from bus.zenoh_transport import ZenohTransport
 
     office = load_map()
@@ -172,6 +175,13 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
     stack = _Probe(office)
     async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
         env = dict(os.environ, PYTHONPATH=str(ROOT))
+        attached = [subprocess.Popen(
+            [sys.executable, "-m", "assistant.cli", *argv, "--connect", f"tcp/127.0.0.1:{port}"],
+            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            for argv in attach]
+        for other in attached:
+            assert other.stdout is not None
+            await asyncio.to_thread(other.stdout.readline)
         proc = subprocess.Popen(
             [sys.executable, "-m", "assistant.cli", "sim", "--robot", keys.robot, "--connect",
              f"tcp/127.0.0.1:{port}", "--sim-time", str(sim_seconds), "--seed", str(seed)],
@@ -189,6 +199,9 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
             if proc.poll() is None:
                 proc.terminate()
             proc.wait(10)
+            for other in attached:
+                other.terminate()
+                other.wait(30)
 
         for task in (nav, tour):
             task.cancel()

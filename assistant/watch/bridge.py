@@ -3,8 +3,9 @@
 Read-only by construction: it takes a `bus.protocols.BusReader`, which has no way to publish.
 It subscribes once, undecoded (`subscribe_raw`), so every sample reaches the view exactly as it
 was sent, with the time it arrived as its log time; the decoded message then feeds the typed
-view channels (a payload that does not decode is still recorded raw, and only that). The queue
-is large (a recording must not lose samples to a burst); `BridgeStats.dropped` says if it ever
+view channels (a payload that does not decode is still recorded raw, and only that): stream
+keys are thinned to `VIEW_RATE` per key, keys without a view are never decoded. The queue is
+large (a recording must not lose samples to a burst); `BridgeStats.dropped` says if it ever
 did. Timers re-log the map (for viewers that join late) and close the recording's chunk in
 progress (so a recorder killed outright loses at most one period).
 """
@@ -24,6 +25,19 @@ from bus.protocols import BusReader
 
 QUEUE = 100_000
 """Samples the bridge's subscription holds before dropping the oldest."""
+
+VIEWED = frozenset({"pose", "sim/truth", "sim/scan", "sim/walkers", "nav/goal", "nav/result",
+                    "belief", "dialog", "task", "knowledge", "request", "request/error"})
+"""Key suffixes with a typed view; samples on other keys (odometry, clock, cmd_vel, moves) are
+recorded raw and never decoded."""
+
+STREAMS = frozenset({"pose", "sim/truth", "sim/scan", "sim/walkers"})
+"""Sensor-rate suffixes whose typed view is thinned to `VIEW_RATE` per key (a simulator run
+faster than real time sends hundreds a second; a viewer draws a few tens). Events never are,
+and the raw recording never is."""
+
+VIEW_RATE = 30.0
+"""Typed views of a stream key per wall-clock second, at most."""
 
 
 class ViewSink(Protocol):
@@ -67,6 +81,8 @@ async def bridge(bus: BusReader, expr: str, view: ViewSink, stop: asyncio.Event,
     """Feed ``view`` from ``expr`` until ``stop`` is set; then drain what is queued."""
     stats = BridgeStats()
     counts = stats.counts
+    gap = int(1e9 / VIEW_RATE)
+    last_view: dict[str, int] = {}
     sub = bus.subscribe_raw(expr, maxsize=QUEUE)
     view.show_map(clock_ns())
     if ready is not None:
@@ -77,6 +93,14 @@ async def bridge(bus: BusReader, expr: str, view: ViewSink, stop: asyncio.Event,
         view.raw(key, payload, t)
         stats.samples += 1
         counts[key] = counts.get(key, 0) + 1
+        suffix = key.split("/", 2)[-1]
+        if suffix not in VIEWED:
+            return
+        if suffix in STREAMS:
+            last = last_view.get(key)
+            if last is not None and t - last < gap:
+                return
+            last_view[key] = t
         try:
             msg: Message = codec.decode(payload)
         except PayloadError:

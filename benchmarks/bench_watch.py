@@ -1,0 +1,104 @@
+"""What watching costs: the Foxglove bridge per message, and the simulator with a live view and a
+recorder attached vs without (issue 15's "Speed": ratio >= 0.9).
+
+1. Bridge cost per message, in this process: `FoxgloveView` with its live server (no client)
+   and an MCAP recording, given one bus sample as the bridge gives it (the raw payload logged
+   as sent, then decoded and logged on the typed channels): a pose, a 360-ray scan, a belief.
+2. The whole simulated loop over zenoh (`bench_sim.bench_zenoh`: the pybullet simulator in a
+   child process, navigation here, a tour with walkers), without and with a `monitor
+   --foxglove --record` process on the same bus, alternating (without, with, without, with, ...)
+   so load on the machine falls on both alike; the ratio is mean RTF with / mean RTF without.
+
+    .venv/bin/python benchmarks/bench_watch.py [--sim-seconds 60] [--pairs 2] [--n 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import math
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from _loopback import free_port
+from bench_sim import bench_zenoh
+
+from assistant.watch.foxglove_view import FoxgloveView
+from bus import codec
+from bus.messages import Belief, Pose, Request, RequestProbability, Scan
+from sim_world.office_map import load_map
+
+TARGET_RATIO = 0.9
+
+
+def samples() -> dict[str, tuple[str, bytes]]:
+    pose = Pose(stamp=1.0, x=3.2, y=4.1, theta=0.3, cell=(6, 8),
+                covariance=(1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-5), nis=1.2)
+    scan = Scan(stamp=1.0, angle_min=-math.pi, angle_increment=2 * math.pi / 360,
+                range_max=8.0, ranges=tuple(2.0 + (i % 17) * 0.1 for i in range(360)))
+    people = ("alice", "bob", "carol", "dan")
+    belief = Belief(
+        stamp=1.0, task_id="d1", turn=3,
+        marginals={"item": {"coke": 0.7, "coffee": 0.2, "soda": 0.1},
+                   "room": {f"room{i}": 0.2 for i in range(1, 6)},
+                   "person": {p: 0.25 for p in people}},
+        top=tuple(RequestProbability(request=Request("coke", f"room{i}", p), probability=0.05)
+                  for i in range(1, 6) for p in people[:2]),
+        entropy=4.2)
+    return {"pose": ("krr/robot1/pose", codec.encode(pose)),
+            "scan 360 rays": ("krr/robot1/sim/scan", codec.encode(scan)),
+            "belief": ("krr/robot1/belief", codec.encode(belief))}
+
+
+def bridge_cost(n: int) -> dict[str, float]:
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        view = FoxgloveView(load_map(None), serve=True, port=free_port(),
+                            record=Path(tmp) / "bench.mcap")
+        try:
+            t = time.time_ns()
+            for name, (key, payload) in samples().items():
+                for _ in range(50):  # warm the channels
+                    view.raw(key, payload, t)
+                    view.message(codec.decode(payload), t)
+                start = time.perf_counter()
+                for i in range(n):
+                    view.raw(key, payload, t + i)
+                    view.message(codec.decode(payload), t + i)
+                out[name] = (time.perf_counter() - start) / n * 1e6
+        finally:
+            view.close()
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--sim-seconds", type=float, default=60.0)
+    ap.add_argument("--pairs", type=int, default=2)
+    ap.add_argument("--n", type=int, default=2000)
+    args = ap.parse_args()
+    for name, us in bridge_cost(args.n).items():
+        print(f"bridge cost per message, {name}: {us:.1f} us (raw + decode + typed, "
+              "live server and MCAP sink on)")
+    without: list[float] = []
+    with_view: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.pairs):
+            a = asyncio.run(bench_zenoh(args.sim_seconds, i))
+            without.append(a["rtf_wall"])
+            watch = ("monitor", "--foxglove", "--port", str(free_port()), "--record",
+                     str(Path(tmp) / f"run{i}.mcap"), "--robot", "bench", "--json")
+            b = asyncio.run(bench_zenoh(args.sim_seconds, i, attach=(watch,)))
+            with_view.append(b["rtf_wall"])
+            print(f"pair {i + 1}: RTF x{a['rtf_wall']:.1f} without, x{b['rtf_wall']:.1f} with "
+                  f"the live view and a recorder ({b['tasks_succeeded']}/{b['tasks_done']} "
+                  "tasks succeeded)")
+    ratio = statistics.mean(with_view) / statistics.mean(without)
+    print(f"real-time factor with / without: {ratio:.3f} (target >= {TARGET_RATIO}: "
+          f"{'met' if ratio >= TARGET_RATIO else 'NOT met'})")
+
+
+if __name__ == "__main__":
+    main()
