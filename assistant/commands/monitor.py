@@ -85,6 +85,8 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--client", action="store_true",
                    help="join as a zenoh client of the --connect endpoints (e.g. a router)")
+    p.add_argument("--bus-port", type=int, metavar="PORT",
+                   help="loopback port of the bus hub (default: 7447)")
     p.add_argument("--count", type=int, metavar="N", help="stop after N messages")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument(
@@ -180,6 +182,8 @@ def run(args: argparse.Namespace) -> int:
     settings = MonitorSettings.from_args(args)
     config = ZenohConfig.from_options(settings.zenoh_config, settings.connect,
                                       client=settings.client)
+    if args.bus_port is not None and not (settings.zenoh_config or settings.connect):
+        config = ZenohConfig.loopback(args.bus_port)
     if settings.viewing:
         return run_view(settings, config)
     monitor = Monitor(out=sys.stdout, as_json=settings.common.json, throttle=settings.throttle,

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import sys
+from pathlib import Path
 from typing import Any
 
 from assistant.runtime.settings import Asr, RunSettings, SimKind, Tts
 from assistant.settings import add_common_options
+from assistant.watch.recorder import RecorderProcess
 
 EPILOG = """\
 examples:
@@ -64,6 +67,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--realtime", action="store_true", help="simulate at wall-clock speed")
     p.add_argument("--br", type=float, help="walkers' blocking rate (default: the map's)")
     p.add_argument("--no-learn", action="store_true", help="no idle-time learning")
+    p.add_argument("--record", metavar="FILE.mcap",
+                   help="record the run to an MCAP file (a `monitor --record` process beside it)")
     p.add_argument("--learn-budget", type=int, default=0, metavar="EPISODES",
                    help="stop idle learning after this many episodes (default: no limit)")
     add_common_options(p)
@@ -76,7 +81,13 @@ def run(args: argparse.Namespace) -> int:
 
     settings = RunSettings.from_args(args)
     try:
-        return asyncio.run(run_runtime(settings, sys.stdin))
+        with contextlib.ExitStack() as stack:
+            if getattr(args, "record", None):
+                stack.enter_context(RecorderProcess(Path(args.record), settings.robot,
+                                                    RecorderProcess.bus_args(
+                                                        settings.zenoh_config, settings.connect,
+                                                        settings.client, settings.bus_port)))
+            return asyncio.run(run_runtime(settings, sys.stdin))
     except KeyboardInterrupt:
         print("krr-assistant run: stopped", file=sys.stderr)
         return 130

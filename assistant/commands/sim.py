@@ -18,10 +18,12 @@ import math
 import signal
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from assistant.seeds import Streams
 from assistant.settings import CommonSettings, add_common_options
+from assistant.watch.recorder import RecorderProcess
 from bus.config import ZenohConfig
 from bus.errors import BadInputError
 from bus.keys import Keys
@@ -60,6 +62,8 @@ def add_parser(sub: Any) -> None:
                    help="join as a zenoh client of the --connect endpoints (e.g. a router)")
     p.add_argument("--demo", action="store_true",
                    help="also run navigation here and drive a tour: shop -> each room -> shop")
+    p.add_argument("--record", metavar="FILE.mcap",
+                   help="record the run (a `monitor --record` process beside the simulator)")
     p.add_argument("--sim-time", type=float, metavar="S",
                    help="stop after S simulated seconds (default: run until Ctrl-C)")
     add_common_options(p)
@@ -126,7 +130,13 @@ def run(args: argparse.Namespace) -> int:
     node = SimNodeSettings(realtime=settings.realtime, max_sim_time=settings.sim_time)
     world = OfficeWorld(office, Streams.from_seed(settings.common.seed).world, gui=settings.gui)
     try:
-        stats = asyncio.run(_main(world, office, keys, config, node, settings))
+        with contextlib.ExitStack() as stack:
+            if args.record:
+                stack.enter_context(RecorderProcess(Path(args.record), settings.robot,
+                                                    RecorderProcess.bus_args(
+                                                        settings.zenoh_config, settings.connect,
+                                                        settings.client)))
+            stats = asyncio.run(_main(world, office, keys, config, node, settings))
     finally:
         world.close()
     line = (f"sim: stopped after {stats.sim_time:.1f} simulated s in {stats.wall_time:.1f} s "

@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from assistant.watch.recording import read_recording
 from bus.config import ZenohConfig
 from bus.keys import Keys
@@ -113,3 +115,29 @@ def test_replay_of_a_foreign_file_is_one_line_and_exit_2(tmp_path: Path) -> None
     assert proc.returncode == 2
     assert err.strip().splitlines() == [
         f"krr-assistant replay: error: {path}: not an MCAP file"]
+
+
+@pytest.mark.sim
+def test_sim_record_writes_the_run_beside_the_simulator(tmp_path: Path) -> None:
+    path = tmp_path / "sim.mcap"
+    port = free_port()
+
+    async def scenario() -> dict[str, int]:
+        counted: dict[str, int] = {}
+        async with await ZenohTransport.open(ZenohConfig.loopback(port)) as hub:
+            sub = hub.subscribe_raw("krr/robot1/sim/**", maxsize=100_000)
+            sim = cli("sim", "--sim-time", "5", "--record", str(path), "--connect",
+                      f"tcp/127.0.0.1:{port}")
+            _out, err = await asyncio.wait_for(asyncio.to_thread(sim.communicate), 120)
+            assert sim.returncode == 0, err
+            for key, _payload in sub.take_ready():
+                counted[key] = counted.get(key, 0) + 1
+        return counted
+
+    counted = asyncio.run(asyncio.wait_for(scenario(), 150))
+    rec = read_recording(path, "krr/robot1/sim/**")
+    assert rec.complete
+    assert {"krr/robot1/sim/clock", "krr/robot1/sim/scan", "krr/robot1/sim/truth"} <= set(
+        rec.counts())
+    # The recorder joined before the simulator: it has at least what this process saw.
+    assert all(rec.counts().get(k, 0) >= n for k, n in counted.items())
