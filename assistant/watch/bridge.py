@@ -109,8 +109,15 @@ async def bridge(bus: BusReader, expr: str, view: ViewSink, stop: asyncio.Event,
         view.message(msg, t)
 
     async def pump() -> None:
-        async for key, payload in sub:
+        # One wake-up per burst: what arrived with the awaited sample is taken at once.
+        while True:
+            try:
+                key, payload = await sub.recv()
+            except EOFError:
+                return
             take(key, payload)
+            for key, payload in sub.take_ready():
+                take(key, payload)
 
     async def every(period: float, fn: Callable[[], None]) -> None:
         while True:

@@ -101,7 +101,7 @@ class FoxgloveView:
             try:
                 self.writer = foxglove.open_mcap(
                     record, allow_overwrite=True, context=self.context,
-                    writer_options=MCAPWriteOptions(chunk_size=CHUNK_BYTES))
+                    writer_options=MCAPWriteOptions(chunk_size=CHUNK_BYTES, compression_threads=0))
             except (RuntimeError, OSError) as exc:
                 self.close()
                 raise ConfigError(f"cannot record to {record}: {exc}") from None
