@@ -199,6 +199,7 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True,
             if proc.poll() is None:
                 proc.terminate()
             proc.wait(10)
+            attached_cpu = sum(_proc_cpu(other.pid) for other in attached)
             for other in attached:
                 other.terminate()
                 other.wait(30)
@@ -213,7 +214,8 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True,
     return {"sim_s": sim, "wall_s": wall, "cpu_s_nav_process": cpu, "cpu_s_sim_process": cpu_sim,
             "rtf_wall": sim / wall, "rtf_cpu_busiest_process": sim / max(cpu, cpu_sim),
             "rtf_cpu_both_processes": sim / (cpu + cpu_sim),
-            "tasks_done": len(done), "tasks_succeeded": sum(r.success for r in done)}
+            "tasks_done": len(done), "tasks_succeeded": sum(r.success for r in done),
+            **({"cpu_s_attached": attached_cpu} if attach else {})}
 
 
 def main() -> None:

@@ -94,7 +94,9 @@ def main() -> None:
             with_view.append(b["rtf_wall"])
             print(f"pair {i + 1}: RTF x{a['rtf_wall']:.1f} without, x{b['rtf_wall']:.1f} with "
                   f"the live view and a recorder ({b['tasks_succeeded']}/{b['tasks_done']} "
-                  "tasks succeeded)")
+                  f"tasks succeeded); the simulator {b['cpu_s_sim_process']:.1f} CPU s, "
+                  f"navigation {b['cpu_s_nav_process']:.1f}, the monitor "
+                  f"{b['cpu_s_attached']:.1f}")
     ratio = statistics.mean(with_view) / statistics.mean(without)
     print(f"real-time factor with / without: {ratio:.3f} (target >= {TARGET_RATIO}: "
           f"{'met' if ratio >= TARGET_RATIO else 'NOT met'})")
