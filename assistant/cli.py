@@ -28,6 +28,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "assistant.commands.sim",
     "assistant.commands.speech_eval",
     "assistant.commands.devices",
+    "assistant.commands.replay",
+    "assistant.commands.router",
 )
 
 EPILOG = """\

@@ -160,8 +160,11 @@ class _Probe(NavStack):
         return self.last[3]
 
 
-async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
-                      ) -> dict[str, float]:
+async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True,
+                      attach: tuple[tuple[str, ...], ...] = ()) -> dict[str, float]:
+    """The loop over zenoh; ``attach``: further `krr-assistant` commands (e.g. a monitor)
+    joined to the same bus before the simulator starts, each told ``--connect`` the hub and
+    awaited until it prints its first stdout line (its ready line)."""
     from bus.zenoh_transport import ZenohTransport
 
     office = load_map()
@@ -172,6 +175,13 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
     stack = _Probe(office)
     async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
         env = dict(os.environ, PYTHONPATH=str(ROOT))
+        attached = [subprocess.Popen(
+            [sys.executable, "-m", "assistant.cli", *argv, "--connect", f"tcp/127.0.0.1:{port}"],
+            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            for argv in attach]
+        for other in attached:
+            assert other.stdout is not None
+            await asyncio.to_thread(other.stdout.readline)
         proc = subprocess.Popen(
             [sys.executable, "-m", "assistant.cli", "sim", "--robot", keys.robot, "--connect",
              f"tcp/127.0.0.1:{port}", "--sim-time", str(sim_seconds), "--seed", str(seed)],
@@ -189,6 +199,10 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
             if proc.poll() is None:
                 proc.terminate()
             proc.wait(10)
+            attached_cpu = sum(_proc_cpu(other.pid) for other in attached)
+            for other in attached:
+                other.terminate()
+                other.wait(30)
 
         for task in (nav, tour):
             task.cancel()
@@ -200,7 +214,8 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True
     return {"sim_s": sim, "wall_s": wall, "cpu_s_nav_process": cpu, "cpu_s_sim_process": cpu_sim,
             "rtf_wall": sim / wall, "rtf_cpu_busiest_process": sim / max(cpu, cpu_sim),
             "rtf_cpu_both_processes": sim / (cpu + cpu_sim),
-            "tasks_done": len(done), "tasks_succeeded": sum(r.success for r in done)}
+            "tasks_done": len(done), "tasks_succeeded": sum(r.success for r in done),
+            **({"cpu_s_attached": attached_cpu} if attach else {})}
 
 
 def main() -> None:

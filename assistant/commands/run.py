@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import sys
+from pathlib import Path
 from typing import Any
 
 from assistant.runtime.settings import Asr, RunSettings, SimKind, Tts
 from assistant.settings import add_common_options
+from assistant.watch.recorder import RecorderProcess
 
 EPILOG = """\
 examples:
@@ -61,6 +64,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh JSON5 config file")
     p.add_argument("--bus-port", type=int, default=7447, metavar="PORT",
                    help="loopback port of the bus hub (default: 7447)")
+    p.add_argument("--connect", metavar="ENDPOINT", action="append", default=[],
+                   help="join the bus at this zenoh endpoint (e.g. a router) instead of the "
+                   "loopback hub; the simulator child joins there too (repeatable)")
+    p.add_argument("--client", action="store_true",
+                   help="join as a zenoh client of the --connect endpoints (e.g. a router)")
     p.add_argument("--sim", choices=[k.value for k in SimKind], default=SimKind.BULLET.value,
                    help="where legs are driven: the pybullet world (default) or the fast grid "
                    "simulator in this process (long scripted runs)")
@@ -70,6 +78,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--realtime", action="store_true", help="simulate at wall-clock speed")
     p.add_argument("--br", type=float, help="walkers' blocking rate (default: the map's)")
     p.add_argument("--no-learn", action="store_true", help="no idle-time learning")
+    p.add_argument("--record", metavar="FILE.mcap",
+                   help="record the run to an MCAP file (a `monitor --record` process beside it)")
     p.add_argument("--learn-budget", type=int, default=0, metavar="EPISODES",
                    help="stop idle learning after this many episodes (default: no limit)")
     p.add_argument("--learn-chunk", type=int, default=None, metavar="EPISODES",
@@ -85,7 +95,13 @@ def run(args: argparse.Namespace) -> int:
 
     settings = RunSettings.from_args(args)
     try:
-        return asyncio.run(run_runtime(settings, sys.stdin))
+        with contextlib.ExitStack() as stack:
+            if getattr(args, "record", None):
+                stack.enter_context(RecorderProcess(Path(args.record), settings.robot,
+                                                    RecorderProcess.bus_args(
+                                                        settings.zenoh_config, settings.connect,
+                                                        settings.client, settings.bus_port)))
+            return asyncio.run(run_runtime(settings, sys.stdin))
     except KeyboardInterrupt:
         print("krr-assistant run: stopped", file=sys.stderr)
         return 130

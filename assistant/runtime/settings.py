@@ -113,6 +113,10 @@ class RunSettings:
     """--mic-device: the input device's index or (part of its) name (None: the default)."""
     speaker_device: str | None = None
     """--speaker-device: the output device's index or (part of its) name (None: the default)."""
+    connect: tuple[str, ...] = ()
+    """Zenoh endpoints to join instead of the loopback hub (``--connect``, e.g. a router)."""
+    client: bool = False
+    """Join as a zenoh client of the `connect` endpoints (``--client``)."""
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> RunSettings:
@@ -145,7 +149,9 @@ class RunSettings:
             realtime=bool(args.realtime), br=args.br,
             learn=not args.no_learn, learn_budget=int(args.learn_budget), learn_chunk=chunk,
             mic_device=getattr(args, "mic_device", None),
-            speaker_device=getattr(args, "speaker_device", None))
+            speaker_device=getattr(args, "speaker_device", None),
+            connect=tuple(getattr(args, "connect", ())),
+            client=bool(getattr(args, "client", False)))
 
 
 def parse_truth(text: str | None) -> tuple[str, str, str] | None:
