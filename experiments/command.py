@@ -51,8 +51,27 @@ def add_parser(sub: Any) -> None:
         help="sensitivity run: walkers trap this share of the moves they block instead of the "
         f"map's [dynamics] trap (only {', '.join(TRAP_EXPERIMENTS)})",
     )
+    p.add_argument(
+        "--extraction", metavar="WAYS", default="kb",
+        help="navigation only: how the shop-room1 model reaches shop-room2, compared with "
+        "none: kb (through the knowledge base: pr-atoms, Procedure 2; the default), counts "
+        "(R-Max counts copied), none (the baseline alone), or a comma list, e.g. kb,counts",
+    )
     add_common_options(p)
     p.set_defaults(func=run)
+
+
+EXTRACTIONS = ("kb", "counts", "none")
+
+
+def parse_extraction(text: str) -> tuple[str, ...]:
+    """`--extraction`'s ways, without none (the baseline is always run)."""
+    ways = [w.strip() for w in text.split(",") if w.strip()]
+    bad = [w for w in ways if w not in EXTRACTIONS]
+    if bad or not ways:
+        raise BadInputError(f"--extraction: {bad[0] if bad else 'nothing'!r} is not one of "
+                            f"{', '.join(EXTRACTIONS)}")
+    return tuple(dict.fromkeys(w for w in ways if w != "none"))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,10 +89,14 @@ def run(args: argparse.Namespace) -> int:
                                 f"not {args.experiment}")
         if not 0.0 <= args.trap <= 1.0:
             raise BadInputError(f"--trap must be a share in [0, 1], not {args.trap:g}")
+    extraction = parse_extraction(args.extraction)
+    if args.extraction != "kb" and args.experiment != "navigation":
+        raise BadInputError(f"--extraction applies to navigation only, not {args.experiment}")
     settings = CommonSettings.from_args(args)
     ctx = BenchContext(
         settings=settings, trials=trials, out_dir=Path(args.out),
         progress=(not settings.json) and sys.stderr.isatty(), trap=args.trap,
+        extraction=extraction,
     )
     start = time.perf_counter()
     result = module.run(ctx)

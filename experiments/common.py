@@ -30,6 +30,9 @@ class BenchContext:
     """Show tqdm progress bars (off with --json or when stderr is not a terminal in CI)."""
     trap: float | None = None
     """`--trap`: the walkers' trap share instead of the map's (dialog experiments only)."""
+    extraction: tuple[str, ...] = ("kb",)
+    """`--extraction` (bench navigation): how the shop-room1 model reaches the shop-room2
+    learner, compared with none (always run): "kb" (through the knowledge base), "counts"."""
 
 
 @dataclass(slots=True)

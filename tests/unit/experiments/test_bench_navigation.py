@@ -14,10 +14,12 @@ from experiments.common import BenchContext, write_outputs
 from sim_world.office_map import default_map_path, load_map
 
 
-def _ctx(tmp_path: Path, trials: int = 4) -> BenchContext:
+def _ctx(tmp_path: Path, trials: int = 4, extraction: tuple[str, ...] = ("kb",)
+         ) -> BenchContext:
     settings = CommonSettings(map_path=None, kb_paths=(), state_dir=tmp_path / "state", seed=3,
                               json=False)
-    return BenchContext(settings=settings, trials=trials, out_dir=tmp_path, progress=False)
+    return BenchContext(settings=settings, trials=trials, out_dir=tmp_path, progress=False,
+                        extraction=extraction)
 
 
 def test_smoothing_and_convergence_rule() -> None:
@@ -30,18 +32,21 @@ def test_smoothing_and_convergence_rule() -> None:
 
 
 def test_short_run_writes_rows_curves_and_plot(tmp_path: Path) -> None:
-    ctx = _ctx(tmp_path)
+    ctx = _ctx(tmp_path, extraction=("kb", "counts"))
     office = load_map(default_map_path("small"))
     grid = nav_bench.Grid("30x30", office, horizon=200, source_episodes=6, episodes=6)
     result = nav_bench.run_grids(ctx, [grid])
-    assert [(r["grid"], r["extraction"]) for r in result.rows] == [("30x30", False),
-                                                                   ("30x30", True)]
+    assert [(r["grid"], r["extraction"]) for r in result.rows] == [
+        ("30x30", "none"), ("30x30", "kb"), ("30x30", "counts")]
+    share = {r["extraction"]: r["known_at_start"] for r in result.rows}
+    # the knowledge base knows whole areas, the copied counts only the cells tried
+    assert share["none"] == 0.0 and share["kb"] > share["counts"] > 0.0
     for row in result.rows:
         assert 0.0 <= row["final_success_rate"] <= 1.0
         assert 0.0 < row["optimal_success"] <= 1.0
         assert row["episodes_to_converge"] is None or 1 <= row["episodes_to_converge"] <= 6
     curves = result.extra["curves"]["30x30"]
-    assert len(curves["with_smoothed"]) == 6 and len(curves["without_smoothed"]) == 6
+    assert all(len(curves[f"{m}_smoothed"]) == 6 for m in ("none", "kb", "counts"))
     assert result.plots[0].exists() and result.plots[0].suffix == ".png"
     json_path, md_path, text = write_outputs("navigation", ctx, result, wall_s=1.0)
     doc = json.loads(json_path.read_text())
@@ -61,4 +66,4 @@ def test_extraction_helps_early_on_the_small_grid(tmp_path: Path) -> None:
     grid = nav_bench.Grid("30x30", office, horizon=200, source_episodes=40, episodes=15)
     result = nav_bench.run_grids(ctx, [grid])
     curves = result.extra["curves"]["30x30"]
-    assert sum(curves["with_success"]) > sum(curves["without_success"])
+    assert sum(curves["kb_success"]) > sum(curves["none_success"])
