@@ -39,6 +39,7 @@ from nav.outcomes import ACTIONS, N_OUTCOMES
 from nav.protocols import NavEnvironment
 from nav.rmax import RMaxAgent, RMaxConfig, chi2_critical, homogeneity_g
 from reasoning.construction import default_horizon, geometry
+from reasoning.extraction import observed_counts, partial_model
 from reasoning.protocols import KnowledgeSource
 from reasoning.store import entries_from_counts
 from reasoning.types import CellCounts, Context, FactorKey, LearnedKnowledge
@@ -119,6 +120,10 @@ class LearnConfig:
     unlucky windows do not."""
     conditions: tuple[FactorKey, ...] | None = None
     """Factor conditions to practise under (None: every combination of the map's factors)."""
+    extraction: bool = True
+    """Start each agent from the knowledge base's partial world model (Procedure 2) where it
+    knows a pair's context, so R-Max explores only what the knowledge base does not know
+    (`reasoning.extraction`); False: from the stored per-cell counts alone."""
 
 
 class IdleLearner:
@@ -142,6 +147,9 @@ class IdleLearner:
         self._envs: dict[FactorKey, NavEnvironment] = {}
         self._episodes_of: dict[Task, int] = dict.fromkeys(self.tasks, 0)
         self._quiet: dict[Task, int] = dict.fromkeys(self.tasks, 0)
+        self._extracted: dict[FactorKey, np.ndarray] = {}
+        self.forgotten: tuple[Context, ...] = ()
+        """The contexts the last write-back forgot (the world changed there: module docstring)."""
 
     def _grid_env(self, condition: Mapping[str, str], rng: np.random.Generator, horizon: int
                   ) -> NavEnvironment:
@@ -168,16 +176,30 @@ class IdleLearner:
         return min(open_tasks, key=rank)
 
     def agent(self, condition: FactorKey, goal: tuple[int, int]) -> RMaxAgent:
-        """The R-Max agent of a condition (created from the stored counts), aimed at `goal`."""
+        """The R-Max agent of a condition, aimed at `goal`, created from the knowledge base.
+
+        It starts (Procedure 1, lines 5-6) from the stored per-cell counts of the condition
+        (learning resumes) and, for every pair with fewer than M of them whose context the
+        knowledge base knows, from Procedure 2's partial world model (`reasoning.extraction`):
+        so it explores only what the knowledge base does not know. The model's counts are
+        subtracted again at the write-back (`aggregate`), so they are never counted twice.
+        """
         agent = self._agents.get(condition)
         if agent is None:
             g = geometry(self.office)
-            prior = np.zeros((g.n_cells, len(ACTIONS), N_OUTCOMES), dtype=np.int32)
+            stored = np.zeros((g.n_cells, len(ACTIONS), N_OUTCOMES), dtype=np.int32)
             moves = [m.value for m in ACTIONS]
             for c in self.kb.learned().cells:
                 if c.factors == condition and self.office.is_free(c.cell):
-                    prior[g.state(c.cell), moves.index(c.move)] = c.counts
-            agent = RMaxAgent(g, goal, self.config.rmax, prior_counts=prior)
+                    stored[g.state(c.cell), moves.index(c.move)] = c.counts
+            m = self.config.rmax.m_known
+            extracted = np.zeros_like(stored)
+            if self.config.extraction and self.kb.learned().known():
+                model = partial_model(self.kb, condition, m)
+                fill = model.known & (stored.sum(axis=-1) < m)
+                extracted = np.where(fill[..., None], model.prior_counts(), 0).astype(np.int32)
+            self._extracted[condition] = extracted
+            agent = RMaxAgent(g, goal, self.config.rmax, prior_counts=stored + extracted)
             self._agents[condition] = agent
             self._envs[condition] = self._env_factory(dict(condition), self.rng, self.horizon)
         elif agent.goal != goal:
@@ -253,7 +275,8 @@ class IdleLearner:
         g = geometry(self.office)
         drifted: set[CellKey] = set()
         for condition, agent in self._agents.items():
-            counts = agent.counts[0]  # [S, A, O]
+            counts = observed_counts(agent.counts[0], self._extracted[condition],
+                                     agent.drifted[0])  # [S, A, O], without the extracted
             for s, a in zip(*np.nonzero(counts.sum(axis=-1)), strict=True):
                 table[(condition, g.cell(int(s)), moves[int(a)])] = tuple(
                     int(c) for c in counts[s, a])
@@ -278,6 +301,7 @@ class IdleLearner:
         rows = [(ctx[k], counts) for k, counts in table.items() if k in ctx and counts != zero]
         cells = tuple(CellCounts(f, c, m, v) for (f, c, m), v in sorted(table.items()))
         forgotten = tuple(sorted({ctx[k] for k in stale}))
+        self.forgotten = forgotten
         return LearnedKnowledge(self.office.name, entries_from_counts(rows), cells,
                                 self.config.rmax.m_known, meta=dict(meta or {}),
                                 forgotten=forgotten)
