@@ -57,6 +57,14 @@ class ObservationParams:
     """P(the true yes/no is heard | yes or no is heard)."""
     confirm_unknown: float = 0.05
     """P(nothing usable is heard) for a confirming question."""
+    slot_accuracy: tuple[tuple[str, float], ...] = ()
+    """Per-slot overrides of `value_accuracy`, (slot, accuracy) pairs: a channel defined per
+    slot (e.g. the experiments' `experiments.table1.SIM_PARAMS`); empty: `value_accuracy` on
+    every slot."""
+
+    def accuracy_of(self, slot: str) -> float:
+        """P(the true value of `slot` is heard | a value is heard)."""
+        return float(dict(self.slot_accuracy).get(slot, self.value_accuracy))
 
     def __post_init__(self) -> None:
         """Reject rates outside [0, 1] (one-line message naming the field)."""
@@ -64,6 +72,10 @@ class ObservationParams:
             v = float(getattr(self, name))
             if not 0.0 <= v <= 1.0:
                 raise BadInputError(f"ObservationParams.{name} must be in [0, 1], not {v}")
+        for slot, v in self.slot_accuracy:
+            if not 0.0 <= float(v) <= 1.0:
+                raise BadInputError(f"ObservationParams.slot_accuracy[{slot}] must be in "
+                                    f"[0, 1], not {v}")
         if self.value_unknown >= 1.0 or self.confirm_unknown >= 1.0:
             raise BadInputError("ObservationParams: an unknown rate of 1 makes questions useless")
 
@@ -202,8 +214,9 @@ class DialogModel:
         p = self.params
         if heard is None or heard not in self.values[k]:
             return np.full(self.n, p.value_unknown)
-        right = (1.0 - p.value_unknown) * (p.value_accuracy if m > 1 else 1.0)
-        wrong = (1.0 - p.value_unknown) * (1.0 - p.value_accuracy) / max(m - 1, 1)
+        acc = p.accuracy_of(slot)
+        right = (1.0 - p.value_unknown) * (acc if m > 1 else 1.0)
+        wrong = (1.0 - p.value_unknown) * (1.0 - acc) / max(m - 1, 1)
         hit = self.value_index[:, k] == self.values[k].index(heard)
         return np.where(hit, right, wrong)
 
@@ -299,8 +312,9 @@ def build_model(
         if spec.kind is ActionKind.ASK:
             k = SLOTS.index(spec.slot or "")
             m = len(values[k])
-            right = (1 - p.value_unknown) * (p.value_accuracy if m > 1 else 1.0)
-            wrong = (1 - p.value_unknown) * (1 - p.value_accuracy) / max(m - 1, 1)
+            acc = p.accuracy_of(spec.slot or "")
+            right = (1 - p.value_unknown) * (acc if m > 1 else 1.0)
+            wrong = (1 - p.value_unknown) * (1 - acc) / max(m - 1, 1)
             block = np.full((n, m), wrong if m > 1 else 0.0)
             block[np.arange(n), vidx[:, k]] = right
             obs[a, :, offsets[k]:offsets[k + 1]] = block
