@@ -57,6 +57,27 @@ def add_parser(sub: Any) -> None:
         "none: kb (through the knowledge base: pr-atoms, Procedure 2; the default), counts "
         "(R-Max counts copied), none (the baseline alone), or a comma list, e.g. kb,counts",
     )
+    p.add_argument(
+        "--krr-start", choices=("outdated", "scratch"), default="outdated",
+        help="table1 only: KRR-RL starts from the static robot's br-0.3 knowledge and updates "
+        "it by learning in the new world (outdated, the paper's setup; the default), or learns "
+        "each br from nothing (scratch)",
+    )
+    p.add_argument(
+        "--wrong-serve-penalty", type=float, metavar="X", default=None,
+        help="dialog experiments: the dialog's charge for a wrong serve (default 40; 0 is the "
+        "paper's literal reward)",
+    )
+    p.add_argument(
+        "--leg-stake", choices=("delivery", "navigation"), default="delivery",
+        help="dialog experiments: legs (and P^N, T^D) planned for the delivery's stake "
+        "(+-180 at 0.999, the default) or the navigation task's (+-100 at 0.99)",
+    )
+    p.add_argument(
+        "--static", choices=("outdated", "nav-blind"), default="outdated",
+        help="table1 only: the static robot's dialog uses its br-0.3 model (outdated, the "
+        "default) or ignores navigation (nav-blind: a plain +-80 dialog manager)",
+    )
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -92,11 +113,25 @@ def run(args: argparse.Namespace) -> int:
     extraction = parse_extraction(args.extraction)
     if args.extraction != "kb" and args.experiment != "navigation":
         raise BadInputError(f"--extraction applies to navigation only, not {args.experiment}")
+    if (args.krr_start != "outdated" or args.static != "outdated") and (
+            args.experiment != "table1"):
+        raise BadInputError(f"--krr-start and --static apply to table1 only, not "
+                            f"{args.experiment}")
+    dialog_only = (args.wrong_serve_penalty is not None or args.leg_stake != "delivery")
+    if dialog_only and args.experiment not in TRAP_EXPERIMENTS:
+        raise BadInputError(f"--wrong-serve-penalty and --leg-stake apply to "
+                            f"{', '.join(TRAP_EXPERIMENTS)} only, not {args.experiment}")
+    if args.wrong_serve_penalty is not None and not (
+            0.0 <= args.wrong_serve_penalty < float("inf")):
+        raise BadInputError(f"--wrong-serve-penalty must be a finite number >= 0, not "
+                            f"{args.wrong_serve_penalty:g}")
     settings = CommonSettings.from_args(args)
     ctx = BenchContext(
         settings=settings, trials=trials, out_dir=Path(args.out),
         progress=(not settings.json) and sys.stderr.isatty(), trap=args.trap,
-        extraction=extraction,
+        extraction=extraction, krr_start=args.krr_start,
+        wrong_serve_penalty=args.wrong_serve_penalty, leg_stake=args.leg_stake,
+        static=args.static,
     )
     start = time.perf_counter()
     result = module.run(ctx)

@@ -33,6 +33,17 @@ class BenchContext:
     extraction: tuple[str, ...] = ("kb",)
     """`--extraction` (bench navigation): how the shop-room1 model reaches the shop-room2
     learner, compared with none (always run): "kb" (through the knowledge base), "counts"."""
+    wrong_serve_penalty: float | None = None
+    """`--wrong-serve-penalty`: the dialog's charge for a wrong serve (None: the default 40)."""
+    leg_stake: str = "delivery"
+    """`--leg-stake`: legs planned for the delivery's stake (+-180 at 0.999) or the
+    navigation task's (+-100 at 0.99)."""
+    static: str = "outdated"
+    """`--static` (bench table1): the static robot's dialog uses its br-0.3 model ("outdated")
+    or ignores navigation ("nav-blind": T^D the identity, a plain +-80 dialog manager)."""
+    krr_start: str = "outdated"
+    """`--krr-start` (bench table1): KRR-RL starts from the static robot's br-0.3 knowledge
+    and updates it ("outdated", the paper's setup) or learns each br from nothing ("scratch")."""
 
 
 @dataclass(slots=True)

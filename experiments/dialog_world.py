@@ -9,8 +9,11 @@ from the simulator's outcome table (`from_simulator`: the model R-Max converges 
 
 from __future__ import annotations
 
+import atexit
 import functools
+import shutil
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +28,9 @@ from assistant.dialog.serve_model import (
 from bus.messages import NavResult, NavStatus
 from experiments.common import BenchContext
 from experiments.delivery import NavBatch
-from nav.mdp import GridMDP
+from nav.mdp import GridMDP, TaskObjective
 from nav.outcomes import GridGeometry
+from reasoning.construction import DELIVERY_LEG
 from reasoning.kb import KnowledgeBase
 from reasoning.learning import IdleLearner, LearnConfig
 from reasoning.protocols import KnowledgeSource
@@ -144,8 +148,25 @@ LEARN_EPISODES = 2000
 
 
 @functools.lru_cache(maxsize=16)
+def _learned_state(office: OfficeMap, br: float, seed: int, kb_paths: tuple[str, ...]
+                   ) -> tuple[Path, int, str]:
+    """A state directory holding what R-Max learned at `br` (kept until the process exits).
+
+    Returns the folder, the episodes practised and why the learning ended.
+    """
+    world = office.with_blocking_rate(br)
+    state = Path(tempfile.mkdtemp(prefix="krr-dialog-learn-"))
+    atexit.register(shutil.rmtree, state, True)
+    kb = KnowledgeBase.load(world, [Path(p) for p in kb_paths], state)
+    report = IdleLearner(kb, np.random.default_rng([seed, round(br * 1000)]),
+                         LearnConfig(episodes=LEARN_EPISODES)).run()
+    return state, len(report.episodes), report.ended
+
+
+@functools.lru_cache(maxsize=16)
 def learned_knowledge(office: OfficeMap, br: float, seed: int,
-                      kb_paths: tuple[str, ...] = ()) -> NavKnowledge:
+                      kb_paths: tuple[str, ...] = (),
+                      objective: TaskObjective = DELIVERY_LEG) -> NavKnowledge:
     """The robot's navigation model after learning in a world with blocking rate `br`.
 
     The real pipeline: REASONING's Procedure 1 (`reasoning.learning.IdleLearner`, R-Max in
@@ -153,10 +174,63 @@ def learned_knowledge(office: OfficeMap, br: float, seed: int,
     Procedure 2 (`navigation_model`, `delivery_success`) reads them back.
     """
     world = office.with_blocking_rate(br)
-    with tempfile.TemporaryDirectory(prefix="krr-dialog-learn-") as tmp:
-        kb = KnowledgeBase.load(world, [Path(p) for p in kb_paths], Path(tmp))
-        report = IdleLearner(kb, np.random.default_rng([seed, round(br * 1000)]),
-                             LearnConfig(episodes=LEARN_EPISODES)).run()
-        source = (f"R-Max in the grid simulator at br={br:g} ({len(report.episodes)} episodes, "
-                  f"{report.ended}) -> P-log knowledge base -> Procedure 2")
-        return from_knowledge_base(kb, world, source)
+    state, episodes, ended = _learned_state(office, br, seed, kb_paths)
+    kb = KnowledgeBase.load(world, [Path(p) for p in kb_paths], state)
+    source = (f"R-Max in the grid simulator at br={br:g} ({episodes} episodes, "
+              f"{ended}) -> P-log knowledge base -> Procedure 2")
+    return from_knowledge_base(kb, world, source, objective=objective)
+
+
+@dataclass(frozen=True, slots=True)
+class Update:
+    """What KRR-RL's learning in a changed world did (`updated_knowledge`)."""
+
+    knowledge: NavKnowledge
+    episodes: int
+    """Episodes of Procedure 1 in the new world until the model converged (or the budget)."""
+    ended: str
+    """Why the learning ended ("converged" or "episodes": the budget, `LEARN_EPISODES`)."""
+    refreshes: int
+    """Known pairs whose model the drift rule replaced (the refresh rule fired)."""
+    forgotten: int
+    """(area, factor values, move) contexts the confirmed drift made stale and forgot."""
+    steps: int
+
+
+@functools.lru_cache(maxsize=16)
+def updated_knowledge(office: OfficeMap, from_br: float, br: float, seed: int,
+                      kb_paths: tuple[str, ...] = (),
+                      objective: TaskObjective = DELIVERY_LEG) -> Update:
+    """KRR-RL's model: the knowledge learned at `from_br`, updated by learning in `br`'s world.
+
+    The robot first learns at `from_br` exactly as `learned_knowledge` does (the same seed, so
+    the same counts as the static robot's); the knowledge base then stays, the world changes to
+    `br`, and Procedure 1 runs again (`IdleLearner`: agents resume from the stored counts and
+    the knowledge base's partial model, the drift rule of `nav.rmax` and the area
+    confirmation of `reasoning.learning` refresh what changed) until every task converged or
+    `LEARN_EPISODES` are spent. Procedure 2 then reads the updated pr-atoms back.
+    """
+    world = office.with_blocking_rate(br)
+    paths = [Path(p) for p in kb_paths]
+    before, _, _ = _learned_state(office, from_br, seed, kb_paths)
+    with tempfile.TemporaryDirectory(prefix="krr-dialog-update-") as tmp:
+        state = Path(tmp) / "state"
+        shutil.copytree(before, state)
+        kb = KnowledgeBase.load(world, paths, state)
+        learner = IdleLearner(kb, np.random.default_rng([seed, 5000 + round(br * 1000)]),
+                              LearnConfig(episodes=LEARN_EPISODES))
+        report = learner.run()
+        refreshes = sum(e.refreshed for e in report.episodes)
+        source = (f"R-Max at br={from_br:g}, then Procedure 1 at br={br:g} from that knowledge "
+                  f"({len(report.episodes)} episodes, {report.ended}, the refresh rule fired "
+                  f"{refreshes} times) -> P-log knowledge base -> Procedure 2")
+        return Update(from_knowledge_base(kb, world, source, objective=objective),
+                      len(report.episodes),
+                      report.ended, refreshes, len(learner.forgotten), report.steps)
+
+
+NAVIGATION_LEG = TaskObjective(rmax=100.0, gamma=0.99)
+"""The navigation task's own objective (+-100 at 0.99): `--leg-stake navigation`."""
+
+LEG_STAKES: dict[str, TaskObjective] = {"delivery": DELIVERY_LEG, "navigation": NAVIGATION_LEG}
+"""`--leg-stake`: what a delivery leg (and so P^N and T^D) is planned for."""

@@ -8,6 +8,7 @@ per br) in the true grid simulator at the actual br, with the same simulated peo
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,7 +18,7 @@ from scipy import stats
 
 from assistant.dialog.policy import DialogPolicy, compute_policy, sample_requests
 from assistant.dialog.pomdp import ObservationParams, build_model
-from assistant.dialog.serve_model import NavKnowledge
+from assistant.dialog.serve_model import WRONG_SERVE_PENALTY, NavKnowledge
 from experiments import dialog_world as dw
 from experiments.common import BenchContext, BenchResult, progress
 from experiments.delivery import DeliveryBatch, deliver_batch
@@ -30,12 +31,31 @@ DEFAULT_TRIALS = 10_000
 
 BLOCKING_RATES: tuple[float, ...] = (0.1, 0.5, 0.7)
 STATIC_BR = 0.3
-SIM_PARAMS = ObservationParams(value_accuracy=0.45, value_unknown=0.1, confirm_accuracy=0.85,
-                               confirm_unknown=0.05)
-"""Simulated recognition (people and the robot's model): chosen so that the static policy's QA
-cost lands near the paper's 20.9 and its first dialog identifies about 0.88 of the requests,
-near the paper's static 0.85 (docs/calibration.md; the figures `bench table1` prints are in
-docs/results.md)."""
+SIM_SKILL = 0.15
+"""The simulated recogniser's skill: on every slot it hears the true value this share of the
+way from chance to certain, ``1/m + SIM_SKILL (1 - 1/m)`` for a slot of m values, and spreads
+its errors evenly over the other values (`sim_accuracy`)."""
+
+
+def sim_accuracy(m: int, skill: float = SIM_SKILL) -> float:
+    """P(the true value is heard | a value is heard) on a slot of `m` values."""
+    return round(1.0 / m + skill * (1.0 - 1.0 / m), 3)
+
+
+SLOT_SIZES = (("item", 3), ("room", 5), ("person", 2))
+"""The default office's slots and their sizes (a --kb person keeps the person's rate, which
+stays above chance for up to 5 persons)."""
+
+SIM_PARAMS = ObservationParams(
+    value_accuracy=sim_accuracy(5), value_unknown=0.1, confirm_accuracy=0.85,
+    confirm_unknown=0.05,
+    slot_accuracy=tuple((slot, sim_accuracy(m)) for slot, m in SLOT_SIZES))
+"""Simulated recognition (people and the robot's model): per slot, better than chance on every
+slot (item .433, room .32, person .575; 10 % unknown), yes/no 85 % (5 % unknown). The skill is
+chosen so that the static policy's QA cost lands near the paper's 20.9 and its first dialog
+identifies about .86 of the requests, near the paper's static .85 (docs/calibration.md; the
+figures `bench table1` prints are in docs/results.md). One accuracy for every slot (the
+earlier 0.45) made the wrong person more likely to be heard than the right one."""
 
 PAPER: list[dict[str, Any]] = [
     {"br": 0.1, "policy": "static", "reward": 182.07, "fulfilled": 0.851, "qa_cost": 20.86},
@@ -50,7 +70,7 @@ PAPER: list[dict[str, Any]] = [
 ]
 
 COLUMNS = ("br", "policy", "reward", "fulfilled", "qa_cost", "p_value", "p_paired", "identified",
-           "nav_reward", "questions")
+           "nav_reward", "questions", "learn_episodes", "refreshes")
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,35 +81,59 @@ class Robot:
     policy: DialogPolicy
 
 
+def krr_knowledge_for(ctx: BenchContext, br: float) -> tuple[NavKnowledge, dict[str, Any]]:
+    """KRR-RL's model at `br` and what its learning did (`krr_start`: how it starts).
+
+    "outdated" (the paper's setup, the default): from the static robot's br-0.3 knowledge,
+    updated by Procedure 1 in the world at `br` (`dialog_world.updated_knowledge`); "scratch":
+    learned at `br` from nothing.
+    """
+    if ctx.krr_start == "scratch":
+        return knowledge_for(ctx, br), {"learn_from": "scratch"}
+    up = dw.updated_knowledge(dw.office_of(ctx), STATIC_BR, br, ctx.settings.seed,
+                              tuple(str(p) for p in ctx.settings.kb_paths),
+                              dw.LEG_STAKES[ctx.leg_stake])
+    return up.knowledge, {"learn_from": f"br {STATIC_BR:g}", "learn_episodes": up.episodes,
+                          "learn_ended": up.ended, "learn_steps": up.steps,
+                          "refreshes": up.refreshes, "forgotten": up.forgotten}
+
+
 def knowledge_for(ctx: BenchContext, br: float) -> NavKnowledge:
     """The navigation model learned under blocking rate `br` (see `dialog_world`)."""
     office = dw.office_of(ctx)
     return dw.learned_knowledge(office, br, ctx.settings.seed,
-                                tuple(str(p) for p in ctx.settings.kb_paths))
+                                tuple(str(p) for p in ctx.settings.kb_paths),
+                                dw.LEG_STAKES[ctx.leg_stake])
 
 
 def robot_for(ctx: BenchContext, knowledge: NavKnowledge, rng: np.random.Generator,
               params: ObservationParams | None = None,
-              extra_points: FloatArray | None = None) -> Robot:
+              extra_points: FloatArray | None = None, nav_blind: bool = False) -> Robot:
     """Build the dialog model on `knowledge`'s T^D and solve it.
 
     The serve reward is the paper's plus `NavKnowledge.serve_extra` (expected navigation
     reward, `dialog_world.WRONG_SERVE_PENALTY` for a wrong serve), as at run time.
     `params`: the recognition channel (None: `SIM_PARAMS`); `extra_points`: beliefs the policy
-    will be asked about (see `compute_policy`).
+    will be asked about (see `compute_policy`); `nav_blind`: a dialog that ignores navigation
+    (T^D the identity, the paper's plain +-80 serve reward, no extra terms).
     """
     kb = dw.kb_of(ctx)
     reqs = kb.requests()
-    model = build_model(reqs, kb.request_prior(), knowledge.delivery_success(reqs),
+    penalty = WRONG_SERVE_PENALTY if ctx.wrong_serve_penalty is None else ctx.wrong_serve_penalty
+    td = np.eye(len(reqs)) if nav_blind else knowledge.delivery_success(reqs)
+    extra = None if nav_blind else knowledge.serve_extra(reqs, penalty)
+    model = build_model(reqs, kb.request_prior(), td,
                         SIM_PARAMS if params is None else params, vocabulary=kb.vocabulary,
-                        serve_extra=knowledge.serve_extra(reqs))
+                        serve_extra=extra)
     return Robot(knowledge, compute_policy(model, rng, extra_points=extra_points))
 
 
 def _row(br: float, name: str, b: DeliveryBatch) -> dict[str, Any]:
+    qa = b.dialog.qa_cost
     return {
         "br": br, "policy": name, "reward": float(b.reward.mean()),
-        "fulfilled": float(b.fulfilled.mean()), "qa_cost": float(b.dialog.qa_cost.mean()),
+        "fulfilled": float(b.fulfilled.mean()), "qa_cost": float(qa.mean()),
+        "qa_se": float(qa.std(ddof=1) / np.sqrt(qa.size)) if qa.size > 1 else 0.0,
         "identified": float(b.dialog.correct.mean()), "nav_reward": float(b.nav_reward.mean()),
         "questions": float(b.dialog.questions.mean()),
     }
@@ -99,11 +143,14 @@ def run(ctx: BenchContext) -> BenchResult:
     """Run the experiment (10,000 deliveries per policy and blocking rate by default)."""
     seed = ctx.settings.seed
     office = dw.office_of(ctx)
-    static = robot_for(ctx, knowledge_for(ctx, STATIC_BR), np.random.default_rng([seed, 3]))
+    static = robot_for(ctx, knowledge_for(ctx, STATIC_BR), np.random.default_rng([seed, 3]),
+                       nav_blind=ctx.static == "nav-blind")
     rows: list[dict[str, Any]] = []
+    rewards: dict[float, tuple[FloatArray, FloatArray]] = {}
     sources = {static.knowledge.source}
     for k, br in enumerate(progress(ctx, BLOCKING_RATES, "table1 br", len(BLOCKING_RATES))):
-        krr = robot_for(ctx, knowledge_for(ctx, br), np.random.default_rng([seed, 10 + k]))
+        krr_know, learning = krr_knowledge_for(ctx, br)
+        krr = robot_for(ctx, krr_know, np.random.default_rng([seed, 10 + k]))
         sources.add(krr.knowledge.source)
         world = office.with_blocking_rate(br)
         truth = sample_requests(static.policy.model, ctx.trials,
@@ -118,15 +165,25 @@ def run(ctx: BenchContext) -> BenchResult:
         paired = stats.ttest_rel(krr_r, static_r)  # delivery i: the same true request for both
         rows.append(_row(br, "static", batches["static"]))
         rows.append({**_row(br, "krr-rl", batches["krr-rl"]), "p_value": float(welch.pvalue),
-                     "p_paired": float(paired.pvalue)})
-    return BenchResult(rows=rows, paper=PAPER, columns=COLUMNS, notes=_notes(sources),
-                       extra={"sim_params": _params_dict(SIM_PARAMS),
-                              "navigation_source": sorted(sources)})
+                     "p_paired": float(paired.pvalue), **learning})
+        rewards[br] = (static_r, krr_r)
+    claims = check_claims(rows)
+    extra: dict[str, Any] = {"sim_params": _params_dict(SIM_PARAMS),
+                             "navigation_source": sorted(sources), "claims": claims,
+                             "krr_start": ctx.krr_start, "learn_budget": dw.LEARN_EPISODES,
+                             "static": ctx.static, "leg_stake": ctx.leg_stake,
+                             "wrong_serve_penalty": WRONG_SERVE_PENALTY
+                             if ctx.wrong_serve_penalty is None else ctx.wrong_serve_penalty}
+    extra["paper_protocol"] = paper_protocol(rewards, np.random.default_rng([seed, 99]))
+    return BenchResult(rows=rows, paper=PAPER, columns=COLUMNS,
+                       notes=_notes(sources) + _learning_notes(ctx, rows) + _claim_notes(claims)
+                       + _protocol_notes(extra.get("paper_protocol")), extra=extra)
 
 
-def _params_dict(p: ObservationParams) -> dict[str, float]:
-    return {"value_accuracy": p.value_accuracy, "value_unknown": p.value_unknown,
-            "confirm_accuracy": p.confirm_accuracy, "confirm_unknown": p.confirm_unknown}
+def _params_dict(p: ObservationParams) -> dict[str, Any]:
+    return {"value_accuracy": dict(p.slot_accuracy) or p.value_accuracy,
+            "value_unknown": p.value_unknown, "confirm_accuracy": p.confirm_accuracy,
+            "confirm_unknown": p.confirm_unknown, "skill": SIM_SKILL}
 
 
 def _notes(sources: set[str]) -> list[str]:
@@ -150,11 +207,93 @@ def _notes(sources: set[str]) -> list[str]:
         "requests); pairing removes the spread the requests cause, but most of the spread is "
         "whether a delivery failed, which the request hardly predicts, so the two agree "
         "closely.",
-        f"Simulated recognition (people's channel = the robot's observation model): general "
-        f"answers right {p.value_accuracy:.0%} of the time when heard (unknown "
-        f"{p.value_unknown:.0%}), yes/no right {p.confirm_accuracy:.0%} (unknown "
-        f"{p.confirm_unknown:.0%}); chosen so that the static policy's QA cost lands near the "
-        "paper's 20.9 (the QA cost of the static policy peaks at about 19 over value accuracy "
-        "0.35-0.55 and yes/no accuracy 0.7-0.9).",
+        "Simulated recognition (people's channel = the robot's observation model): general "
+        "answers right " + ", ".join(f"{slot} {p.accuracy_of(slot):.0%}" for slot, _ in
+                                     SLOT_SIZES)
+        + f" of the time when heard (chance plus {SIM_SKILL:.0%} of the way to certain, "
+        f"errors spread evenly over the other values; unknown {p.value_unknown:.0%}), yes/no "
+        f"right {p.confirm_accuracy:.0%} (unknown {p.confirm_unknown:.0%}); the skill is chosen "
+        "so that the static policy's QA cost lands near the paper's 20.9 (skill .15, .25: "
+        "QA cost 20.67, 20.29 and identification .864, .874 on 3,000 dialogs at br 0.3).",
         "Navigation knowledge: " + "; ".join(sorted(sources)) + ".",
     ]
+
+
+def check_claims(rows: list[dict[str, Any]]) -> dict[str, bool]:
+    """The paper's Table 1 claims (as the issue restates them), each yes or no.
+
+    Static's QA cost is flat when its range over the br is within three standard errors of a
+    row's mean (its dialog policy is the same at every br; only the sampled requests differ).
+    """
+    def at(br: float, policy: str, key: str) -> float:
+        return float(next(r[key] for r in rows if abs(r["br"] - br) < 1e-9
+                          and r["policy"] == policy))
+
+    brs = sorted({float(r["br"]) for r in rows})
+    qa = [at(b, "krr-rl", "qa_cost") for b in brs]
+    static_qa = [at(b, "static", "qa_cost") for b in brs]
+    se = max(float(r.get("qa_se", 0.0)) for r in rows)
+    return {
+        "reward higher, p < .05, at every br": all(
+            at(b, "krr-rl", "reward") > at(b, "static", "reward")
+            and at(b, "krr-rl", "p_value") < 0.05 for b in brs),
+        "fulfils more at br 0.5 and 0.7": all(
+            at(b, "krr-rl", "fulfilled") > at(b, "static", "fulfilled")
+            for b in brs if b >= 0.5),
+        "asks less at br 0.1": all(at(b, "krr-rl", "qa_cost") < at(b, "static", "qa_cost")
+                                   for b in brs if b <= 0.1),
+        "KRR-RL's QA cost rises with br": all(a < b for a, b in itertools.pairwise(qa)),
+        "static QA cost flat": max(static_qa) - min(static_qa) <= 3 * se,
+    }
+
+
+def _claim_notes(claims: dict[str, bool]) -> list[str]:
+    held = sum(claims.values())
+    return [f"Table 1 claims: {held} of {len(claims)} hold: " + "; ".join(
+        f"{name}: {'yes' if ok else 'no'}" for name, ok in claims.items()) + "."]
+
+
+def _learning_notes(ctx: BenchContext, rows: list[dict[str, Any]]) -> list[str]:
+    if ctx.krr_start == "scratch":
+        return ["KRR-RL learned each br from scratch (`--krr-start scratch`)."]
+    parts = [f"br {r['br']:g}: {r['learn_episodes']} episodes ({r['learn_ended']}), "
+             f"refresh rule fired {r['refreshes']} times, {r['forgotten']} contexts forgotten"
+             for r in rows if r["policy"] == "krr-rl"]
+    return [f"KRR-RL starts from the static robot's br-{STATIC_BR:g} knowledge and learns in "
+            "the new world with Procedure 1 (agents resume from the stored counts and the "
+            "knowledge base's partial model; the drift rule and the area confirmation refresh "
+            f"what changed) until every task converged, at most {dw.LEARN_EPISODES} episodes "
+            "(learned once per br, shared by all trials): " + "; ".join(parts) + "."]
+
+
+PROTOCOL_SAMPLE = 100
+"""Trials per robot in one repeat of the paper's test ("100 randomly selected trials")."""
+PROTOCOL_REPEATS = 1000
+
+
+def paper_protocol(rewards: dict[float, tuple[FloatArray, FloatArray]], rng: np.random.Generator,
+                   sample: int = PROTOCOL_SAMPLE, repeats: int = PROTOCOL_REPEATS
+                   ) -> list[dict[str, float]]:
+    """The paper's p-values: Welch's t-test on `sample` random trials per robot, repeated.
+
+    Per br, the share of `repeats` draws (each robot's trials drawn independently, with
+    replacement) whose p is below .05, and the median p.
+    """
+    out = []
+    for br, (static_r, krr_r) in rewards.items():
+        a = static_r[rng.integers(0, static_r.size, (repeats, sample))]
+        b = krr_r[rng.integers(0, krr_r.size, (repeats, sample))]
+        p = stats.ttest_ind(b, a, axis=1, equal_var=False).pvalue
+        p = np.where(np.isnan(p), 1.0, p)
+        out.append({"br": br, "share_p_below_05": float((p < 0.05).mean()),
+                    "median_p": float(np.median(p)), "sample": sample, "repeats": repeats})
+    return out
+
+
+def _protocol_notes(protocol: list[dict[str, float]] | None) -> list[str]:
+    if not protocol:
+        return []
+    return [f"The paper's protocol ({PROTOCOL_SAMPLE} random trials per robot, Welch's t-test, "
+            f"repeated {PROTOCOL_REPEATS} times): share of repeats with p < .05 " + ", ".join(
+                f"{r['share_p_below_05']:.2f} at br {r['br']:g} (median p {r['median_p']:.3g})"
+                for r in protocol) + "."]

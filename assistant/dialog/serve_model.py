@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from assistant.dialog.kb_model import delivery_success_matrix
-from nav.mdp import GridMDP, success_probability
+from nav.mdp import GridMDP, TaskObjective, success_probability
 from nav.outcomes import GridGeometry
 from reasoning.construction import DELIVERY_LEG
 from reasoning.protocols import KnowledgeSource
@@ -101,12 +101,12 @@ def delivery_tasks(office: OfficeMap) -> list[tuple[str, str]]:
 
 
 def from_mdp(office: OfficeMap, mdp_of_goal: Mapping[str, GridMDP], source: str,
-             horizon: int = HORIZON) -> NavKnowledge:
+             horizon: int = HORIZON, objective: TaskObjective = DELIVERY_LEG) -> NavKnowledge:
     """Plan every shop<->room task on the given MDPs (one per goal region) and score it.
 
-    The legs are planned for what a delivery stakes on them (`reasoning.construction.DELIVERY_LEG`),
-    the same policies as the knowledge base's P^N; `rmax` and `step_cost` stay the task's own,
-    the navigation reward that `bench table1` reports.
+    The legs are planned for what a delivery stakes on them (`objective`, by default
+    `reasoning.construction.DELIVERY_LEG`, the same policies as the knowledge base's P^N); `rmax`
+    and `step_cost` stay the task's own, the navigation reward that `bench table1` reports.
     """
     geometry = next(iter(mdp_of_goal.values())).geometry
     policies: dict[str, npt.NDArray[np.int64]] = {}
@@ -115,7 +115,7 @@ def from_mdp(office: OfficeMap, mdp_of_goal: Mapping[str, GridMDP], source: str,
     for start, goal in delivery_tasks(office):
         mdp = mdp_of_goal[goal]
         if goal not in policies:
-            policies[goal] = DELIVERY_LEG.policy(mdp, tol=1e-4).astype(np.int64)
+            policies[goal] = objective.policy(mdp, tol=1e-4).astype(np.int64)
         a, b = office.region(start).anchor, office.region(goal).anchor
         success[(start, goal)] = success_probability(mdp, policies[goal], a, b, horizon)
         steps[(start, goal)] = expected_moves(mdp, policies[goal], a, b, horizon)
@@ -148,12 +148,19 @@ def expected_moves(mdp: GridMDP, policy: npt.NDArray[np.int64], start: tuple[int
 
 
 def from_knowledge_base(kb: KnowledgeSource, office: OfficeMap, source: str,
-                        horizon: int = HORIZON) -> NavKnowledge:
-    """The knowledge base's Procedure-2 navigation model (learned pr-atoms) and its T^D."""
+                        horizon: int = HORIZON, objective: TaskObjective = DELIVERY_LEG
+                        ) -> NavKnowledge:
+    """The knowledge base's Procedure-2 navigation model (learned pr-atoms) and its T^D.
+
+    With another `objective` than `DELIVERY_LEG` the legs are planned for it and T^D is built
+    from their P^N (the knowledge base's T^D is planned for `DELIVERY_LEG`).
+    """
     base = kb.navigation_model()
     goals = {g for _, g in delivery_tasks(office)}
     mdps = {g: base.with_goal(office.region(g).anchor) for g in goals}
-    k = from_mdp(office, mdps, source, horizon)
+    k = from_mdp(office, mdps, source, horizon, objective)
+    if objective != DELIVERY_LEG:
+        return k
     td = np.asarray(kb.delivery_success(), dtype=np.float64)
     return NavKnowledge(k.source, k.geometry, k.success, k.policies, k.steps, k.rmax,
                         k.step_cost, td)
