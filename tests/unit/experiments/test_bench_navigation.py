@@ -67,3 +67,14 @@ def test_extraction_helps_early_on_the_small_grid(tmp_path: Path) -> None:
     result = nav_bench.run_grids(ctx, [grid])
     curves = result.extra["curves"]["30x30"]
     assert sum(curves["kb_success"]) > sum(curves["none_success"])
+
+
+def test_extraction_option_names_its_ways() -> None:
+    from bus.errors import BadInputError
+    from experiments.command import parse_extraction
+
+    assert parse_extraction("kb") == ("kb",)
+    assert parse_extraction("kb,counts,none") == ("kb", "counts")
+    assert parse_extraction("none") == ()
+    with pytest.raises(BadInputError, match="--extraction: 'copy' is not one of kb, counts"):
+        parse_extraction("kb,copy")
