@@ -78,3 +78,11 @@ def test_extraction_option_names_its_ways() -> None:
     assert parse_extraction("none") == ()
     with pytest.raises(BadInputError, match="--extraction: 'copy' is not one of kb, counts"):
         parse_extraction("kb,copy")
+
+
+def test_the_baseline_alone_runs(tmp_path: Path) -> None:
+    ctx = _ctx(tmp_path, trials=2, extraction=())
+    office = load_map(default_map_path("small"))
+    grid = nav_bench.Grid("30x30", office, horizon=200, source_episodes=3, episodes=3)
+    result = nav_bench.run_grids(ctx, [grid])
+    assert [r["extraction"] for r in result.rows] == ["none"]
