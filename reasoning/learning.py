@@ -13,7 +13,10 @@ structure of the knowledge base: per (area, values of the factors affecting the 
 summed over cells (and over conditions for areas no factor affects), and written to the knowledge
 base as pr-atoms plus counts (`KnowledgeBase.update`).
 
-Learning resumes: each agent starts from the per-cell counts stored with the knowledge.
+Learning resumes: each agent starts from the per-cell counts stored with the knowledge, and
+(Procedure 1, lines 5-6) from Procedure 2's partial world model wherever the knowledge base
+knows a pair's context and the stored counts do not (`reasoning.extraction`), so R-Max explores
+only what the knowledge base does not know.
 
 A changed world (the drift rule of `nav.rmax` replaced a known pair's model, and the area's
 other counts confirm the change: `confirmed_changes`) makes the counts of its whole area
