@@ -23,8 +23,9 @@ from speech.calibration import Calibration
 from speech.protocols import SLOTS
 
 FLOOR = 0.01
-"""Least rate of each outcome (right, other, unusable) of a channel: 2 %, about one file in
-fifty, under what a folder of a few dozen recordings per cell can rule out."""
+"""Least rate of each outcome (right, other, unusable) of a channel: 1 %, about one file in a
+hundred, under what a folder of a few dozen recordings per cell can rule out. At 2 % the clean
+recordings' delivery asks a third question (docs/calibration.md)."""
 
 
 def floored(right: float, other: float, unusable: float, floor: float = FLOOR
