@@ -204,35 +204,22 @@ class ZenohTransport:
         """Subscribe to a key expression (see `bus.protocols`)."""
         self._check_open()
         check_expr(key_expr)
-
-        def forget() -> None:
-            zsub = self.subscriptions.pop(sub, None)
-            if zsub is not None:
-                zsub.undeclare()
-
-        sub = QueueSubscription(key_expr, expected=expected, maxsize=maxsize, on_close=forget)
-        deliver = sub.deliver
-        put = zenoh.SampleKind.PUT
-
-        def on_sample(sample: zenoh.Sample) -> None:
-            if sample.kind == put:
-                self._handoff(deliver, str(sample.key_expr), sample.payload.to_bytes())
-
-        self.subscriptions[sub] = self.session.declare_subscriber(key_expr, on_sample)
+        sub = QueueSubscription(key_expr, expected=expected, maxsize=maxsize,
+                                on_close=lambda: self._forget(sub))
+        self._declare_subscriber(key_expr, sub, sub.deliver)
         return sub
 
     def subscribe_raw(self, key_expr: str, *, maxsize: int = 256) -> RawQueueSubscription:
         """Subscribe to payloads as sent (see `bus.protocols`)."""
         self._check_open()
         check_expr(key_expr)
+        sub = RawQueueSubscription(key_expr, maxsize, lambda: self._forget(sub))
+        self._declare_subscriber(key_expr, sub, sub.deliver)
+        return sub
 
-        def forget() -> None:
-            zsub = self.subscriptions.pop(sub, None)
-            if zsub is not None:
-                zsub.undeclare()
-
-        sub = RawQueueSubscription(key_expr, maxsize, forget)
-        deliver = sub.deliver
+    def _declare_subscriber(self, key_expr: str, sub: QueueSubscription | RawQueueSubscription,
+                            deliver: Callable[[str, bytes], None]) -> None:
+        """Hand every put on `key_expr` (key, payload bytes) to `deliver` on the loop."""
         put = zenoh.SampleKind.PUT
 
         def on_sample(sample: zenoh.Sample) -> None:
@@ -240,7 +227,12 @@ class ZenohTransport:
                 self._handoff(deliver, str(sample.key_expr), sample.payload.to_bytes())
 
         self.subscriptions[sub] = self.session.declare_subscriber(key_expr, on_sample)
-        return sub
+
+    def _forget(self, sub: QueueSubscription | RawQueueSubscription) -> None:
+        """Undeclare the zenoh subscriber behind a closed subscription."""
+        zsub = self.subscriptions.pop(sub, None)
+        if zsub is not None:
+            zsub.undeclare()
 
     async def wait_for_subscribers(self, key: str, timeout: float) -> bool:
         """Wait until a subscriber somewhere matches ``key``; False on timeout."""
