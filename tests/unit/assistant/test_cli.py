@@ -64,3 +64,21 @@ def test_a_bad_calibration_is_one_line_exit_2(tmp_path: Path, content: str | Non
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert says in err and len(err.splitlines()) == 1, err
+
+
+def test_a_closed_pipe_ends_quietly(monkeypatch: pytest.MonkeyPatch,
+                                    capsys: pytest.CaptureFixture[str]) -> None:
+    import types
+
+    import assistant.cli as cli
+
+    def reader_gone(args: object) -> int:
+        raise BrokenPipeError
+
+    def add_parser(sub):  # type: ignore[no-untyped-def]
+        sub.add_parser("spew").set_defaults(func=reader_gone)
+
+    spew = types.SimpleNamespace(add_parser=add_parser)
+    monkeypatch.setattr(cli, "command_modules", lambda: [spew])
+    assert main(["spew"]) == 141
+    assert capsys.readouterr().err == ""
