@@ -67,3 +67,19 @@ def add_common_options(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (default: 0)")
     g.add_argument("--json", action="store_true", help="JSON lines instead of prose on stdout")
+
+
+def add_bus_options(parser: argparse.ArgumentParser,
+                    connect_help: str = "zenoh endpoint to connect to, e.g. a router "
+                    "(repeatable)") -> None:
+    """Add how a process joins the bus: ``--zenoh-config``, ``--connect``, ``--client``.
+
+    Without any of them the process joins the loopback hub (`bus.config`); the values reach
+    `bus.config.ZenohConfig.from_options`.
+    """
+    parser.add_argument("--zenoh-config", metavar="FILE",
+                        help="zenoh JSON5 config (overrides all: router, TLS, users, ACL)")
+    parser.add_argument("--connect", metavar="ENDPOINT", action="append", default=[],
+                        help=connect_help)
+    parser.add_argument("--client", action="store_true",
+                        help="join as a zenoh client of the --connect endpoints (e.g. a router)")

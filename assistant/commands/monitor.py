@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from assistant.bars import bar
-from assistant.settings import CommonSettings, add_common_options
+from assistant.settings import CommonSettings, add_bus_options, add_common_options
 from assistant.watch.bridge import BridgeStats, bridge
 from assistant.watch.foxglove_view import FoxgloveView
 from bus import codec
@@ -78,13 +78,7 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--key", metavar="EXPR", help="key expression (default: krr/** or the robot's)")
     p.add_argument("--robot", metavar="ID", help="only this robot's keys (krr/ID/**)")
-    p.add_argument("--zenoh-config", metavar="FILE", help="zenoh JSON5 config (overrides all)")
-    p.add_argument(
-        "--connect", metavar="ENDPOINT", action="append", default=[],
-        help="zenoh endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable)",
-    )
-    p.add_argument("--client", action="store_true",
-                   help="join as a zenoh client of the --connect endpoints (e.g. a router)")
+    add_bus_options(p, "zenoh endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable)")
     p.add_argument("--bus-port", type=int, metavar="PORT",
                    help="loopback port of the bus hub (default: 7447)")
     p.add_argument("--count", type=int, metavar="N", help="stop after N messages")

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from assistant.settings import CommonSettings, add_common_options
+from assistant.settings import CommonSettings, add_bus_options, add_common_options
 from assistant.watch.recording import Recording, Sample, read_recording
 from bus.config import ZenohConfig
 from bus.errors import BadInputError
@@ -50,11 +50,7 @@ def add_parser(sub: Any) -> None:
                    help="replay what a truncated recording holds instead of stopping")
     p.add_argument("--wait", type=float, default=5.0, metavar="S",
                    help="wait at most S seconds for a subscriber before the first sample")
-    p.add_argument("--zenoh-config", metavar="FILE", help="zenoh JSON5 config (overrides all)")
-    p.add_argument("--connect", metavar="ENDPOINT", action="append", default=[],
-                   help="zenoh endpoint to connect to (repeatable)")
-    p.add_argument("--client", action="store_true",
-                   help="join as a zenoh client of the --connect endpoints (e.g. a router)")
+    add_bus_options(p)
     add_common_options(p)
     p.set_defaults(func=run)
 

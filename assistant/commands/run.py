@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from assistant.runtime.settings import Asr, RunSettings, SimKind, Tts
-from assistant.settings import add_common_options
+from assistant.settings import add_bus_options, add_common_options
 from assistant.watch.recorder import RecorderProcess
 
 EPILOG = """\
@@ -61,14 +61,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--out", metavar="DIR", default="out/run",
                    help="where headless runs write the robot's questions as WAV files")
     p.add_argument("--robot", default="robot1", help="robot id on the bus (default: robot1)")
-    p.add_argument("--zenoh-config", metavar="FILE", help="a zenoh JSON5 config file")
     p.add_argument("--bus-port", type=int, default=7447, metavar="PORT",
                    help="loopback port of the bus hub (default: 7447)")
-    p.add_argument("--connect", metavar="ENDPOINT", action="append", default=[],
-                   help="join the bus at this zenoh endpoint (e.g. a router) instead of the "
-                   "loopback hub; the simulator child joins there too (repeatable)")
-    p.add_argument("--client", action="store_true",
-                   help="join as a zenoh client of the --connect endpoints (e.g. a router)")
+    add_bus_options(p, "join the bus at this zenoh endpoint (e.g. a router) instead of the "
+                    "loopback hub; the simulator child joins there too (repeatable)")
     p.add_argument("--sim", choices=[k.value for k in SimKind], default=SimKind.BULLET.value,
                    help="where legs are driven: the pybullet world (default) or the fast grid "
                    "simulator in this process (long scripted runs)")

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from assistant.seeds import Streams
-from assistant.settings import CommonSettings, add_common_options
+from assistant.settings import CommonSettings, add_bus_options, add_common_options
 from assistant.watch.recorder import RecorderProcess
 from bus.config import ZenohConfig
 from bus.errors import BadInputError
@@ -55,11 +55,7 @@ def add_parser(sub: Any) -> None:
                         "with the controller)")
     p.add_argument("--br", type=float, metavar="P", help="blocking rate of every blocking area")
     p.add_argument("--robot", metavar="ID", default="robot1", help="robot id (default: robot1)")
-    p.add_argument("--zenoh-config", metavar="FILE", help="zenoh JSON5 config (overrides all)")
-    p.add_argument("--connect", metavar="ENDPOINT", action="append", default=[],
-                   help="zenoh endpoint to connect to (repeatable)")
-    p.add_argument("--client", action="store_true",
-                   help="join as a zenoh client of the --connect endpoints (e.g. a router)")
+    add_bus_options(p)
     p.add_argument("--demo", action="store_true",
                    help="also run navigation here and drive a tour: shop -> each room -> shop")
     p.add_argument("--record", metavar="FILE.mcap",
