@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import enum
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -83,3 +84,48 @@ def add_bus_options(parser: argparse.ArgumentParser,
                         help=connect_help)
     parser.add_argument("--client", action="store_true",
                         help="join as a zenoh client of the --connect endpoints (e.g. a router)")
+
+
+class DialogKind(enum.Enum):
+    """Which dialog manager plans (`--dialog`)."""
+
+    FLAT = "flat"
+    """The flat POMDP over every request (`assistant.dialog.policy`), the paper's."""
+    SCALED = "scaled"
+    """The summary-space manager (`assistant.dialog.scaled`): ready in seconds at any size."""
+    AUTO = "auto"
+    """Flat up to `AUTO_FLAT_LIMIT` requests, scaled above."""
+
+    def resolve(self, n_requests: int) -> DialogKind:
+        """FLAT or SCALED for a dialog over `n_requests` requests."""
+        if self is DialogKind.AUTO:
+            return DialogKind.FLAT if n_requests <= AUTO_FLAT_LIMIT else DialogKind.SCALED
+        return self
+
+    @classmethod
+    def from_arg(cls, value: str) -> DialogKind:
+        """Parse ``--dialog``.
+
+        Raises:
+            BadInputError: Not one of flat, scaled, auto (one line).
+        """
+        try:
+            return cls(value)
+        except ValueError:
+            raise BadInputError(f"--dialog must be flat, scaled or auto, not {value!r}"
+                                ) from None
+
+
+AUTO_FLAT_LIMIT = 30
+"""``--dialog auto`` plans flat up to this many requests (the default office's 30), scaled
+above: `benchmarks/bench_dialog.py --scale` (docs/benchmarks.md) measures the flat solve at
+180 requests at tens of seconds and hundreds of MB, the scaled one in milliseconds, while on
+the 30-request office flat is ready in seconds and keeps the paper's policy."""
+
+
+def add_dialog_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--dialog flat|scaled|auto`` (validated by `DialogKind.from_arg`)."""
+    parser.add_argument("--dialog", default="auto", metavar="KIND",
+                        help="dialog manager: flat (the POMDP over every request), scaled "
+                        "(summary space, ready in seconds for thousands of requests) or auto "
+                        f"(flat up to {AUTO_FLAT_LIMIT} requests; default: %(default)s)")

@@ -148,6 +148,32 @@ class KnowledgeBase:
         prior = np.array([answer.probabilities.get(r.atom(), 0.0) for r in reqs])
         return np.asarray(prior / prior.sum())  # remove plingo's 1e-5 weight rounding
 
+    def request_prior_factored(self) -> np.ndarray:
+        """`request_prior` from two small plingo queries where that is exact, [n].
+
+        plingo enumerates every possible world, |items|·|rooms|·|persons| of them for the joint
+        (7,500 in a building). When no user file mentions ``curr_item`` or ``req``, the item is
+        a random attribute that no rule or pr-atom ties to anything, so in P-log's semantics
+        ``P(I, R, P) = P(I) P(R, P)`` exactly: one query over the items and one over the
+        (room, person) pairs (|items| + |rooms|·|persons| worlds). Otherwise this is the joint
+        query of `request_prior`.
+        """
+        user = "".join(text for _, text in self._user)
+        if "curr_item" in user or "req(" in user:
+            return self.request_prior()
+        v = self.vocabulary
+        item_lp = "&random { curr_item(I) : item(I) }.\n"
+        pair_lp = (without_lines(program_text("request.lp"), ("curr_item", "req("))
+                   + "rp(R, P) :- curr_room(R), curr_person(P).\n")
+        items = plingo_adapter.query(self._rigid + item_lp, origin="request prior (items)",
+                                     marginals=[("curr_item", 1)]).probabilities
+        pairs = plingo_adapter.query(self._rigid + pair_lp, origin="request prior (pairs)",
+                                     marginals=[("rp", 2)]).probabilities
+        pi = np.array([items.get(f"curr_item({i})", 0.0) for i in v.items])
+        prp = np.array([[pairs.get(f"rp({r},{p})", 0.0) for p in v.persons] for r in v.rooms])
+        prior = (pi[:, None, None] * prp[None, :, :]).reshape(-1)  # item-major, as requests()
+        return np.asarray(prior / prior.sum())
+
     # -- exogenous factors ---------------------------------------------------------------
 
     def _check_evidence(self, factors: FactorEvidence | None) -> dict[str, tuple[str, ...]]:

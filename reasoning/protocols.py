@@ -46,6 +46,10 @@ class KnowledgeSource(Protocol):
         """P over `requests()`."""
         ...
 
+    def request_prior_factored(self) -> np.ndarray:
+        """The same P over `requests()`, from smaller queries where that is exact."""
+        ...
+
     def factor_distribution(self, factor: str, evidence: Sequence[str] | None = None
                             ) -> dict[str, float]:
         """P(factor value | evidence)."""

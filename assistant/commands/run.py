@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from assistant.runtime.settings import Asr, RunSettings, SimKind, Tts
-from assistant.settings import add_bus_options, add_common_options
+from assistant.settings import add_bus_options, add_common_options, add_dialog_option
 from assistant.watch.recorder import RecorderProcess
 
 EPILOG = """\
@@ -81,6 +81,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--learn-chunk", type=int, default=None, metavar="EPISODES",
                    help="episodes per idle-learning session, each ending in a write-back and "
                         "a re-solve (default: 20)")
+    add_dialog_option(p)
     add_common_options(p)
     p.set_defaults(func=run)
 

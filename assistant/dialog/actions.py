@@ -6,7 +6,8 @@ import enum
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from assistant.dialog.pomdp import ActionKind, DialogModel
+from assistant.dialog.pomdp import ActionKind
+from assistant.dialog.protocols import RequestSpace
 from speech.phrases import PhraseIndex, item_phrase, say
 from speech.protocols import Expectation, PromptKind
 
@@ -85,7 +86,7 @@ def opening() -> DialogAction:
     return DialogAction(DialogActionKind.REQUEST, GREETING, Expectation(PromptKind.REQUEST))
 
 
-def from_index(model: DialogModel, index: int, truncated: bool = False) -> DialogAction:
+def from_index(model: RequestSpace, index: int, truncated: bool = False) -> DialogAction:
     """The `DialogAction` of POMDP action `index` of `model`."""
     spec = model.actions[index]
     if spec.kind is ActionKind.ASK:

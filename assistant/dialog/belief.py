@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from assistant.dialog.pomdp import ActionKind, DialogModel
+from assistant.dialog.protocols import RequestSpace
 from speech.protocols import SLOTS, Observation, ObservationKind
 
 FloatArray = npt.NDArray[np.float64]
@@ -100,7 +101,7 @@ def entropy_batch(beliefs: FloatArray) -> FloatArray:
     return np.asarray(-(beliefs * logs).sum(axis=1), dtype=np.float64)
 
 
-def marginals(b: FloatArray, model: DialogModel) -> dict[str, dict[str, float]]:
+def marginals(b: FloatArray, model: RequestSpace) -> dict[str, dict[str, float]]:
     """The belief's marginal over each slot's values."""
     out: dict[str, dict[str, float]] = {}
     for k, slot in enumerate(SLOTS):
@@ -131,8 +132,16 @@ class BeliefSummary:
         }
 
 
-def summary(b: FloatArray, model: DialogModel, turn: int = 0, k: int = 3) -> BeliefSummary:
+def top_k(b: FloatArray, k: int) -> npt.NDArray[np.intp]:
+    """Indices of the k largest entries, best first (ties: lower index first), O(n)."""
+    if b.size <= k:
+        return np.argsort(-b, kind="stable")
+    part = np.argpartition(-b, k - 1)[:k]
+    return part[np.lexsort((part, -b[part]))]
+
+
+def summary(b: FloatArray, model: RequestSpace, turn: int = 0, k: int = 3) -> BeliefSummary:
     """Marginals per slot, the top-k requests and the entropy of belief `b`."""
-    order = np.argsort(-b, kind="stable")[:k]
+    order = top_k(b, k)
     top = tuple((model.requests[i], float(b[i])) for i in order)
     return BeliefSummary(turn, marginals(b, model), top, entropy(b))

@@ -9,8 +9,8 @@ import numpy.typing as npt
 
 from assistant.dialog import actions as act
 from assistant.dialog.actions import DialogAction
-from assistant.dialog.belief import OPENING, BeliefSummary, summary, update
-from assistant.dialog.policy import DialogPolicy
+from assistant.dialog.belief import OPENING, BeliefSummary, summary
+from assistant.dialog.protocols import Policy
 from speech.protocols import Observation
 
 FloatArray = npt.NDArray[np.float64]
@@ -26,14 +26,14 @@ class Turn:
 
 
 class DialogManager:
-    """Runs one dialog with a solved policy.
+    """Runs one dialog with a solved policy (flat or scaled: `protocols.Policy`).
 
     Usage: ``a = dm.start()``; then, while ``not a.is_serve``: say ``a.text``, recognise the
     answer under ``a.expectation`` and call ``a = dm.step(observation)``. After 20 (the model's
     `max_turns`) questions the manager serves the most likely request (``a.truncated``).
     """
 
-    def __init__(self, policy: DialogPolicy, top_k: int = 3) -> None:
+    def __init__(self, policy: Policy, top_k: int = 3) -> None:
         """Create a manager.
 
         Args:
@@ -84,7 +84,7 @@ class DialogManager:
             raise RuntimeError("DialogManager.step before start() or after serving")
         pending = self.pending
         index = OPENING if pending.index < 0 else pending.index
-        self.belief = update(self.belief, index, observation, self.model)
+        self.belief = self.policy.update(self.belief, index, observation)
         self.history.append(Turn(pending, observation, self.summary()))
         return self._next()
 

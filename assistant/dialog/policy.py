@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from assistant.dialog.belief import update
 from assistant.dialog.finite import HorizonPolicy, horizon_bound, pbvi_horizon
 from assistant.dialog.pomdp import ActionKind, DialogModel
 from assistant.dialog.solver import (
@@ -19,6 +20,7 @@ from assistant.dialog.solver import (
 )
 from assistant.dialog.warm import Plans, pbvi_horizon_recorded, warm_horizon
 from bus.errors import BadInputError
+from speech.protocols import Observation
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -132,6 +134,10 @@ class DialogPolicy:
     def alpha(self) -> AlphaPolicy:
         """The value function of the first decision (all questions still allowed)."""
         return self.plan.stages[-1]
+
+    def update(self, b: FloatArray, action: int, obs: Observation) -> FloatArray:
+        """Bayes' rule for one answer (`belief.update` on the flat model)."""
+        return update(b, action, obs, self.model)
 
     def act(self, b: FloatArray, questions_asked: int) -> tuple[int, bool]:
         """(action index, truncated) for belief `b` after `questions_asked` questions."""

@@ -10,7 +10,7 @@ for the runtime and the experiments alike.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from assistant.dialog.kb_model import delivery_success_matrix
+from assistant.dialog.scaled_model import RoomServe
 from nav.mdp import GridMDP, TaskObjective, success_probability
 from nav.outcomes import GridGeometry
 from reasoning.construction import DELIVERY_LEG
@@ -94,6 +95,44 @@ class NavKnowledge:
         return np.asarray(nav - wrong_penalty * (1.0 - np.eye(len(requests))))
 
 
+def room_serve(room_of: npt.NDArray[np.int64], rooms: Sequence[str],
+               success: Callable[[str, str], float], nav: NavKnowledge | None = None, *,
+               success_reward: float = 80.0, failure_penalty: float = 80.0,
+               wrong_penalty: float = WRONG_SERVE_PENALTY) -> RoomServe:
+    """The dialog's serve rewards by room, without an [n, n] array (`scaled_model.RoomServe`).
+
+    The same numbers as `pomdp.build_model`'s ``success_reward T^D - failure_penalty (1 - T^D)``
+    plus `NavKnowledge.serve_extra` (when `nav` is given; else the paper's reward alone), with
+    T^D from `success` (P^N(start, goal)) as `kb_model.delivery_success_matrix` builds it: a
+    right serve drives shop->room_j; a wrong one shop->room_j, back, then shop->room_i.
+
+    Args:
+        room_of: [n] each request's room index into `rooms`.
+        rooms: The room names.
+        success: P^N(start, goal) between "shop" and a room.
+        nav: The navigation model whose expected moves and R_max the reward counts, or None.
+        success_reward: Reward of a fulfilled serve.
+        failure_penalty: Penalty of an unfulfilled serve.
+        wrong_penalty: `serve_extra`'s charge for a wrong serve (with `nav` only).
+    """
+    to = np.array([float(success(SHOP, r)) for r in rooms])
+    back = np.array([float(success(r, SHOP)) for r in rooms])
+    td_right = np.clip(to, 0.0, 1.0)
+    td_wrong = np.clip(to[:, None] * (to * back)[None, :], 0.0, 1.0)       # [r_i, r_j]
+    right = (success_reward + failure_penalty) * td_right - failure_penalty
+    wrong = (success_reward + failure_penalty) * td_wrong - failure_penalty
+    if nav is not None:
+        out_s = np.array([nav.steps[(SHOP, r)] for r in rooms])
+        back_s = np.array([nav.steps[(r, SHOP)] for r in rooms])
+        p_out = np.array([nav.p(SHOP, r) for r in rooms])
+        p_back = np.array([nav.p(r, SHOP) for r in rooms])
+        moves = (out_s[None, :] + (p_out * back_s)[None, :]
+                 + (p_out * p_back)[None, :] * out_s[:, None])
+        right = right + nav.rmax * (2 * td_right - 1) - nav.step_cost * out_s
+        wrong = wrong + nav.rmax * (2 * td_wrong - 1) - nav.step_cost * moves - wrong_penalty
+    return RoomServe(np.asarray(room_of, dtype=np.int64), right[room_of], wrong)
+
+
 def delivery_tasks(office: OfficeMap) -> list[tuple[str, str]]:
     """Every leg a delivery can drive: shop -> room, then room -> shop, in the map's order."""
     rooms = list(office.rooms)
@@ -148,18 +187,19 @@ def expected_moves(mdp: GridMDP, policy: npt.NDArray[np.int64], start: tuple[int
 
 
 def from_knowledge_base(kb: KnowledgeSource, office: OfficeMap, source: str,
-                        horizon: int = HORIZON, objective: TaskObjective = DELIVERY_LEG
-                        ) -> NavKnowledge:
+                        horizon: int = HORIZON, objective: TaskObjective = DELIVERY_LEG,
+                        *, with_td: bool = True) -> NavKnowledge:
     """The knowledge base's Procedure-2 navigation model (learned pr-atoms) and its T^D.
 
     With another `objective` than `DELIVERY_LEG` the legs are planned for it and T^D is built
-    from their P^N (the knowledge base's T^D is planned for `DELIVERY_LEG`).
+    from their P^N (the knowledge base's T^D is planned for `DELIVERY_LEG`). `with_td=False`
+    leaves the [n, n] T^D out (the scaled dialog reads P^N per room instead).
     """
     base = kb.navigation_model()
     goals = {g for _, g in delivery_tasks(office)}
     mdps = {g: base.with_goal(office.region(g).anchor) for g in goals}
     k = from_mdp(office, mdps, source, horizon, objective)
-    if objective != DELIVERY_LEG:
+    if objective != DELIVERY_LEG or not with_td:
         return k
     td = np.asarray(kb.delivery_success(), dtype=np.float64)
     return NavKnowledge(k.source, k.geometry, k.success, k.policies, k.steps, k.rmax,

@@ -17,9 +17,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from assistant.dialog.policy import DialogPolicy
 from assistant.dialog.pomdp import ObservationParams
+from assistant.dialog.protocols import Policy
 from assistant.runtime.wiring import runtime_policy
+from assistant.settings import DialogKind
 from reasoning.construction import DELIVERY_LEG
 from reasoning.protocols import KnowledgeSource
 from sim_world.map_model import OfficeMap
@@ -40,7 +41,8 @@ class RobotKnowledge:
     """The office, its knowledge base, the dialog policy solved from it, navigation policies."""
 
     def __init__(self, office: OfficeMap, kb: KnowledgeSource, params: ObservationParams,
-                 policy_seed: np.random.SeedSequence) -> None:
+                 policy_seed: np.random.SeedSequence,
+                 dialog: DialogKind = DialogKind.FLAT) -> None:
         """Hold the knowledge; no policy yet (`rebuild_policy` solves the first).
 
         Args:
@@ -49,15 +51,17 @@ class RobotKnowledge:
             params: The recognition channel the dialog model assumes.
             policy_seed: The policy-solve stream (`assistant.seeds.Streams.policy`): every
                 solve starts from it afresh, so the same knowledge gives the same policy.
+            dialog: Which dialog manager plans (`DialogKind`).
         """
+        self.dialog = dialog
         self.office = office
         self.kb = kb
         self.params = params
         self.policy_seed = policy_seed
         self.text = TextRecognizer(kb.vocabulary)
-        self._policy: DialogPolicy | None = None
+        self._policy: Policy | None = None
         self._policy_version = -1
-        self._next: tuple[DialogPolicy, int] | None = None
+        self._next: tuple[Policy, int] | None = None
         """Solved by `solve_next` (with its knowledge version), not yet adopted; one tuple, so
         the loop reads it whole while a thread may be solving the one after."""
         self._solved_version = -1
@@ -72,7 +76,7 @@ class RobotKnowledge:
         """Held while the solved policy is handed over (microseconds)."""
 
     @property
-    def policy(self) -> DialogPolicy:
+    def policy(self) -> Policy:
         """The dialog policy in use: the last one `rebuild_policy` solved or `adopt` adopted."""
         if self._policy is None:
             raise RuntimeError("no dialog policy yet: call rebuild_policy first")
@@ -92,7 +96,8 @@ class RobotKnowledge:
             if self.kb.version == self._policy_version:
                 return False
             version = self.kb.version
-            self._policy = runtime_policy(self.kb, self.office, self.params, self.policy_seed)
+            self._policy = runtime_policy(self.kb, self.office, self.params, self.policy_seed,
+                                          dialog=self.dialog)
             with self._swap:
                 self._policy_version = self._solved_version = version
                 self._next = None
@@ -113,7 +118,8 @@ class RobotKnowledge:
                 newest = self._policy if self._next is None else self._next[0]
             self._warm = (self._warm + 1) % COLD_EVERY
             policy = runtime_policy(self.kb, self.office, self.params, self.policy_seed,
-                                    previous=newest if self._warm else None)
+                                    previous=newest if self._warm else None,
+                                    dialog=self.dialog)
             with self._swap:
                 self._next, self._solved_version = (policy, version), version
             return True

@@ -60,7 +60,8 @@ def load_knowledge(settings: RunSettings, streams: Streams
     if settings.br is not None:
         office = office.with_blocking_rate(settings.br)
     kb = KnowledgeBase.load(office, c.kb_paths, c.state_dir)
-    knowledge = RobotKnowledge(office, kb, channel_of(settings.input), streams.policy)
+    knowledge = RobotKnowledge(office, kb, channel_of(settings.input), streams.policy,
+                               settings.dialog)
     if not settings.learn:
         return knowledge, None, None
     # Both learners draw from the learner stream in turn: the first practice ends before

@@ -16,7 +16,7 @@ from typing import Protocol
 from assistant.delivery.lifecycle import Delivery, Leg
 from assistant.dialog.actions import DialogAction
 from assistant.dialog.manager import DialogManager
-from assistant.dialog.policy import DialogPolicy
+from assistant.dialog.protocols import Policy
 from assistant.runtime.console import Console
 from assistant.runtime.navigation import Legs
 from assistant.runtime.publish import RuntimePublisher
@@ -82,7 +82,7 @@ class SessionOutcome:
 class DeliverySession:
     """Runs one delivery; every dependency is passed in (no globals, no I/O of its own)."""
 
-    def __init__(self, task_id: str, policy: DialogPolicy, listener: Listener,
+    def __init__(self, task_id: str, policy: Policy, listener: Listener,
                  navigation: Legs, publisher: RuntimePublisher, console: Console,
                  say: Say, resume_timeout_s: float = 60.0) -> None:
         self.task_id = task_id

@@ -7,7 +7,7 @@ import enum
 from dataclasses import dataclass
 from pathlib import Path
 
-from assistant.settings import CommonSettings
+from assistant.settings import CommonSettings, DialogKind
 from bus.errors import BadInputError
 
 
@@ -117,6 +117,8 @@ class RunSettings:
     """Zenoh endpoints to join instead of the loopback hub (``--connect``, e.g. a router)."""
     client: bool = False
     """Join as a zenoh client of the `connect` endpoints (``--client``)."""
+    dialog: DialogKind = DialogKind.AUTO
+    """Which dialog manager plans (``--dialog``; auto: by the number of requests)."""
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> RunSettings:
@@ -151,7 +153,8 @@ class RunSettings:
             mic_device=getattr(args, "mic_device", None),
             speaker_device=getattr(args, "speaker_device", None),
             connect=tuple(getattr(args, "connect", ())),
-            client=bool(getattr(args, "client", False)))
+            client=bool(getattr(args, "client", False)),
+            dialog=DialogKind.from_arg(getattr(args, "dialog", "auto")))
 
 
 def parse_truth(text: str | None) -> tuple[str, str, str] | None:

@@ -15,8 +15,13 @@ from assistant.dialog.calibrated import params_from
 from assistant.dialog.kb_model import model_from_kb
 from assistant.dialog.policy import DialogPolicy, compute_policy, warm_policy
 from assistant.dialog.pomdp import TYPED, DialogModel, ObservationParams
-from assistant.dialog.serve_model import from_knowledge_base
+from assistant.dialog.protocols import Policy
+from assistant.dialog.scaled import ScaledPolicy
+from assistant.dialog.scaled import solve as solve_scaled
+from assistant.dialog.scaled_model import ScaledModel, build_scaled
+from assistant.dialog.serve_model import from_knowledge_base, room_serve
 from assistant.runtime.settings import InputMode, RunSettings
+from assistant.settings import DialogKind
 from nav.navigator import NavStack, PolicyProvider
 from reasoning.protocols import KnowledgeSource
 from sim_world.map_model import OfficeMap
@@ -42,19 +47,47 @@ def dialog_model(kb: KnowledgeSource, office: OfficeMap, params: ObservationPara
                          serve_extra=extra)
 
 
+def scaled_dialog_model(kb: KnowledgeSource, office: OfficeMap, params: ObservationParams,
+                        assumed_success: float | None = None) -> ScaledModel:
+    """The same dialog as `dialog_model` for the scaled manager: no [n, n] array anywhere.
+
+    The prior comes from `request_prior_factored` (exact where the program allows it), P^N per
+    room from the knowledge base's navigation table, the moves from the planned legs
+    (`serve_model.room_serve`). `assumed_success`: P^N of every leg before anything is learned
+    (`chat`'s fallback; the paper's serve reward alone, as the flat fallback).
+    """
+    v = kb.vocabulary
+    rooms = list(v.rooms)
+    n_items, n_persons = len(v.items), len(v.persons)
+    room_of = np.tile(np.repeat(np.arange(len(rooms)), n_persons), n_items)
+    if assumed_success is not None:
+        serve = room_serve(room_of, rooms, lambda s, g: assumed_success)
+    else:
+        nav = from_knowledge_base(kb, office, "knowledge base", with_td=False)
+        serve = room_serve(room_of, rooms, kb.navigation_success, nav)
+    return build_scaled(v, kb.request_prior_factored(), serve, params)
+
+
 def runtime_policy(kb: KnowledgeSource, office: OfficeMap, params: ObservationParams,
-                   seed: int | np.random.SeedSequence, previous: DialogPolicy | None = None
-                   ) -> DialogPolicy:
+                   seed: int | np.random.SeedSequence, previous: Policy | None = None,
+                   dialog: DialogKind = DialogKind.FLAT) -> Policy:
     """The dialog policy `run` solves after every knowledge update (`RobotKnowledge`).
 
     The solver also starts from every partial opening ("bring a coke"): people name fewer
     slots than the channel model expects. `seed` starts the solver's Generator afresh (the
     runtime passes its policy-solve stream, `assistant.seeds.Streams.policy`). The cold solve
     keeps its plans, so a later knowledge update re-solves warm from `previous`
-    (`assistant.dialog.warm`): the same channel, only T^D changed.
+    (`assistant.dialog.warm`): the same channel, only T^D changed. `dialog` picks the manager
+    (`DialogKind.resolve` by the number of requests); the scaled one always solves afresh
+    (milliseconds).
     """
+    if dialog.resolve(len(kb.requests())) is DialogKind.SCALED:
+        space = scaled_dialog_model(kb, office, params)
+        scaled: ScaledPolicy[ScaledModel] = solve_scaled(space, space)
+        return scaled
     model = dialog_model(kb, office, params)
-    if previous is not None and previous.plans is not None and previous.model.params == params:
+    if (isinstance(previous, DialogPolicy) and previous.plans is not None
+            and previous.model.params == params):
         return warm_policy(model, previous)
     return compute_policy(model, np.random.default_rng(seed), partial_openings=True,
                           record_plans=True)

@@ -1,0 +1,261 @@
+"""The summary-space dialog manager: exact belief over every request, planning on slot features.
+
+After Williams and Young, "Scaling POMDPs for spoken dialog management" (2007). The belief over
+the requests stays exact (`scaled_model.update`, the flat model's observation model); the
+planner sees only a summary of it whose size does not grow with the vocabulary:
+
+* per slot k the probability ``p_k`` of its most likely value, on a grid of `GRID` points
+  between ``1/m_k`` and 1 (denser near 1, where serving is decided);
+* the serve profile ``c`` of the most likely request's room: what serving it earns when right
+  (``right``), when the room is right but another slot wrong (``same``) and when the room is
+  wrong (``other``, the prior-weighted mean over the other rooms): the navigation-aware T^D
+  and the moves of the delivery, so a hard room asks for a sharper belief. At most
+  `MAX_PROFILES` profiles (rooms with alike rewards share one beyond that);
+* the questions still allowed before the turn limit.
+
+Summary actions: ask slot k, confirm the top value of slot k, serve the top request. Their
+summary dynamics assume the slots independent and a slot's other values equally likely: a
+general question about slot k hears the top value with ``p r + (1 - p) w`` (r, w: the right
+and wrong rates of the channel), moving ``p_k`` to ``p r / (p r + (1 - p) w)``; another value
+with the rest, where the heard value or the old top is the new top; nothing with
+``value_unknown``. A confirmation moves ``p_k`` through ``confirm_accuracy`` likewise. Next
+values are spread onto the grid by linear interpolation, and finite-horizon value iteration on
+``(p_1, p_2, p_3, c, turns left)`` with the summary serve reward
+``p_1 p_2 p_3 right + p_room (1 - p_item p_person) same + (1 - p_room) other`` gives one
+Q-table per question action and stage.
+
+At a real belief the manager computes the summary (O(n)), interpolates the question actions'
+Q-values and compares them with the *exact* expected reward of serving the most likely request
+(`RoomServe.expected`); the best maps back to the real action (ask slot k, confirm value v,
+serve request j).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+import numpy as np
+import numpy.typing as npt
+
+from assistant.dialog import scaled_model as sm
+from assistant.dialog.protocols import RequestSpace
+from assistant.dialog.scaled_model import ScaledModel
+from speech.protocols import SLOTS, Observation
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+M = TypeVar("M", bound=RequestSpace)
+
+GRID = 16
+"""Grid points per slot for the top value's probability (16^3 summary points per profile)."""
+
+MAX_PROFILES = 8
+"""Serve profiles planned for; rooms beyond that are grouped by their right-serve reward."""
+
+
+def slot_grid(m: int, points: int = GRID) -> FloatArray:
+    """The grid of top-value probabilities of a slot with `m` values (denser near 1)."""
+    u = 1.0 - (1.0 - np.linspace(0.0, 1.0, points)) ** 2
+    return np.asarray(1.0 / m + (1.0 - 1.0 / m) * u)
+
+
+def _spread(grid: FloatArray, x: FloatArray) -> tuple[IntArray, FloatArray]:
+    """Lower grid index and the weight of the upper one, for linear interpolation."""
+    lo = np.clip(np.searchsorted(grid, x, side="right") - 1, 0, grid.size - 2)
+    gap = grid[lo + 1] - grid[lo]
+    w = np.divide(x - grid[lo], gap, out=np.zeros_like(x), where=gap > 0)
+    return lo.astype(np.int64), np.clip(w, 0.0, 1.0)
+
+
+def _matrix(grid: FloatArray, outcomes: list[tuple[FloatArray, FloatArray]]) -> FloatArray:
+    """[B, B] row-stochastic: from grid point i, P(next grid point) over the outcomes."""
+    b = grid.size
+    out = np.zeros((b, b))
+    rows = np.arange(b)
+    for prob, nxt in outcomes:
+        lo, w = _spread(grid, np.clip(nxt, grid[0], 1.0))
+        np.add.at(out, (rows, lo), prob * (1 - w))
+        np.add.at(out, (rows, lo + 1), prob * w)
+    return np.asarray(out / out.sum(axis=1, keepdims=True), dtype=np.float64)
+
+
+def ask_matrix(grid: FloatArray, m: int, accuracy: float, unknown: float) -> FloatArray:
+    """Summary dynamics of a general question about a slot with `m` values (module doc)."""
+    if m == 1:
+        return np.eye(grid.size)
+    p = grid
+    q = (1.0 - p) / (m - 1)
+    r = (1.0 - unknown) * accuracy
+    w = (1.0 - unknown) * (1.0 - accuracy) / (m - 1)
+    top = p * r + (1 - p) * w
+    other = q * r + (1 - q) * w                      # one specific other value heard
+    new_other = np.maximum(q * r, p * w) / np.maximum(other, 1e-300)
+    return _matrix(grid, [(top, p * r / np.maximum(top, 1e-300)),
+                          ((m - 1) * other, new_other), (np.full_like(p, unknown), p)])
+
+
+def confirm_matrix(grid: FloatArray, m: int, accuracy: float, unknown: float) -> FloatArray:
+    """Summary dynamics of confirming the top value of a slot with `m` values (module doc)."""
+    if m == 1:
+        return np.eye(grid.size)
+    p = grid
+    q = (1.0 - p) / (m - 1)
+    h = 1.0 - unknown
+    yes = p * accuracy + (1 - p) * (1 - accuracy)
+    no = p * (1 - accuracy) + (1 - p) * accuracy
+    after_no = np.maximum(p * (1 - accuracy), q * accuracy) / np.maximum(no, 1e-300)
+    return _matrix(grid, [(h * yes, p * accuracy / np.maximum(yes, 1e-300)),
+                          (h * no, after_no), (np.full_like(p, unknown), p)])
+
+
+@dataclass(frozen=True, slots=True)
+class Profiles:
+    """Serve profiles: per profile (right, same-room wrong, other-room wrong) rewards."""
+
+    of_room: IntArray
+    """[R]: each room's profile."""
+    rewards: FloatArray
+    """[C, 3]: right, same, other."""
+
+
+def serve_profiles(space: ScaledModel, limit: int = MAX_PROFILES) -> Profiles:
+    """One profile per room (grouped by right-serve reward beyond `limit` rooms)."""
+    serve = space.serve
+    n_rooms = serve.wrong.shape[0]
+    room_prior = np.bincount(serve.room_of, weights=space.prior, minlength=n_rooms)
+    per_room = np.zeros((n_rooms, 3))
+    for r in range(n_rooms):
+        js = serve.room_of == r
+        right = float(serve.right[js].mean()) if js.any() else 0.0
+        w = room_prior.copy()
+        w[r] = 0.0
+        other = float(w @ serve.wrong[:, r] / w.sum()) if w.sum() > 0 else serve.wrong[r, r]
+        per_room[r] = (right, serve.wrong[r, r], other)
+    if n_rooms <= limit:
+        return Profiles(np.arange(n_rooms, dtype=np.int64), per_room)
+    order = np.argsort(per_room[:, 0], kind="stable")
+    of_room = np.empty(n_rooms, dtype=np.int64)
+    for c, members in enumerate(np.array_split(order, limit)):
+        of_room[members] = c
+    rewards = np.array([per_room[of_room == c].mean(axis=0) for c in range(limit)])
+    return Profiles(of_room, rewards)
+
+
+@dataclass(frozen=True, slots=True)
+class SummaryPlan:
+    """Q-tables of the question actions: q[t - 1][a, i_item, i_room, i_person, c]."""
+
+    grids: tuple[FloatArray, FloatArray, FloatArray]
+    q: FloatArray
+    """[H, 6, B, B, B, C]: asks (slots in order), then confirmations of the top value."""
+    profiles: Profiles
+
+
+def solve_summary(space: ScaledModel, grid_points: int = GRID,
+                  max_profiles: int = MAX_PROFILES) -> SummaryPlan:
+    """Finite-horizon value iteration in the summary space (module docstring)."""
+    p = space.params
+    sizes = [len(v) for v in space.values]
+    grids = tuple(slot_grid(m, grid_points) for m in sizes)
+    mats = [ask_matrix(g, m, p.accuracy_of(s), p.value_unknown)
+            for g, m, s in zip(grids, sizes, SLOTS, strict=True)]
+    mats += [confirm_matrix(g, m, p.confirm_accuracy, p.confirm_unknown)
+             for g, m in zip(grids, sizes, strict=True)]
+    costs = [space.ask_cost] * 3 + [space.confirm_cost] * 3
+    prof = serve_profiles(space, max_profiles)
+    pi, pr, pp = np.meshgrid(*grids, indexing="ij")
+    right, same, other = (prof.rewards[:, k] for k in range(3))
+    correct = (pi * pr * pp)[..., None]
+    serve = (correct * right + (pr * (1 - pi * pp))[..., None] * same
+             + (1 - pr)[..., None] * other)                          # [B, B, B, C]
+    h = space.max_turns
+    q = np.empty((h, 6, *serve.shape))
+    v = serve
+    for t in range(h):
+        for a in range(6):
+            axis = a % 3
+            moved = np.moveaxis(np.tensordot(mats[a], v, axes=([1], [axis])), 0, axis)
+            q[t, a] = moved - costs[a]
+        v = np.maximum(serve, q[t].max(axis=0))
+    return SummaryPlan((grids[0], grids[1], grids[2]), q, prof)
+
+
+def _interp(plan: SummaryPlan, stage: IntArray, top: FloatArray, profile: IntArray
+            ) -> FloatArray:
+    """[m, 6] question Q-values at summaries `top` ([m, 3]) with `stage` turns left ([m])."""
+    m = top.shape[0]
+    los, ws = zip(*(_spread(g, top[:, k]) for k, g in enumerate(plan.grids)), strict=True)
+    out = np.zeros((m, 6))
+    for corner in range(8):
+        bits = [(corner >> k) & 1 for k in range(3)]
+        weight = np.ones(m)
+        idx = []
+        for k in range(3):
+            weight = weight * (ws[k] if bits[k] else 1 - ws[k])
+            idx.append(los[k] + bits[k])
+        out += weight[:, None] * plan.q[stage - 1, :, idx[0], idx[1], idx[2], profile]
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class ScaledPolicy(Generic[M]):
+    """A solved summary plan acting on exact beliefs over `model`'s requests."""
+
+    model: M
+    """The model the runtime and the experiments see (a `ScaledModel`, or a flat
+    `DialogModel` whose experiments simulate through its arrays)."""
+    space: ScaledModel
+    """The same requests in O(n) form (what the planner and the belief update use)."""
+    plan: SummaryPlan
+
+    def update(self, b: FloatArray, action: int, obs: Observation) -> FloatArray:
+        """Bayes' rule for one answer (`scaled_model.update`)."""
+        return sm.update(b, action, obs, self.space)
+
+    def act(self, b: FloatArray, questions_asked: int) -> tuple[int, bool]:
+        """(action index, truncated) for belief `b` after `questions_asked` questions."""
+        acts, forced = self.act_batch(np.asarray(b, dtype=np.float64)[None, :],
+                                      np.array([questions_asked], dtype=np.int64))
+        return int(acts[0]), bool(forced[0])
+
+    def summary_of(self, beliefs: FloatArray) -> tuple[FloatArray, IntArray]:
+        """Per belief the top value's probability and index per slot ([m, 3] each)."""
+        m = beliefs.shape[0]
+        top = np.zeros((m, 3))
+        arg = np.zeros((m, 3), dtype=np.int64)
+        for k, vals in enumerate(self.space.values):
+            marg = sm.grouped(beliefs, self.space.value_index[:, k], len(vals))
+            arg[:, k] = np.argmax(marg, axis=1)
+            top[:, k] = marg[np.arange(m), arg[:, k]]
+        return top, arg
+
+    def act_batch(self, beliefs: FloatArray, questions_asked: IntArray
+                  ) -> tuple[IntArray, npt.NDArray[np.bool_]]:
+        """Actions for m beliefs ([m, n]) after `questions_asked` ([m]) questions."""
+        space = self.space
+        to_go = space.max_turns - np.asarray(questions_asked, dtype=np.int64)
+        forced = to_go <= 0
+        best = np.argmax(beliefs, axis=1).astype(np.int64)
+        serve_act = space.serve_index(0) + best
+        live = np.flatnonzero(~forced)
+        acts = serve_act.copy()
+        if live.size:
+            b = beliefs[live]
+            top, arg = self.summary_of(b)
+            profile = self.plan.profiles.of_room[space.serve.room_of[best[live]]]
+            q = _interp(self.plan, to_go[live], top, profile)
+            serve_value = space.serve.expected_batch(b, best[live])
+            choice = np.argmax(q, axis=1)
+            ask = q[np.arange(live.size), choice] > serve_value
+            offsets = np.cumsum([0, *(len(v) for v in space.values)])[:3]
+            slot = choice % 3
+            question = np.where(choice < 3, slot,
+                                3 + offsets[slot] + arg[np.arange(live.size), slot])
+            acts[live] = np.where(ask, question, serve_act[live])
+        return acts.astype(np.int64), forced
+
+
+def solve(model: M, space: ScaledModel, grid_points: int = GRID) -> ScaledPolicy[M]:
+    """Plan for `space` and act on `model` (the same requests and action layout)."""
+    return ScaledPolicy(model, space, solve_summary(space, grid_points))
