@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from assistant.settings import CommonSettings, add_common_options
+from assistant.settings import CommonSettings, DialogKind, add_common_options
 from bus.errors import BadInputError
 from experiments.common import BenchContext, write_outputs
 
@@ -78,6 +78,11 @@ def add_parser(sub: Any) -> None:
         help="table1 only: the static robot's dialog uses its br-0.3 model (outdated, the "
         "default) or ignores navigation (nav-blind: a plain +-80 dialog manager)",
     )
+    p.add_argument(
+        "--dialog", default="flat", metavar="KIND",
+        help="dialog experiments: the dialog manager, flat (the paper's POMDP; the default), "
+        "scaled (the summary-space manager on the same model) or auto (by size)",
+    )
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -125,13 +130,17 @@ def run(args: argparse.Namespace) -> int:
             0.0 <= args.wrong_serve_penalty < float("inf")):
         raise BadInputError(f"--wrong-serve-penalty must be a finite number >= 0, not "
                             f"{args.wrong_serve_penalty:g}")
+    dialog = DialogKind.from_arg(getattr(args, "dialog", "flat"))
+    if dialog is not DialogKind.FLAT and args.experiment not in TRAP_EXPERIMENTS:
+        raise BadInputError(f"--dialog applies to {', '.join(TRAP_EXPERIMENTS)} only, not "
+                            f"{args.experiment}")
     settings = CommonSettings.from_args(args)
     ctx = BenchContext(
         settings=settings, trials=trials, out_dir=Path(args.out),
         progress=(not settings.json) and sys.stderr.isatty(), trap=args.trap,
         extraction=extraction, krr_start=args.krr_start,
         wrong_serve_penalty=args.wrong_serve_penalty, leg_stake=args.leg_stake,
-        static=args.static,
+        static=args.static, dialog=dialog,
     )
     start = time.perf_counter()
     result = module.run(ctx)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from assistant.settings import CommonSettings
+from assistant.settings import CommonSettings, DialogKind
 from reasoning.store import atomic_write
 
 Row = Mapping[str, Any]
@@ -41,6 +41,9 @@ class BenchContext:
     static: str = "outdated"
     """`--static` (bench table1): the static robot's dialog uses its br-0.3 model ("outdated")
     or ignores navigation ("nav-blind": T^D the identity, a plain +-80 dialog manager)."""
+    dialog: DialogKind = DialogKind.FLAT
+    """`--dialog`: the dialog manager of the dialog experiments (flat, the paper's POMDP, by
+    default; scaled: the summary-space manager on the same model)."""
     krr_start: str = "outdated"
     """`--krr-start` (bench table1): KRR-RL starts from the static robot's br-0.3 knowledge
     and updates it ("outdated", the paper's setup) or learns each br from nothing ("scratch")."""

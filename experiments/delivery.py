@@ -22,10 +22,9 @@ import numpy.typing as npt
 
 from assistant.delivery.lifecycle import Delivery, Leg, delivery_reward, navigation_reward
 from assistant.dialog.manager import DialogManager
-from assistant.dialog.policy import DialogPolicy
 from bus.messages import NavResult, NavStatus, Request, TaskState
 from experiments.person import PersonChannel, SimulatedPerson
-from experiments.simulate import DialogBatch, run_dialogs
+from experiments.simulate import DialogBatch, ExperimentPolicy, run_dialogs
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -129,7 +128,7 @@ def planned_legs(first: Request, truth: Request) -> tuple[Leg, ...]:
     return tuple(legs)
 
 
-def deliver(policy: DialogPolicy, person: SimulatedPerson, runner: LegRunner,
+def deliver(policy: ExperimentPolicy, person: SimulatedPerson, runner: LegRunner,
             rmax: float = 100.0) -> DeliveryOutcome:
     """Run one delivery with a simulated person and a leg runner.
 
@@ -174,7 +173,7 @@ class DeliveryBatch:
 
 
 def deliver_batch(
-    policy: DialogPolicy,
+    policy: ExperimentPolicy,
     truth: IntArray,
     runner: BatchLegRunner,
     rng: np.random.Generator,

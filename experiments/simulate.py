@@ -9,11 +9,16 @@ import numpy.typing as npt
 
 from assistant.dialog.belief import entropy_batch, update_batch
 from assistant.dialog.policy import DialogPolicy, opening_likelihood, opening_observations
-from assistant.dialog.pomdp import ActionKind
+from assistant.dialog.pomdp import ActionKind, DialogModel
+from assistant.dialog.scaled import ScaledPolicy
 from experiments.person import PersonChannel
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
+
+ExperimentPolicy = DialogPolicy | ScaledPolicy[DialogModel]
+"""A policy the experiments run: the flat POMDP's (the default) or the summary-space manager's
+(``--dialog scaled``), both on the flat model whose arrays simulate the people."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,7 +43,7 @@ class DialogBatch:
 
 
 def run_dialogs(
-    policy: DialogPolicy,
+    policy: ExperimentPolicy,
     truth: IntArray,
     rng: np.random.Generator,
     channel: PersonChannel | None = None,

@@ -16,12 +16,16 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats
 
-from assistant.dialog.policy import DialogPolicy, compute_policy, sample_requests
+from assistant.dialog import scaled
+from assistant.dialog.policy import compute_policy, sample_requests
 from assistant.dialog.pomdp import ObservationParams, build_model
+from assistant.dialog.scaled_model import of_model
 from assistant.dialog.serve_model import WRONG_SERVE_PENALTY, NavKnowledge
+from assistant.settings import DialogKind
 from experiments import dialog_world as dw
 from experiments.common import BenchContext, BenchResult, progress
 from experiments.delivery import DeliveryBatch, deliver_batch
+from experiments.simulate import ExperimentPolicy
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -78,7 +82,7 @@ class Robot:
     """One robot configuration: its navigation knowledge and the dialog policy built on it."""
 
     knowledge: NavKnowledge
-    policy: DialogPolicy
+    policy: ExperimentPolicy
 
 
 def krr_knowledge_for(ctx: BenchContext, br: float) -> tuple[NavKnowledge, dict[str, Any]]:
@@ -115,7 +119,9 @@ def robot_for(ctx: BenchContext, knowledge: NavKnowledge, rng: np.random.Generat
     reward, `dialog_world.WRONG_SERVE_PENALTY` for a wrong serve), as at run time.
     `params`: the recognition channel (None: `SIM_PARAMS`); `extra_points`: beliefs the policy
     will be asked about (see `compute_policy`); `nav_blind`: a dialog that ignores navigation
-    (T^D the identity, the paper's plain +-80 serve reward, no extra terms).
+    (T^D the identity, the paper's plain +-80 serve reward, no extra terms). With
+    ``--dialog scaled`` the summary-space manager plans on the same model (`rng` draws its
+    sampled summary dynamics; `extra_points` is unused).
     """
     kb = dw.kb_of(ctx)
     reqs = kb.requests()
@@ -125,6 +131,8 @@ def robot_for(ctx: BenchContext, knowledge: NavKnowledge, rng: np.random.Generat
     model = build_model(reqs, kb.request_prior(), td,
                         SIM_PARAMS if params is None else params, vocabulary=kb.vocabulary,
                         serve_extra=extra)
+    if ctx.dialog.resolve(model.n) is DialogKind.SCALED:
+        return Robot(knowledge, scaled.solve(model, of_model(model), rng))
     return Robot(knowledge, compute_policy(model, rng, extra_points=extra_points))
 
 
@@ -172,6 +180,7 @@ def run(ctx: BenchContext) -> BenchResult:
                              "navigation_source": sorted(sources), "claims": claims,
                              "krr_start": ctx.krr_start, "learn_budget": dw.LEARN_EPISODES,
                              "static": ctx.static, "leg_stake": ctx.leg_stake,
+                             "dialog": ctx.dialog.value,
                              "wrong_serve_penalty": WRONG_SERVE_PENALTY
                              if ctx.wrong_serve_penalty is None else ctx.wrong_serve_penalty}
     extra["paper_protocol"] = paper_protocol(rewards, np.random.default_rng([seed, 99]))

@@ -17,12 +17,16 @@ from assistant.dialog.kb_model import delivery_success_matrix, model_from_kb
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.policy import compute_policy
 from assistant.dialog.pomdp import TYPED, ObservationParams
+from assistant.dialog.protocols import Policy
 from assistant.seeds import Streams
-from assistant.settings import CommonSettings, add_common_options
+from assistant.settings import CommonSettings, DialogKind, add_common_options, add_dialog_option
 from bus.errors import BadInputError, KnowledgeError
 
 #: P^N used for T^D only when the knowledge base cannot give navigation success yet.
 ASSUMED_NAV_SUCCESS = 0.8
+
+SHOWN = 8
+"""Values of a slot listed in ``--verbose`` beliefs (a building has 50 people)."""
 
 BAR = 20
 """Glyphs of the bar of each slot's most likely value in ``--verbose`` beliefs."""
@@ -52,6 +56,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--calibration", metavar="FILE",
                    help="talk through a measured speech channel (speech-eval --calibrate) "
                         "instead of the typed one; overrides --accuracy")
+    add_dialog_option(p)
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -70,6 +75,8 @@ class ChatSettings:
     """Belief points of the policy solver per round (at least 10)."""
     accuracy: float
     """Share of heard slot values the robot assumes right, in (0, 1]."""
+    dialog: DialogKind = DialogKind.AUTO
+    """Which dialog manager plans (``--dialog``; auto: by the number of requests)."""
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> ChatSettings:
@@ -84,7 +91,8 @@ class ChatSettings:
         if args.points < 10:
             raise BadInputError(f"--points must be at least 10, not {args.points}")
         return cls(common=common, verbose=bool(args.verbose), once=bool(args.once),
-                   points=int(args.points), accuracy=float(args.accuracy))
+                   points=int(args.points), accuracy=float(args.accuracy),
+                   dialog=DialogKind.from_arg(getattr(args, "dialog", "auto")))
 
 
 def _belief_lines(s: BeliefSummary) -> list[str]:
@@ -92,7 +100,9 @@ def _belief_lines(s: BeliefSummary) -> list[str]:
     for slot, marg in s.marginals.items():
         best = sorted(marg.items(), key=lambda kv: -kv[1])
         head = f"{best[0][0]} {best[0][1]:.2f} {bar(best[0][1], BAR)}"
-        rest = "  ".join(f"{v} {p:.2f}" for v, p in best[1:])
+        rest = "  ".join(f"{v} {p:.2f}" for v, p in best[1:SHOWN])
+        if len(best) > SHOWN:
+            rest += f"  (+{len(best) - SHOWN} more)"
         lines.append(f"    {slot:<6} {head}  | {rest}")
     top = ", ".join(f"<{r[0]},{r[1]},{r[2]}> {p:.2f}" for r, p in s.top)
     lines.append(f"    top    {top}")
@@ -104,9 +114,55 @@ def _emit(out: IO[str], as_json: bool, event: dict[str, Any], text: str) -> None
     out.flush()
 
 
+def _assumed_note() -> str:
+    return (f"navigation success assumed {ASSUMED_NAV_SUCCESS} everywhere (nothing learned "
+            "yet; run `krr-assistant learn`)")
+
+
+def _flat_policy(kb: Any, office: Any, params: ObservationParams, chat: ChatSettings
+                 ) -> tuple[Policy, str]:
+    """The flat POMDP's policy (`run`'s model once something is learned) and how T^D came."""
+    from assistant.runtime.wiring import dialog_model
+
+    note = f"navigation success learned (knowledge base v{kb.version})"
+    model = None
+    if kb.version > 0:  # T^D from learned pr-atoms; before any learning it means nothing
+        try:
+            model = dialog_model(kb, office, params)  # the same model `run` talks with
+        except KnowledgeError:
+            model = None
+    if model is None:
+        td = delivery_success_matrix(kb.requests(), lambda s, g: ASSUMED_NAV_SUCCESS)
+        model = model_from_kb(kb, params, delivery_success=td)
+        note = _assumed_note()
+    seed = Streams.from_seed(chat.common.seed).policy
+    policy = compute_policy(model, np.random.default_rng(seed), n_points=chat.points,
+                            refine_points=chat.points, probe_points=0, partial_openings=True)
+    return policy, note
+
+
+def _scaled_policy(kb: Any, office: Any, params: ObservationParams, seed: int
+                   ) -> tuple[Policy, str]:
+    """The summary-space policy on the same knowledge (`wiring.scaled_dialog_model`)."""
+    from assistant.dialog.scaled import solve
+    from assistant.runtime.wiring import scaled_dialog_model
+
+    space = None
+    if kb.version > 0:
+        try:
+            space = scaled_dialog_model(kb, office, params)
+        except KnowledgeError:
+            space = None
+    note = f"navigation success learned (knowledge base v{kb.version})"
+    if space is None:
+        space = scaled_dialog_model(kb, office, params, ASSUMED_NAV_SUCCESS)
+        note = _assumed_note()
+    rng = np.random.default_rng(Streams.from_seed(seed).policy)
+    return solve(space, space, rng), note
+
+
 def run(args: argparse.Namespace) -> int:
     """Load the knowledge base, solve the dialog policy and talk until EOF."""
-    from assistant.runtime.wiring import dialog_model
     from reasoning.kb import KnowledgeBase
     from sim_world.office_map import load_map
     from speech.text_recognizer import TextRecognizer
@@ -120,27 +176,17 @@ def run(args: argparse.Namespace) -> int:
         from assistant.runtime.wiring import speech_channel
 
         params, _ = speech_channel(args.calibration, "text", kb.vocabulary)
-    note = f"navigation success learned (knowledge base v{kb.version})"
-    model = None
-    if kb.version > 0:  # T^D from learned pr-atoms; before any learning it means nothing
-        try:
-            model = dialog_model(kb, office, params)  # the same model `run` talks with
-        except KnowledgeError:
-            model = None
-    if model is None:
-        td = delivery_success_matrix(kb.requests(), lambda s, g: ASSUMED_NAV_SUCCESS)
-        model = model_from_kb(kb, params, delivery_success=td)
-        note = (f"navigation success assumed {ASSUMED_NAV_SUCCESS} everywhere (nothing learned "
-                "yet; run `krr-assistant learn`)")
-    policy = compute_policy(model, np.random.default_rng(Streams.from_seed(settings.seed).policy),
-                            n_points=chat.points, refine_points=chat.points, probe_points=0,
-                            partial_openings=True)
+    kind = chat.dialog.resolve(len(kb.requests()))
+    policy, note = (_scaled_policy(kb, office, params, settings.seed)
+                    if kind is DialogKind.SCALED
+                    else _flat_policy(kb, office, params, chat))
+    model = policy.model
     recognizer = TextRecognizer(kb.vocabulary)
     out, inp = sys.stdout, sys.stdin
     as_json = settings.json
     _emit(out, as_json, {"event": "start", "requests": model.n, "kb_version": kb.version,
-                         "note": note},
-          f"[dialog over {model.n} requests; {note}; end with EOF]")
+                         "dialog": kind.value, "note": note},
+          f"[{kind.value} dialog over {model.n} requests; {note}; end with EOF]")
     while True:
         dm = DialogManager(policy)
         action = dm.start()

@@ -25,9 +25,12 @@ values are spread onto the grid by linear interpolation, and finite-horizon valu
 Q-table per question action and stage.
 
 At a real belief the manager computes the summary (O(n)), interpolates the question actions'
-Q-values and compares them with the *exact* expected reward of serving the most likely request
-(`RoomServe.expected`); the best maps back to the real action (ask slot k, confirm value v,
-serve request j).
+Q-values and compares them with the *exact* expected reward of the best serve
+(`RoomServe.best_batch`: the request j with the highest ``E_b[R(., serve j)]``, usually the most
+likely one, but a cheap wrong serve to an easy room may beat a likely one to a hard room, as
+the flat POMDP's serve vectors know); the best maps back to the real action (ask slot k,
+confirm value v, serve request j). At the turn limit it serves the most likely request, as the
+flat policy does.
 """
 
 from __future__ import annotations
@@ -109,6 +112,86 @@ def confirm_matrix(grid: FloatArray, m: int, accuracy: float, unknown: float) ->
                           (h * no, after_no), (np.full_like(p, unknown), p)])
 
 
+SAMPLED_DIALOGS = 2000
+"""Single-slot dialogs simulated per slot to estimate the summary dynamics (`sampled_matrices`)."""
+
+PSEUDO_COUNT = 2.0
+"""Weight of the analytic dynamics (`ask_matrix`, `confirm_matrix`) in each estimated row: a
+grid point the sampled dialogs rarely reach keeps the closed form."""
+
+
+def _slot_update(b: FloatArray, lik: FloatArray) -> FloatArray:
+    post = b * lik
+    return np.asarray(post / post.sum(axis=1, keepdims=True))
+
+
+def _accumulate(counts: FloatArray, grid: FloatArray, before: FloatArray, after: FloatArray
+                ) -> None:
+    lo, w = _spread(grid, before)
+    lo2, w2 = _spread(grid, np.clip(after, grid[0], 1.0))
+    for src, ws in ((lo, 1 - w), (lo + 1, w)):
+        np.add.at(counts, (src, lo2), ws * (1 - w2))
+        np.add.at(counts, (src, lo2 + 1), ws * w2)
+
+
+def sampled_matrices(grid: FloatArray, prior: FloatArray, accuracy: float, unknown: float,
+                     confirm_accuracy: float, confirm_unknown: float, rng: np.random.Generator,
+                     dialogs: int = SAMPLED_DIALOGS, depth: int = 20
+                     ) -> tuple[FloatArray, FloatArray]:
+    """The summary dynamics of one slot (ask, confirm top), estimated as Williams and Young do.
+
+    Simulates `dialogs` dialogs about this slot alone: the truth drawn from the slot's prior
+    marginal `prior` ([m]), the opening heard through the general question's channel, then
+    `depth` turns of asks and confirmations of the top value in random order, with the exact
+    Bayes update of the slot's belief. Every turn counts, for both actions from the same
+    belief, the move of the top value's probability between grid points (linear-interpolation
+    weights at both ends). Each row is then mixed with the closed form (`PSEUDO_COUNT`), which
+    assumes the other values equally likely: the samples know that the doubt usually sits on a
+    value or two, so a "no" to the top value often makes the runner-up nearly certain.
+    """
+    m = prior.size
+    if m == 1:
+        return np.eye(grid.size), np.eye(grid.size)
+    r = (1.0 - unknown) * accuracy
+    w = (1.0 - unknown) * (1.0 - accuracy) / (m - 1)
+    cols = np.arange(m)
+
+    def hear(truth: IntArray) -> FloatArray:
+        u = rng.random(truth.size)
+        other = (truth + rng.integers(1, m, truth.size)) % m
+        heard = np.where(u < unknown, -1, np.where(
+            u < unknown + (1 - unknown) * accuracy, truth, other))
+        lik = np.where(cols[None, :] == heard[:, None], r, w)
+        return np.where((heard < 0)[:, None], 1.0, lik)
+
+    def confirm(truth: IntArray, top: IntArray) -> FloatArray:
+        u = rng.random(truth.size)
+        right = top == truth
+        yes = np.where(right, u < confirm_accuracy, u >= confirm_accuracy)
+        heard = rng.random(truth.size) >= confirm_unknown
+        match = cols[None, :] == top[:, None]
+        lik = np.where(match == yes[:, None], confirm_accuracy, 1 - confirm_accuracy)
+        return np.where(heard[:, None], lik, 1.0)
+
+    truth = rng.choice(m, size=dialogs, p=prior / prior.sum())
+    b = _slot_update(np.broadcast_to(prior, (dialogs, m)).copy(), hear(truth))
+    counts = (np.zeros((grid.size, grid.size)), np.zeros((grid.size, grid.size)))
+    rows = np.arange(dialogs)
+    for _ in range(depth):
+        top = np.argmax(b, axis=1)
+        p = b[rows, top]
+        after_ask = _slot_update(b, hear(truth))
+        after_confirm = _slot_update(b, confirm(truth, top))
+        _accumulate(counts[0], grid, p, after_ask.max(axis=1))
+        _accumulate(counts[1], grid, p, after_confirm.max(axis=1))
+        b = np.where((rng.random(dialogs) < 0.5)[:, None], after_ask, after_confirm)
+    closed = (ask_matrix(grid, m, accuracy, unknown),
+              confirm_matrix(grid, m, confirm_accuracy, confirm_unknown))
+    out = tuple((c + PSEUDO_COUNT * f) / (c.sum(axis=1, keepdims=True) + PSEUDO_COUNT)
+                for c, f in zip(counts, closed, strict=True))
+    return np.asarray(out[0]), np.asarray(out[1])
+
+
 @dataclass(frozen=True, slots=True)
 class Profiles:
     """Serve profiles: per profile (right, same-room wrong, other-room wrong) rewards."""
@@ -152,16 +235,19 @@ class SummaryPlan:
     profiles: Profiles
 
 
-def solve_summary(space: ScaledModel, grid_points: int = GRID,
+def solve_summary(space: ScaledModel, rng: np.random.Generator, grid_points: int = GRID,
                   max_profiles: int = MAX_PROFILES) -> SummaryPlan:
-    """Finite-horizon value iteration in the summary space (module docstring)."""
+    """Finite-horizon value iteration in the summary space (module docstring).
+
+    `rng` draws the single-slot dialogs of `sampled_matrices`.
+    """
     p = space.params
     sizes = [len(v) for v in space.values]
     grids = tuple(slot_grid(m, grid_points) for m in sizes)
-    mats = [ask_matrix(g, m, p.accuracy_of(s), p.value_unknown)
-            for g, m, s in zip(grids, sizes, SLOTS, strict=True)]
-    mats += [confirm_matrix(g, m, p.confirm_accuracy, p.confirm_unknown)
-             for g, m in zip(grids, sizes, strict=True)]
+    sampled = [sampled_matrices(g, _marginal(space, k), p.accuracy_of(s), p.value_unknown,
+                                p.confirm_accuracy, p.confirm_unknown, rng)
+               for k, (g, s) in enumerate(zip(grids, SLOTS, strict=True))]
+    mats = [a for a, _ in sampled] + [c for _, c in sampled]
     costs = [space.ask_cost] * 3 + [space.confirm_cost] * 3
     prof = serve_profiles(space, max_profiles)
     pi, pr, pp = np.meshgrid(*grids, indexing="ij")
@@ -179,6 +265,11 @@ def solve_summary(space: ScaledModel, grid_points: int = GRID,
             q[t, a] = moved - costs[a]
         v = np.maximum(serve, q[t].max(axis=0))
     return SummaryPlan((grids[0], grids[1], grids[2]), q, prof)
+
+
+def _marginal(space: ScaledModel, k: int) -> FloatArray:
+    return np.bincount(space.value_index[:, k], weights=space.prior,
+                       minlength=len(space.values[k])).astype(np.float64)
 
 
 def _interp(plan: SummaryPlan, stage: IntArray, top: FloatArray, profile: IntArray
@@ -245,7 +336,8 @@ class ScaledPolicy(Generic[M]):
             top, arg = self.summary_of(b)
             profile = self.plan.profiles.of_room[space.serve.room_of[best[live]]]
             q = _interp(self.plan, to_go[live], top, profile)
-            serve_value = space.serve.expected_batch(b, best[live])
+            serve_j, serve_value = space.serve.best_batch(b)
+            serve_act[live] = space.serve_index(0) + serve_j
             choice = np.argmax(q, axis=1)
             ask = q[np.arange(live.size), choice] > serve_value
             offsets = np.cumsum([0, *(len(v) for v in space.values)])[:3]
@@ -256,6 +348,12 @@ class ScaledPolicy(Generic[M]):
         return acts.astype(np.int64), forced
 
 
-def solve(model: M, space: ScaledModel, grid_points: int = GRID) -> ScaledPolicy[M]:
-    """Plan for `space` and act on `model` (the same requests and action layout)."""
-    return ScaledPolicy(model, space, solve_summary(space, grid_points))
+def solve(model: M, space: ScaledModel, rng: np.random.Generator | None = None,
+          grid_points: int = GRID) -> ScaledPolicy[M]:
+    """Plan for `space` and act on `model` (the same requests and action layout).
+
+    `rng`: the draws of the sampled summary dynamics (default: seed 0, so the same model gives
+    the same policy).
+    """
+    rng = np.random.default_rng(0) if rng is None else rng
+    return ScaledPolicy(model, space, solve_summary(space, rng, grid_points))

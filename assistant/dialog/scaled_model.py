@@ -68,6 +68,18 @@ class RoomServe:
         return np.asarray(bj * (self.right[j] - self.wrong[rj, rj])
                           + np.einsum("mr,rm->m", by_room, self.wrong[:, rj]))
 
+    def best_batch(self, beliefs: FloatArray) -> tuple[IntArray, FloatArray]:
+        """Per belief the serve with the highest expected reward and that reward ([m] each).
+
+        ``E_b[R(., j)] = b_j (R(j, j) - W[r_j, r_j]) + (room mass of b @ W)[r_j]`` for every j
+        at once: O(n + R^2) per belief.
+        """
+        by_room = grouped(beliefs, self.room_of, self.wrong.shape[0])
+        diag = self.right - self.wrong[self.room_of, self.room_of]
+        values = beliefs * diag[None, :] + (by_room @ self.wrong)[:, self.room_of]
+        best = np.argmax(values, axis=1).astype(np.int64)
+        return best, values[np.arange(beliefs.shape[0]), best]
+
     @classmethod
     def of_model(cls, model: DialogModel) -> RoomServe:
         """Read the serve rewards of a flat model (exact when they depend on rooms only)."""

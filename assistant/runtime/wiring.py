@@ -83,7 +83,8 @@ def runtime_policy(kb: KnowledgeSource, office: OfficeMap, params: ObservationPa
     """
     if dialog.resolve(len(kb.requests())) is DialogKind.SCALED:
         space = scaled_dialog_model(kb, office, params)
-        scaled: ScaledPolicy[ScaledModel] = solve_scaled(space, space)
+        scaled: ScaledPolicy[ScaledModel] = solve_scaled(space, space,
+                                                         np.random.default_rng(seed))
         return scaled
     model = dialog_model(kb, office, params)
     if (isinstance(previous, DialogPolicy) and previous.plans is not None
