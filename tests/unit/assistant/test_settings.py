@@ -96,3 +96,26 @@ def test_streams_are_named_reproducible_and_independent() -> None:
     # Each policy solve starts the same stream afresh.
     assert (np.random.default_rng(a.policy).random() == np.random.default_rng(a.policy).random())
     assert Streams.from_seed(8).learner.random() != Streams.from_seed(7).learner.random()
+
+
+def test_dialog_kind_is_parsed_once_and_auto_resolves_by_size() -> None:
+    from assistant.settings import AUTO_FLAT_LIMIT, DialogKind
+
+    assert RunSettings.from_args(_args("run")).dialog is DialogKind.AUTO
+    assert RunSettings.from_args(_args("run", "--dialog", "scaled")).dialog is DialogKind.SCALED
+    chat = ChatSettings.from_args(_args("chat", "--dialog", "flat"))
+    assert chat.dialog is DialogKind.FLAT
+    assert DialogKind.AUTO.resolve(AUTO_FLAT_LIMIT) is DialogKind.FLAT
+    assert DialogKind.AUTO.resolve(AUTO_FLAT_LIMIT + 1) is DialogKind.SCALED
+    assert DialogKind.FLAT.resolve(7500) is DialogKind.FLAT
+    with pytest.raises(BadInputError, match=r"^--dialog must be flat, scaled or auto, not 'big'$"):
+        RunSettings.from_args(_args("run", "--dialog", "big"))
+    with pytest.raises(BadInputError, match="--dialog must be"):
+        ChatSettings.from_args(_args("chat", "--dialog", "SCALED"))
+
+
+def test_bench_dialog_applies_to_the_dialog_experiments_only(capsys) -> None:
+    assert main(["bench", "navigation", "--dialog", "scaled", "--trials", "1"]) == 2
+    assert "--dialog applies to" in capsys.readouterr().err
+    assert main(["bench", "table1", "--dialog", "huge", "--trials", "1"]) == 2
+    assert "--dialog must be flat, scaled or auto" in capsys.readouterr().err
