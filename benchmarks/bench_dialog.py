@@ -14,6 +14,7 @@ itself runs with numpy's default (one thread per core).
 
     .venv/bin/python benchmarks/bench_dialog.py [--dialogs 20] [--pouct-time 0.25] [--no-runtime]
     .venv/bin/python benchmarks/bench_dialog.py --runtime-only   # the re-solves, warm vs cold
+    .venv/bin/python benchmarks/bench_dialog.py --scale   # flat vs scaled, 30 to 7,500 requests
     OPENBLAS_NUM_THREADS=2 .venv/bin/python benchmarks/bench_dialog.py --dialogs 1 --vi-dialogs 0
 """
 
@@ -25,6 +26,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices: threads only contend
 
 import random
+import sys
 import time
 
 import numpy as np
@@ -177,6 +179,11 @@ def run_dialog(model: DialogModel, choose, truth: int, b0: np.ndarray, seed: int
 
 
 def main() -> None:
+    if "--scale" in sys.argv[1:]:  # the growth curve, 30 to 7,500 requests (issue 16)
+        import bench_dialog_scale
+
+        bench_dialog_scale.main([a for a in sys.argv[1:] if a != "--scale"])
+        return
     ap = argparse.ArgumentParser()
     ap.add_argument("--dialogs", type=int, default=20)
     ap.add_argument("--pouct-time", type=float, default=0.25, help="POUCT seconds per turn")

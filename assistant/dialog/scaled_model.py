@@ -18,7 +18,7 @@ would need gigabytes. Here nothing is quadratic in the requests:
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -37,6 +37,9 @@ OPENING = -1
 def grouped(beliefs: FloatArray, group: IntArray, size: int) -> FloatArray:
     """[m, size]: each belief's mass per group (`group`: [n] group index of each request)."""
     m = beliefs.shape[0]
+    if m == 1:  # the runtime's one dialog: no [m, n] key array
+        one = np.bincount(group, weights=beliefs[0], minlength=size)
+        return np.asarray(one, dtype=np.float64)[None, :]
     keys = (np.arange(m)[:, None] * size + group[None, :]).ravel()
     out = np.bincount(keys, weights=beliefs.ravel(), minlength=m * size)
     return np.asarray(out, dtype=np.float64).reshape(m, size)
@@ -52,6 +55,13 @@ class RoomServe:
     """[n]: the reward of serving request j when j is true."""
     wrong: FloatArray
     """[R, R]: the reward of serving a request in room r_j when another one in r_i is true."""
+    gain: FloatArray = field(init=False, repr=False)
+    """[n]: ``right[j] - wrong[r_j, r_j]``, what being right adds (computed once)."""
+
+    def __post_init__(self) -> None:
+        """Precompute `gain` (the serve decision's per-request term)."""
+        object.__setattr__(self, "gain", np.asarray(
+            self.right - self.wrong[self.room_of, self.room_of], dtype=np.float64))
 
     def expected(self, b: FloatArray, j: int) -> float:
         """E_b[R(., serve j)] = sum_i b_i R(i, serve j)."""
@@ -75,8 +85,7 @@ class RoomServe:
         at once: O(n + R^2) per belief.
         """
         by_room = grouped(beliefs, self.room_of, self.wrong.shape[0])
-        diag = self.right - self.wrong[self.room_of, self.room_of]
-        values = beliefs * diag[None, :] + (by_room @ self.wrong)[:, self.room_of]
+        values = beliefs * self.gain[None, :] + (by_room @ self.wrong)[:, self.room_of]
         best = np.argmax(values, axis=1).astype(np.int64)
         return best, values[np.arange(beliefs.shape[0]), best]
 
