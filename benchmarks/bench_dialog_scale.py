@@ -7,13 +7,14 @@ base (plingo), the request prior (flat: the joint query; scaled: the factored on
 navigation model and T^D of every room (the generated maps have nothing learned, so the legs are
 planned on the simulator's converged model at br 0.3, `dialog_world.from_simulator`, as the
 experiments do; `kb T^D` times the knowledge base's own path, `from_knowledge_base` and P^N
-per room, which plans the same legs and is what `run` does), the dialog model and the solve. It prints the time of each
-step, the time until the policy is ready, the child's peak RSS (ru_maxrss: Python, numpy and
-clingo included; `base` is the RSS after the imports), the time per turn (`DialogManager.step`:
-belief update, summary, next action) and, over simulated dialogs with the assumed speech channel
-(`ObservationParams()`), mean reward (QA cost + the model's serve reward), identification rate
-and QA cost. Flat is skipped, with the reason printed, where its [A, S, S] transition array
-alone would pass `FLAT_LIMIT_GB` (it does not finish within 10 minutes there either).
+per room, which plans the same legs and is what `run` does), the dialog model and the solve.
+It prints the time of each step, the time until the policy is ready, the child's peak RSS
+(VmHWM: Python, numpy and clingo included; `base` is the peak after the first imports), the
+time per turn (`DialogManager.step`: belief update, summary, next action; wall and CPU) and,
+over simulated dialogs with the assumed speech channel (`ObservationParams()`), mean reward
+(the model's serve reward minus the QA cost), identification rate and QA cost. Flat is not
+attempted, with the reason printed, where its [A, S, S] transition array alone would pass
+`FLAT_LIMIT_GB`.
 
 Then the paper's 30-request office as `bench table1` builds it (paper-routes map, the true
 model at br 0.3 and 0.7, the simulated people's channel `SIM_PARAMS`, the wrong-serve penalty):
@@ -188,8 +189,8 @@ def child(kind: str, items: int, rooms: int, persons: int, dialogs: int, seed: i
     steps["load"] = time.perf_counter() - t0
     if kind == "scaled":
         from assistant.dialog import scaled
-        from assistant.dialog.serve_model import from_knowledge_base, room_serve
         from assistant.dialog.scaled_model import build_scaled
+        from assistant.dialog.serve_model import from_knowledge_base, room_serve
 
         t = time.perf_counter()
         prior = kb.request_prior_factored()
@@ -266,7 +267,8 @@ def growth(sizes: tuple[tuple[int, int, int], ...], dialogs: int, seed: int) -> 
     print(f"dialogs per size: {dialogs} (assumed speech channel), seed {seed}; load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print("| requests (IxRxP) | manager | load s | prior s | T^D s | model s | solve s | "
-          "ready s | peak RSS MB (base) | ms/turn wall (CPU) | reward | identified | QA cost | kb T^D s |")
+          "ready s | peak RSS MB (base) | ms/turn wall (CPU) | reward | identified | QA cost | "
+          "kb T^D s |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     ready: dict[int, float] = {}
     for size in sizes:
