@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from assistant.cli import main
 from reasoning.kb import KnowledgeBase
@@ -67,3 +68,22 @@ def test_a_rule_on_the_item_falls_back_to_the_joint_query(tmp_path):
     persons = np.array([r.person for r in kb.requests()])
     bob_coffee = joint[(items == "coffee") & (persons == "bob")].sum()
     assert bob_coffee / joint[persons == "bob"].sum() > 0.45    # the rule is in the prior
+
+
+def test_the_runtime_solves_the_scaled_policy_with_the_flat_models_rewards(tmp_path):
+    from assistant.dialog.pomdp import TYPED
+    from assistant.dialog.scaled import ScaledPolicy
+    from assistant.runtime.wiring import dialog_model, runtime_policy, scaled_dialog_model
+    from assistant.settings import DialogKind
+
+    office = load_map(None)
+    kb = KnowledgeBase.load(office)
+    policy = runtime_policy(kb, office, TYPED, 0, dialog=DialogKind.SCALED)
+    assert isinstance(policy, ScaledPolicy)
+    flat = dialog_model(kb, office, TYPED)      # the same knowledge, [n, n] arrays
+    space = scaled_dialog_model(kb, office, TYPED)
+    serve = flat.reward[flat.serve_index(0):]     # [j, i]
+    np.testing.assert_allclose(space.serve.right, serve.diagonal(), rtol=1e-9, atol=1e-9)
+    b = np.random.default_rng(0).dirichlet(np.ones(flat.n))
+    for j in (0, 11, 29):
+        assert space.serve.expected(b, j) == pytest.approx(serve[j] @ b)
