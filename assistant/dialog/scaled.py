@@ -277,6 +277,11 @@ def _interp(plan: SummaryPlan, stage: IntArray, top: FloatArray, profile: IntArr
     """[m, 6] question Q-values at summaries `top` ([m, 3]) with `stage` turns left ([m])."""
     m = top.shape[0]
     los, ws = zip(*(_spread(g, top[:, k]) for k, g in enumerate(plan.grids)), strict=True)
+    if m == 1:  # the runtime's one dialog: one [6, 2, 2, 2] block, no per-corner gathers
+        i, j, k = (int(lo[0]) for lo in los)
+        block = plan.q[int(stage[0]) - 1, :, i:i + 2, j:j + 2, k:k + 2, int(profile[0])]
+        w = [np.array([1.0 - wk[0], wk[0]]) for wk in ws]
+        return np.asarray(np.einsum("aijk,i,j,k->a", block, w[0], w[1], w[2])[None, :])
     out = np.zeros((m, 6))
     for corner in range(8):
         bits = [(corner >> k) & 1 for k in range(3)]

@@ -140,3 +140,16 @@ def test_flat_and_scaled_agree_on_the_obvious_cases(
         uniform = np.full(office_model.n, 1.0 / office_model.n)
         action, _ = policy.act(uniform, 0)         # a flat belief asks first
         assert office_model.actions[action].kind is not ActionKind.SERVE, policy
+
+
+def test_one_dialog_and_a_batch_read_the_same_q_values(
+        office_scaled: scaled.ScaledPolicy[DialogModel]) -> None:
+    rng = np.random.default_rng(5)
+    beliefs = rng.dirichlet(np.full(30, 0.3), size=20)
+    top, _ = office_scaled.summary_of(beliefs)
+    stage = rng.integers(1, 21, 20)
+    profile = rng.integers(0, 5, 20)
+    batch = scaled._interp(office_scaled.plan, stage, top, profile)
+    for i in range(20):
+        one = scaled._interp(office_scaled.plan, stage[i:i + 1], top[i:i + 1], profile[i:i + 1])
+        np.testing.assert_allclose(one[0], batch[i], atol=1e-9)
