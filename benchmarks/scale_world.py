@@ -2,7 +2,8 @@
 
 `corridor_map(rooms)` writes a map (format of `sim_world.office_map`): a shop at the west end of
 a corridor three cells wide, rooms of 5x5 cells on both sides of it, one door each, one
-blocking area in the middle of the corridor. `people_kb(items, rooms, persons)` writes the
+blocking area in the middle of the corridor (with an odd number of rooms the last north slot is
+wall: an enclosed free pocket keeps `nav.mdp.value_iteration` from converging). `people_kb(items, rooms, persons)` writes the
 --kb facts: the default office's items and people first (coke, coffee, soda; john, bob), then
 more, each person with an office in turn.
 """
@@ -46,6 +47,9 @@ def corridor_map(rooms: int, path: Path) -> Path:
             door = [x0 + 2, north_wall]
         doors.append([door[0], door[1], door[0], door[1]])
         regions.append(f"[rooms.room{k + 1}]\nrects = [{rect}]\nanchor = {anchor}\n")
+    if rooms % 2:  # the last north slot has no room: wall it in, no unreachable free pocket
+        x0 = 7 + 6 * (rooms // 2)
+        walls.append([x0, north_wall + 1, width - 2, height - 2])
     mid = width // 2
     regions.append('[[blocking_areas]]\nname = "ba1"\n'
                    f"rects = [[{mid - 2}, {south_wall + 1}, {mid + 2}, {north_wall - 1}]]\n"
