@@ -3,9 +3,9 @@
 `corridor_map(rooms)` writes a map (format of `sim_world.office_map`): a shop at the west end of
 a corridor three cells wide, rooms of 5x5 cells on both sides of it, one door each, one
 blocking area in the middle of the corridor (with an odd number of rooms the last north slot is
-wall: an enclosed free pocket keeps `nav.mdp.value_iteration` from converging). `people_kb(items, rooms, persons)` writes the
---kb facts: the default office's items and people first (coke, coffee, soda; john, bob), then
-more, each person with an office in turn.
+wall: an enclosed free pocket keeps `nav.mdp.value_iteration` from converging).
+`people_kb(items, rooms, persons)` writes the --kb facts: the default office's items and people
+first (coke, coffee, soda; john, bob), then more, each person with an office in turn.
 """
 
 from __future__ import annotations

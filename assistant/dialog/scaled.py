@@ -24,13 +24,17 @@ values are spread onto the grid by linear interpolation, and finite-horizon valu
 ``p_1 p_2 p_3 right + p_room (1 - p_item p_person) same + (1 - p_room) other`` gives one
 Q-table per question action and stage.
 
-At a real belief the manager computes the summary (O(n)), interpolates the question actions'
-Q-values and compares them with the *exact* expected reward of the best serve
-(`RoomServe.best_batch`: the request j with the highest ``E_b[R(., serve j)]``, usually the most
-likely one, but a cheap wrong serve to an easy room may beat a likely one to a hard room, as
-the flat POMDP's serve vectors know); the best maps back to the real action (ask slot k,
-confirm value v, serve request j). At the turn limit it serves the most likely request, as the
-flat policy does.
+At a real belief the manager computes the summary (O(n)) and interpolates the question actions'
+Q-values. It serves only when serving beats the best question twice: in the summary model's own
+terms (its serve reward at this summary, the units of the Q-values) and exactly (the expected
+reward of the best serve, `RoomServe.best_batch`: the request j with the highest
+``E_b[R(., serve j)]``, usually the most likely one, but a cheap wrong serve to an easy room may
+beat a likely one to a hard room, as the flat POMDP's serve vectors know). The exact test
+alone serves too early (92 % of the flat policy's reward on the paper's office at br 0.7, where
+the product of marginals understates the joint and the summary's futures look poor; both: 100
+%, docs/benchmarks.md). The decision maps back to the
+real action (ask slot k, confirm value v, serve request j). At the turn limit it serves the most
+likely request, as the flat policy does.
 """
 
 from __future__ import annotations
@@ -272,6 +276,13 @@ def _marginal(space: ScaledModel, k: int) -> FloatArray:
                        minlength=len(space.values[k])).astype(np.float64)
 
 
+def summary_serve(profiles: Profiles, top: FloatArray, profile: IntArray) -> FloatArray:
+    """The summary model's serve reward at summaries `top` ([m, 3]) and `profile` ([m])."""
+    right, same, other = (profiles.rewards[profile, k] for k in range(3))
+    pi, pr, pp = top[:, 0], top[:, 1], top[:, 2]
+    return np.asarray(pi * pr * pp * right + pr * (1 - pi * pp) * same + (1 - pr) * other)
+
+
 def _interp(plan: SummaryPlan, stage: IntArray, top: FloatArray, profile: IntArray
             ) -> FloatArray:
     """[m, 6] question Q-values at summaries `top` ([m, 3]) with `stage` turns left ([m])."""
@@ -344,7 +355,10 @@ class ScaledPolicy(Generic[M]):
             serve_j, serve_value = space.serve.best_batch(b)
             serve_act[live] = space.serve_index(0) + serve_j
             choice = np.argmax(q, axis=1)
-            ask = q[np.arange(live.size), choice] > serve_value
+            # serve only when it beats the best question both in the summary model's own
+            # terms (the Q-values' units) and exactly (`RoomServe.best_batch`)
+            own = summary_serve(self.plan.profiles, top, profile)
+            ask = q[np.arange(live.size), choice] > np.minimum(serve_value, own)
             offsets = np.cumsum([0, *(len(v) for v in space.values)])[:3]
             slot = choice % 3
             question = np.where(choice < 3, slot,
