@@ -17,11 +17,13 @@ attempted, with the reason printed, where its [A, S, S] transition array alone w
 `FLAT_LIMIT_GB`.
 
 Then the paper's 30-request office as `bench table1` builds it (paper-routes map, the true
-model at br 0.3 and 0.7, the simulated people's channel `SIM_PARAMS`, the wrong-serve penalty):
+model at br 0.3 and 0.7, the simulated people's channel `SIM_PARAMS`, the wrong-serve penalty;
+and at br 0.3 without the penalty, `bench_dialog.py`'s own POMDP):
 mean reward of both managers over the same 5,000 simulated dialogs (`experiments.simulate`) and
 the questions asked before the hardest and the easiest room.
 
     .venv/bin/python benchmarks/bench_dialog.py --scale [--dialogs 2000] [--sizes 3x5x2,5x30x50]
+    .venv/bin/python benchmarks/bench_dialog.py --scale --office-only
 """
 
 from __future__ import annotations
@@ -318,11 +320,12 @@ def office(seed: int, dialogs: int = 5000) -> None:
     print("| br | manager | solve s | reward | scaled/flat | identified | QA cost | "
           "questions: hardest room (T^D) | easiest room (T^D) |")
     print("|---|---|---|---|---|---|---|---|---|")
-    for br in (0.3, 0.7):
+    for br, penalty in ((0.3, True), (0.7, True), (0.3, False)):
         know = dw.from_simulator(paper, br)
         td = know.delivery_success(reqs)
+        extra = know.serve_extra(reqs) if penalty else know.serve_navigation_reward(reqs)
         model = build_model(reqs, kb.request_prior(), td, SIM_PARAMS, vocabulary=kb.vocabulary,
-                            serve_extra=know.serve_extra(reqs))
+                            serve_extra=extra)
         rooms = model.value_index[:, 1]
         diag = np.array([td[rooms == k][:, rooms == k].diagonal()[0] for k in range(5)])
         hard, easy = int(np.argmin(diag)), int(np.argmax(diag))
@@ -339,7 +342,8 @@ def office(seed: int, dialogs: int = 5000) -> None:
             flat_reward = reward if name == "flat" else flat_reward
             ratio = reward / flat_reward if flat_reward else float("nan")
             q = [float(b.questions[rooms[b.truth] == k].mean()) for k in (hard, easy)]
-            print(f"| {br} | {name} | {solve_s:.2f} | {reward:.2f} | {ratio:.3f} | "
+            label = f"{br}" if penalty else f"{br}, no wrong-serve penalty"
+            print(f"| {label} | {name} | {solve_s:.2f} | {reward:.2f} | {ratio:.3f} | "
                   f"{b.correct.mean():.3f} | {b.qa_cost.mean():.2f} | "
                   f"{q[0]:.2f} (room{hard + 1}, {diag[hard]:.3f}) | "
                   f"{q[1]:.2f} (room{easy + 1}, {diag[easy]:.3f}) |", flush=True)
@@ -353,6 +357,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--sizes", default=",".join("x".join(map(str, s)) for s in SIZES))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-office", action="store_true", help="skip the paper-office comparison")
+    ap.add_argument("--office-only", action="store_true", help="only the paper-office comparison")
     ap.add_argument("--scale", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -360,7 +365,8 @@ def main(argv: list[str] | None = None) -> None:
         child(kind, *map(int, dims), args.dialogs, args.seed)
         return
     sizes = tuple(tuple(int(x) for x in s.split("x")) for s in args.sizes.split(","))
-    growth(sizes, args.dialogs, args.seed)  # type: ignore[arg-type]
+    if not args.office_only:
+        growth(sizes, args.dialogs, args.seed)  # type: ignore[arg-type]
     if not args.no_office:
         office(args.seed)
 
