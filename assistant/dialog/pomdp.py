@@ -37,6 +37,10 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 RequestTuple = tuple[str, str, str]
 
+FLAT_MEMORY_LIMIT = 8e9
+"""Bytes of the flat POMDP's [A, S, S] transition array beyond which `build_model` refuses
+(7,500 requests would need 3.4 TB): the summary-space manager (`--dialog scaled`) has none."""
+
 
 @dataclass(frozen=True, slots=True)
 class ObservationParams:
@@ -271,6 +275,14 @@ def build_model(
         raise BadInputError("dialog model: the knowledge base lists no requests")
     if len(set(reqs)) != n:
         raise BadInputError("dialog model: duplicate requests")
+    if vocabulary is not None:
+        n_values = sum(len(vocabulary.values(s)) for s in SLOTS)
+    else:
+        n_values = sum(len({r[k] for r in reqs}) for k in range(len(SLOTS)))
+    need = (len(SLOTS) + n_values + n) * float(n + 2) ** 2 * 8
+    if need > FLAT_MEMORY_LIMIT:
+        raise BadInputError(f"dialog model: the flat POMDP over {n} requests needs "
+                            f"{need / 1e9:,.0f} GB; use --dialog scaled (or auto)")
     pr = np.asarray(prior, dtype=np.float64).reshape(-1)
     td = np.asarray(delivery_success, dtype=np.float64)
     if pr.shape != (n,) or np.any(pr < 0) or not np.isfinite(pr).all() or pr.sum() <= 0:

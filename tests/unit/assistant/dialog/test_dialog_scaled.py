@@ -153,3 +153,12 @@ def test_one_dialog_and_a_batch_read_the_same_q_values(
     for i in range(20):
         one = scaled._interp(office_scaled.plan, stage[i:i + 1], top[i:i + 1], profile[i:i + 1])
         np.testing.assert_allclose(one[0], batch[i], atol=1e-9)
+
+
+def test_a_flat_model_too_big_for_memory_is_refused_in_one_line() -> None:
+    from bus.errors import BadInputError
+
+    reqs = [(f"i{i}", f"r{r}", f"p{p}") for i in range(5) for r in range(30) for p in range(50)]
+    with pytest.raises(BadInputError, match=r"flat POMDP over 7500 requests needs 3,416 GB; "
+                                            r"use --dialog scaled"):
+        build_model(reqs, np.ones(7500), np.zeros((1, 1)), TYPED)
