@@ -29,8 +29,7 @@ def _people(path: Path) -> Path:
 def test_chat_scaled_serves_a_typed_request_for_one_of_50_people(monkeypatch, capsys,
                                                                  tmp_path):
     kb = _people(tmp_path / "people.lp")
-    # yvonne's office is room5 (on this branch request.lp gives each of a room's several owners
-    # 3/5, leaving the others no prior mass there; the building branch shares it out)
+    # yvonne's office is room5: her own office, likely under request.lp's prior
     monkeypatch.setattr(sys, "stdin", io.StringIO("a coffee for yvonne to room five\n"
                                                   + "yes\n" * 25))
     assert main(["chat", "--dialog", "scaled", "--kb", str(kb), "--json", "--once",
