@@ -1,6 +1,6 @@
 # The two commands a newcomer needs: `make run` (the main job on embedded defaults) and
 # `make test` (the whole default test suite). Both bootstrap .venv themselves.
-.PHONY: run test test-all lint bench clean bootstrap
+.PHONY: run test test-all lint bench clean bootstrap browser-deps
 
 VENV := .venv/bin
 
@@ -13,8 +13,13 @@ run: bootstrap
 test: bootstrap
 	@bash scripts/test.sh
 
-test-all: bootstrap
+# The slow tests too, the browser test among them (it skips, saying why, if what
+# scripts/install_browser_test.sh installs could not be installed).
+test-all: bootstrap browser-deps
 	@bash scripts/test.sh -m "slow or not slow"
+
+browser-deps: bootstrap
+	-@bash scripts/install_browser_test.sh
 
 lint: bootstrap
 	$(VENV)/ruff check .

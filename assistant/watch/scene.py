@@ -23,6 +23,7 @@ from bus.messages import (
     NavGoal,
     NavResult,
     NavStatus,
+    Request,
     TaskEvent,
     TaskState,
 )
@@ -171,6 +172,9 @@ def belief_doc(msg: Belief) -> dict[str, object]:
     }
 
 
+BELIEF_SLOTS: tuple[str, ...] = Request._fields
+"""The slots of a request (item, room, person), named in `BELIEF_SCHEMA`."""
+
 BELIEF_SCHEMA: dict[str, object] = {
     "type": "object",
     "properties": {
@@ -178,14 +182,18 @@ BELIEF_SCHEMA: dict[str, object] = {
         "turn": {"type": "integer"},
         "entropy": {"type": "number", "description": "bits"},
         "top1": {"type": "number"},
-        "best": {"type": "object", "additionalProperties": {"type": "number"}},
-        "marginals": {"type": "object", "additionalProperties": {
-            "type": "object", "additionalProperties": {"type": "number"}}},
+        "best": {"type": "object",
+                 "properties": {slot: {"type": "number"} for slot in BELIEF_SLOTS}},
+        "marginals": {"type": "object", "properties": {
+            slot: {"type": "object", "properties": {}, "additionalProperties": {"type": "number"}}
+            for slot in BELIEF_SLOTS}},
         "top": {"type": "array", "items": {"type": "object", "properties": {
             "request": {"type": "string"}, "probability": {"type": "number"}}}},
     },
 }
-"""JSON schema of `belief_doc`."""
+"""JSON schema of `belief_doc`. Every object names its ``properties`` (the values of a slot are
+open, ``additionalProperties``): Foxglove Studio 1.48 (and viewers built on it) reject a
+channel whose schema has an object without them ("Failed to parse channel schema")."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -70,6 +70,24 @@ def test_belief_document_for_a_plot_panel() -> None:
     assert doc["top"] == [{"request": "coke/room2/bob", "probability": 0.6}]
 
 
+def test_the_belief_schema_parses_in_studio_1_48() -> None:
+    # Studio 1.48's JSON-schema reader walks `properties` of every object and rejects the
+    # channel if one has none; the slots of a request are named.
+    def objects(node: object) -> list[dict[str, object]]:
+        if not isinstance(node, dict):
+            return []
+        found = [node] if node.get("type") == "object" else []
+        for child in (*node.get("properties", {}).values(), node.get("items")):
+            found += objects(child)
+        return found
+
+    assert all(isinstance(o.get("properties"), dict) for o in objects(scene.BELIEF_SCHEMA))
+    props = scene.BELIEF_SCHEMA["properties"]
+    assert isinstance(props, dict)
+    assert set(props["best"]["properties"]) == set(Request._fields) == set(
+        scene.BELIEF_SLOTS)
+
+
 def test_log_lines_for_events_only() -> None:
     turn = DialogTurn(stamp=1.0, task_id="d1", turn=1, heard="a coke", confidence=0.8,
                       observation="values", action="confirm_item", utterance="A coke?")
