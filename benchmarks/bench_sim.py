@@ -133,31 +133,37 @@ def _proc_cpu(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+_Mark = tuple[float, float, float, float, float]
+"""Simulated time, wall time, this process's CPU, the simulator's, the attached processes'."""
+
+
 class _Probe(NavStack):
     """The navigation stack, timing the odometry it serves (so the bench subscribes nothing
     the production runtime does not: no extra ``sim/clock`` traffic crosses the processes)."""
 
     child_pid = 0
+    attached_pids: tuple[int, ...] = ()
 
     def __init__(self, office: OfficeMap) -> None:
         super().__init__(office.free, office.cell_size, office.shop.anchor, office.anchors())
-        self.first: tuple[float, float, float, float] | None = None
-        self.last: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        self.first: _Mark | None = None
+        self.last: _Mark = (0.0, 0.0, 0.0, 0.0, 0.0)
         self.n = 0
 
     def on_odom(self, odom: Odom) -> StackOutput:
         if self.first is None or self.n % 100 == 0:
-            mark = (odom.stamp, time.perf_counter(), time.process_time(), self._child_cpu())
+            mark = (odom.stamp, time.perf_counter(), time.process_time(),
+                    self._cpu((self.child_pid,), 3), self._cpu(self.attached_pids, 4))
             if self.first is None:
                 self.first = mark
             self.last = mark
         self.n += 1
         return super().on_odom(odom)
 
-    def _child_cpu(self) -> float:
+    def _cpu(self, pids: tuple[int, ...], field: int) -> float:
         with contextlib.suppress(OSError, IndexError, ValueError):
-            return _proc_cpu(self.child_pid)
-        return self.last[3]
+            return sum(_proc_cpu(pid) for pid in pids)
+        return self.last[field]
 
 
 async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True,
@@ -182,6 +188,7 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True,
         for other in attached:
             assert other.stdout is not None
             await asyncio.to_thread(other.stdout.readline)
+        stack.attached_pids = tuple(other.pid for other in attached)
         proc = subprocess.Popen(
             [sys.executable, "-m", "assistant.cli", "sim", "--robot", keys.robot, "--connect",
              f"tcp/127.0.0.1:{port}", "--sim-time", str(sim_seconds), "--seed", str(seed)],
@@ -209,13 +216,14 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True,
         await asyncio.gather(nav, tour, return_exceptions=True)
     if stack.first is None:
         raise RuntimeError("the simulator never published odometry")
-    (s0, w0, c0, k0), (s1, w1, c1, k1) = stack.first, stack.last
+    (s0, w0, c0, k0, a0), (s1, w1, c1, k1, a1) = stack.first, stack.last
     sim, wall, cpu, cpu_sim = s1 - s0, w1 - w0, c1 - c0, k1 - k0
     return {"sim_s": sim, "wall_s": wall, "cpu_s_nav_process": cpu, "cpu_s_sim_process": cpu_sim,
             "rtf_wall": sim / wall, "rtf_cpu_busiest_process": sim / max(cpu, cpu_sim),
             "rtf_cpu_both_processes": sim / (cpu + cpu_sim),
             "tasks_done": len(done), "tasks_succeeded": sum(r.success for r in done),
-            **({"cpu_s_attached": attached_cpu} if attach else {})}
+            **({"cpu_s_attached": attached_cpu, "cpu_s_attached_timed": a1 - a0}
+               if attach else {})}
 
 
 def main() -> None:

@@ -96,7 +96,8 @@ def main() -> None:
                   f"the live view and a recorder ({b['tasks_succeeded']}/{b['tasks_done']} "
                   f"tasks succeeded); the simulator {b['cpu_s_sim_process']:.1f} CPU s, "
                   f"navigation {b['cpu_s_nav_process']:.1f}, the monitor "
-                  f"{b['cpu_s_attached']:.1f}")
+                  f"{b['cpu_s_attached_timed']:.2f} while timed ({b['cpu_s_attached']:.1f} "
+                  "with its start-up)")
     ratio = statistics.mean(with_view) / statistics.mean(without)
     print(f"real-time factor with / without: {ratio:.3f} (target >= {TARGET_RATIO}: "
           f"{'met' if ratio >= TARGET_RATIO else 'NOT met'})")

@@ -135,8 +135,12 @@ class MemoryTransport:
         self.hub.add_subscription(sub)
         return sub
 
-    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256) -> RawQueueSubscription:
-        """Subscribe to payloads as sent (see `bus.protocols`)."""
+    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256,
+                      batch_s: float | None = None) -> RawQueueSubscription:
+        """Subscribe to payloads as sent (see `bus.protocols`).
+
+        In one process every put is delivered on the loop at once: ``batch_s`` changes nothing.
+        """
         self._check_open()
         check_expr(key_expr)
 

@@ -182,7 +182,8 @@ class BusReader(Protocol):
         """Subscribe; decoded messages (see `Transport.subscribe`)."""
         ...
 
-    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256) -> RawSubscription:
+    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256,
+                      batch_s: float | None = None) -> RawSubscription:
         """Subscribe to the payloads as sent, undecoded."""
         ...
 
@@ -211,8 +212,15 @@ class Transport(Protocol):
         """Subscribe; with ``expected``, payloads of any other schema arrive as `BadPayload`."""
         ...
 
-    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256) -> RawSubscription:
-        """Subscribe to the payloads as sent, undecoded (recorders, bridges)."""
+    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256,
+                      batch_s: float | None = None) -> RawSubscription:
+        """Subscribe to the payloads as sent, undecoded (recorders, bridges).
+
+        ``batch_s``: hand what arrived to the consumer every ``batch_s`` seconds (and whenever
+        it takes or waits) instead of waking the loop for each burst: for consumers that need
+        no low latency, one wake-up a period costs far less CPU at sensor rates. Order, bounds
+        and drop counting are the same.
+        """
         ...
 
     async def wait_for_subscribers(self, key: str, timeout: float) -> bool:

@@ -1,7 +1,8 @@
 """Bounded drop-oldest streams on the asyncio loop, and the Subscription/LivelinessWatch on them.
 
 Both transports feed these from the event loop's thread only (zenoh's callbacks hop over with
-``loop.call_soon_threadsafe``), so nothing here needs a lock.
+``loop.call_soon_threadsafe``, or are collected and pulled on the loop for a batched raw
+subscription), so nothing here needs a lock.
 """
 
 from __future__ import annotations
@@ -173,14 +174,26 @@ class RawQueueSubscription(_StreamBase[tuple[str, bytes]]):
     """A `bus.protocols.RawSubscription`: payloads exactly as they were sent, never decoded.
 
     What recorders and bridges take: the bytes go into a recording unchanged, and whoever wants
-    the message decodes it (`bus.codec.decode`).
+    the message decodes it (`bus.codec.decode`). ``pull``, where the transport batches
+    (`bus.protocols.Transport.subscribe_raw`'s ``batch_s``), delivers what the transport holds
+    for it; it is called before every take and wait, so nothing that arrived is left behind.
     """
+
+    def __init__(self, key_expr: str, maxsize: int, on_close: Callable[[], None],
+                 pull: Callable[[], None] | None = None) -> None:
+        super().__init__(key_expr, maxsize, on_close)
+        self._pull = pull
 
     def deliver(self, key: str, payload: bytes) -> None:
         """Queue one raw payload (event-loop thread only)."""
         self._stream.push((key, payload))
 
+    def _pull_pending(self) -> None:
+        if self._pull is not None:
+            self._pull()
+
     async def __anext__(self) -> tuple[str, bytes]:
+        self._pull_pending()
         try:
             return await self._stream.get()
         except EOFError:
@@ -188,6 +201,7 @@ class RawQueueSubscription(_StreamBase[tuple[str, bytes]]):
 
     def take_ready(self) -> list[tuple[str, bytes]]:
         """Every item queued now, oldest first, without waiting or yielding (maybe none)."""
+        self._pull_pending()
         out = []
         while self._stream.pending():
             out.append(self._stream.get_nowait())
@@ -195,6 +209,7 @@ class RawQueueSubscription(_StreamBase[tuple[str, bytes]]):
 
     async def recv(self, timeout: float | None = None) -> tuple[str, bytes]:
         """The next ``(key, payload)`` within ``timeout`` s (TimeoutError); EOFError once closed."""
+        self._pull_pending()
         if self._stream.pending():
             return self._stream.get_nowait()
         _poll_empty(self._stream, timeout)

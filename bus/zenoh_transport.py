@@ -2,8 +2,9 @@
 
 zenoh's Python API is synchronous and calls back on zenoh's own threads. Every callback here
 only copies the sample's key and bytes and hands them to the event loop with
-``loop.call_soon_threadsafe`` into a bounded drop-oldest stream (`bus.streams`); it never
-blocks, never calls zenoh and never decodes. The session always closes (`close`, or leaving
+``loop.call_soon_threadsafe`` into a bounded drop-oldest stream (`bus.streams`), or, for a
+batched raw subscription, keeps them for the loop to take on a timer; it never blocks, never
+calls zenoh and never decodes. The session always closes (`close`, or leaving
 ``async with``), so no process hangs at exit. How sessions find each other (the 7447 hub
 scheme, a user's JSON5 file) is `bus.config`'s job.
 
@@ -92,6 +93,46 @@ class ZenohToken:
                 token.undeclare()
 
 
+class _Batch:
+    """The samples of one batched raw subscription.
+
+    Collected on zenoh's threads under a lock, delivered on the loop every ``period`` seconds
+    (a timer) or when the consumer pulls.
+    """
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, period: float,
+                 deliver: Callable[[str, bytes], None]) -> None:
+        self._items: list[tuple[str, bytes]] = []
+        self._lock = threading.Lock()
+        self._loop = loop
+        self._period = period
+        self._deliver = deliver
+        self._timer: asyncio.TimerHandle | None = loop.call_later(period, self._tick)
+
+    def add(self, key: str, payload: bytes) -> None:
+        """Keep one sample (zenoh threads)."""
+        with self._lock:
+            self._items.append((key, payload))
+
+    def pull(self) -> None:
+        """Deliver what was kept, in arrival order (event-loop thread)."""
+        with self._lock:
+            items, self._items = self._items, []
+        for key, payload in items:
+            self._deliver(key, payload)
+
+    def _tick(self) -> None:
+        self.pull()
+        if self._timer is not None:
+            self._timer = self._loop.call_later(self._period, self._tick)
+
+    def cancel(self) -> None:
+        """Stop the timer (what is kept is still delivered by a last `pull`)."""
+        timer, self._timer = self._timer, None
+        if timer is not None:
+            timer.cancel()
+
+
 class ZenohTransport:
     """A `bus.protocols.Transport` over one zenoh session (open it with `ZenohTransport.open`)."""
 
@@ -114,6 +155,7 @@ class ZenohTransport:
         self._closed = False
         self._pending: list[tuple[Callable[..., None], tuple[Any, ...]]] = []
         self._pending_lock = threading.Lock()
+        self._batches: dict[RawQueueSubscription, _Batch] = {}
 
     @classmethod
     async def open(cls, config: ZenohConfig | None = None) -> ZenohTransport:
@@ -209,12 +251,34 @@ class ZenohTransport:
         self._declare_subscriber(key_expr, sub, sub.deliver)
         return sub
 
-    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256) -> RawQueueSubscription:
-        """Subscribe to payloads as sent (see `bus.protocols`)."""
+    def subscribe_raw(self, key_expr: str, *, maxsize: int = 256,
+                      batch_s: float | None = None) -> RawQueueSubscription:
+        """Subscribe to payloads as sent (see `bus.protocols`).
+
+        With ``batch_s`` the callback only keeps the sample (`_Batch`); the loop takes the
+        batch on a timer or when the consumer takes or waits, instead of one
+        ``call_soon_threadsafe`` wake-up per burst: at simulator rates (~2,400 samples per
+        wall second) that halves the subscriber's CPU (docs/benchmarks.md).
+        """
         self._check_open()
         check_expr(key_expr)
-        sub = RawQueueSubscription(key_expr, maxsize, lambda: self._forget(sub))
-        self._declare_subscriber(key_expr, sub, sub.deliver)
+        if batch_s is None:
+            sub = RawQueueSubscription(key_expr, maxsize, lambda: self._forget(sub))
+            self._declare_subscriber(key_expr, sub, sub.deliver)
+            return sub
+        if batch_s <= 0:
+            raise ValueError(f"batch_s must be positive, not {batch_s}")
+        sub = RawQueueSubscription(key_expr, maxsize, lambda: self._forget(sub),
+                                   pull=lambda: batch.pull())
+        batch = _Batch(self._loop, batch_s, sub.deliver)
+        self._batches[sub] = batch
+        put = zenoh.SampleKind.PUT
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind == put:
+                batch.add(str(sample.key_expr), sample.payload.to_bytes())
+
+        self.subscriptions[sub] = self.session.declare_subscriber(key_expr, on_sample)
         return sub
 
     def _declare_subscriber(self, key_expr: str, sub: QueueSubscription | RawQueueSubscription,
@@ -233,6 +297,9 @@ class ZenohTransport:
         zsub = self.subscriptions.pop(sub, None)
         if zsub is not None:
             zsub.undeclare()
+        batch = self._batches.pop(sub, None) if isinstance(sub, RawQueueSubscription) else None
+        if batch is not None:
+            batch.cancel()
 
     async def wait_for_subscribers(self, key: str, timeout: float) -> bool:
         """Wait until a subscriber somewhere matches ``key``; False on timeout."""
@@ -296,6 +363,10 @@ class ZenohTransport:
         self._closed = True
         for token in tuple(self.tokens):
             token.drop()
+        for batch in self._batches.values():
+            batch.pull()  # what arrived before the close is still taken
+            batch.cancel()
+        self._batches.clear()
         for sub in self.subscriptions:
             sub._finish()
         for watch in self.watches:

@@ -67,6 +67,10 @@ STREAMS: tuple[type, ...] = (Clock, Scan, Odom, Truth, Walkers, CmdVel, Pose)
 BAR = 10
 """Characters of a belief bar."""
 
+NICE = 10
+"""Niceness a monitor adds to itself by default (``--nice``): it watches the robot, so under
+CPU contention the simulator and the runtime come first (weight 110 against their 1024)."""
+
 
 def add_parser(sub: Any) -> None:
     """Register `monitor` on the top-level sub-parsers."""
@@ -88,6 +92,9 @@ def add_parser(sub: Any) -> None:
         help="at most one line per stream key every S seconds (0: print all; default 0.5)",
     )
     p.add_argument("--no-liveliness", action="store_true", help="do not report alive/gone")
+    p.add_argument("--nice", type=int, default=NICE, metavar="N",
+                   help=f"lower this process's CPU priority by N, 0-19 (default {NICE}): an "
+                        "observer yields the CPU to the robot's own processes")
     view = p.add_argument_group("live view and recording (instead of printing)")
     view.add_argument("--foxglove", action="store_true",
                       help="serve a live view to Foxglove-compatible viewers (ws://HOST:PORT)")
@@ -131,6 +138,8 @@ class MonitorSettings:
     """Address the live view listens on."""
     record: Path | None = None
     """MCAP file to record to (``--record``), or None."""
+    nice: int = NICE
+    """Niceness added to this process (``--nice``), in [0, 19]."""
 
     @property
     def viewing(self) -> bool:
@@ -159,6 +168,9 @@ class MonitorSettings:
         port = getattr(args, "port", 8765)
         if not 0 <= port < 65536:
             raise BadInputError(f"--port must be in [0, 65535], not {port}")
+        nice = getattr(args, "nice", NICE)
+        if not 0 <= nice <= 19:
+            raise BadInputError(f"--nice must be in [0, 19], not {nice}")
         record = getattr(args, "record", None)
         if record is not None and Path(record).is_dir():
             raise BadInputError(f"--record {record}: is a folder, give a file name")
@@ -168,12 +180,15 @@ class MonitorSettings:
                    client=bool(getattr(args, "client", False)),
                    foxglove=bool(getattr(args, "foxglove", False)), port=port,
                    host=getattr(args, "host", "127.0.0.1"),
-                   record=Path(record) if record else None)
+                   record=Path(record) if record else None, nice=nice)
 
 
 def run(args: argparse.Namespace) -> int:
     """Monitor until Ctrl-C, --count or --duration."""
     settings = MonitorSettings.from_args(args)
+    if settings.nice:
+        # Before zenoh's and the live server's threads start, so they inherit it.
+        os.nice(settings.nice)
     config = ZenohConfig.from_options(settings.zenoh_config, settings.connect,
                                       client=settings.client)
     if args.bus_port is not None and not (settings.zenoh_config or settings.connect):

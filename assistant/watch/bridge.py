@@ -1,13 +1,14 @@
 """The bridge loop: bus samples, as sent, into a view (the live server, a recording or both).
 
 Read-only by construction: it takes a `bus.protocols.BusReader`, which has no way to publish.
-It subscribes once, undecoded (`subscribe_raw`), so every sample reaches the view exactly as it
-was sent, with the time it arrived as its log time; the decoded message then feeds the typed
-view channels (a payload that does not decode is still recorded raw, and only that): stream
-keys are thinned to `VIEW_RATE` per key, keys without a view are never decoded. The queue is
-large (a recording must not lose samples to a burst); `BridgeStats.dropped` says if it ever
-did. Timers re-log the map (for viewers that join late) and close the recording's chunk in
-progress (so a recorder killed outright loses at most one period).
+It subscribes once, undecoded (`subscribe_raw`, batched every `BATCH_S`), so every sample
+reaches the view exactly as it was sent, with the time the bridge took it as its log time; the
+decoded message then feeds the typed view channels (a payload that does not decode is still
+recorded raw, and only that): stream keys are thinned to `VIEW_RATE` per key, keys without a
+view are never decoded. The queue is large (a recording must not lose samples to a burst);
+`BridgeStats.dropped` says if it ever did. Timers re-log the map (for viewers that join late)
+and close the recording's chunk in progress (so a recorder killed outright loses at most one
+period).
 """
 
 from __future__ import annotations
@@ -25,6 +26,12 @@ from bus.protocols import BusReader
 
 QUEUE = 100_000
 """Samples the bridge's subscription holds before dropping the oldest."""
+
+BATCH_S = 0.02
+"""The subscription hands samples over in batches this many seconds apart (`bus.protocols`'s
+``batch_s``): one wake-up a period instead of one a burst, about half the bridge's CPU at
+simulator rates. Log times are those of the batch's hand-over, so they step by up to this
+much (a viewer drawing at 30 Hz, or a replay, sees no difference)."""
 
 VIEWED = frozenset({"pose", "sim/truth", "sim/scan", "sim/walkers", "nav/goal", "nav/result",
                     "belief", "dialog", "task", "knowledge", "request", "request/error"})
@@ -83,7 +90,7 @@ async def bridge(bus: BusReader, expr: str, view: ViewSink, stop: asyncio.Event,
     counts = stats.counts
     gap = int(1e9 / VIEW_RATE)
     last_view: dict[str, int] = {}
-    sub = bus.subscribe_raw(expr, maxsize=QUEUE)
+    sub = bus.subscribe_raw(expr, maxsize=QUEUE, batch_s=BATCH_S)
     view.show_map(clock_ns())
     if ready is not None:
         ready()

@@ -111,6 +111,43 @@ def test_raw_subscription_yields_the_bytes_as_sent(bus: Bus) -> None:
     run(scenario())
 
 
+def test_batched_raw_subscription_keeps_every_sample_in_order(bus: Bus) -> None:
+    async def scenario() -> None:
+        async with transports(bus, 2) as (a, b):
+            raw = b.subscribe_raw("krr/robot1/**", maxsize=1000, batch_s=0.05)
+            await ready(a, KEYS.pose)
+            for i in range(200):
+                await a.publish(KEYS.pose, pose(float(i)))
+            got = [await raw.recv(T)]  # woken by the batch's timer
+            while len(got) < 200:
+                got += raw.take_ready() or [await raw.recv(T)]
+            assert [json.loads(p)["stamp"] for _k, p in got] == [float(i) for i in range(200)]
+            assert raw.dropped == 0
+            await raw.close()
+            with pytest.raises(EOFError):
+                await raw.recv(T)
+
+    run(scenario())
+
+
+def test_batched_raw_subscription_drops_oldest_and_counts(bus: Bus) -> None:
+    async def scenario() -> None:
+        async with transports(bus, 2) as (a, b):
+            small = b.subscribe_raw(KEYS.pose, maxsize=2, batch_s=0.05)
+            await ready(a, KEYS.pose)
+            for i in range(5):
+                await a.publish(KEYS.pose, pose(float(i)))
+            kept: list[tuple[str, bytes]] = []
+            async with asyncio.timeout(T):
+                while small.dropped + len(kept) < 5:
+                    kept += small.take_ready()
+                    await asyncio.sleep(0.2)  # several batches: all five pulled at once
+            assert small.dropped + len(kept) == 5
+            assert json.loads(kept[-1][1])["stamp"] == 4.0
+
+    run(scenario())
+
+
 def test_nested_message_crosses_intact(bus: Bus) -> None:
     belief = Belief(
         stamp=3.0, task_id="d1", turn=2, marginals={"item": {"coke": 0.9, "coffee": 0.1}},
