@@ -167,10 +167,12 @@ class _Probe(NavStack):
 
 
 async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True,
-                      attach: tuple[tuple[str, ...], ...] = ()) -> dict[str, float]:
+                      attach: tuple[tuple[str, ...], ...] = (),
+                      attach_root: Path = ROOT) -> dict[str, float]:
     """The loop over zenoh; ``attach``: further `krr-assistant` commands (e.g. a monitor)
     joined to the same bus before the simulator starts, each told ``--connect`` the hub and
-    awaited until it prints its first stdout line (its ready line)."""
+    awaited until it prints its first stdout line (its ready line); they run from the source
+    tree ``attach_root`` (another commit's, to compare versions side by side)."""
     from bus.zenoh_transport import ZenohTransport
 
     office = load_map()
@@ -183,7 +185,8 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True,
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         attached = [subprocess.Popen(
             [sys.executable, "-m", "assistant.cli", *argv, "--connect", f"tcp/127.0.0.1:{port}"],
-            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            cwd=attach_root, env=dict(env, PYTHONPATH=str(attach_root)), stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL, text=True)
             for argv in attach]
         for other in attached:
             assert other.stdout is not None
