@@ -61,6 +61,8 @@ def test_bad_run_settings_raise_one_line(argv: list[str], says: str) -> None:
     (MonitorSettings, ["monitor", "--count", "0"], "--count must be at least 1, not 0"),
     (MonitorSettings, ["monitor", "--duration", "nan"], "--duration must be a positive number"),
     (MonitorSettings, ["monitor", "--throttle", "-1"], "--throttle must not be negative"),
+    (MonitorSettings, ["monitor", "--nice", "20"], "--nice must be in [0, 19], not 20"),
+    (MonitorSettings, ["monitor", "--nice", "-1"], "--nice must be in [0, 19], not -1"),
 ])
 def test_bad_command_settings_raise_one_line(model: type, argv: list[str], says: str) -> None:
     with pytest.raises(BadInputError) as exc:
@@ -86,7 +88,7 @@ def test_good_command_settings_are_kept() -> None:
     assert (sim.connect, sim.sim_time) == (("tcp/h:1",), 2.0)
     assert ChatSettings.from_args(_args("chat", "--once")).once
     watch = MonitorSettings.from_args(_args("monitor", "--robot", "r2", "--no-liveliness"))
-    assert (watch.expr, watch.live_expr) == ("krr/r2/**", None)
+    assert (watch.expr, watch.live_expr, watch.nice) == ("krr/r2/**", None, 10)
 
 
 def test_streams_are_named_reproducible_and_independent() -> None:
