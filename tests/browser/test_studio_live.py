@@ -111,11 +111,13 @@ async def until_text(page: Any, *needles: str, timeout: float) -> str:
 
 async def close_hint(page: Any) -> None:
     """Close the 3D panel's "Open settings" hint, if it shows (for a clean screenshot)."""
-    hint = page.get_by_text("Open settings to configure topics and layers.")
-    close = hint.locator("xpath=ancestor::*[.//button][1]//button")
-    with contextlib.suppress(Exception):
-        await close.first.click(timeout=2000)
-        await hint.wait_for(state="hidden", timeout=2000)
+    dismiss = page.get_by_role("tooltip").get_by_role("button", name="Dismiss")
+    for _ in range(3):  # a busy page may miss a click; the shot is only nicer without it
+        if not await dismiss.count():
+            return
+        with contextlib.suppress(Exception):
+            await dismiss.first.click(timeout=10_000)
+        await asyncio.sleep(0.5)
 
 
 def test_studio_shows_a_live_delivery(tmp_path: Path, host_url: str) -> None:
