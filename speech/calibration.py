@@ -10,9 +10,11 @@ the recogniser heard:
 * ``unknown``: nothing usable for the slot (a rejection, the slot left out, a value heard for
   a confirmation).
 
-The same four counts are kept per confidence bin (`BIN_EDGES`) where the back end reports a
-confidence. The file (JSON, `SCHEMA`) names the back end, the vocabulary it was measured on,
-how many files, how it was made, and the rates (count / total of each cell) beside the counts.
+The same four counts are kept per confidence bin (`BIN_EDGES`) of the recognition, in each
+cell (``bins``: what the dialog's confidence-dependent likelihoods are made of) and over all
+cells together (the file's top-level ``bins``). The file (JSON, `SCHEMA`) names the back end,
+the vocabulary it was measured on, how many files, how it was made, and the rates (count /
+total of each cell) beside the counts.
 `load` checks all of it: a missing or malformed file, another vocabulary or a rate outside
 [0, 1] is a `BadInputError` with one line naming the problem. What the dialog makes of the
 rates is `assistant.dialog.calibrated`.
@@ -47,6 +49,13 @@ class Cell:
     """The counts of one (prompt kind, slot) or one confidence bin, with their rates."""
 
     counts: Mapping[str, int]
+    bins: tuple[Mapping[str, int], ...] = ()
+    """A (prompt kind, slot) cell: its counts split by the confidence bin of `BIN_EDGES` the
+    recognition fell in (empty in a file written before cells kept them)."""
+
+    def in_bin(self, i: int) -> Cell:
+        """The part of this cell in confidence bin `i` (empty when not kept)."""
+        return Cell(self.bins[i] if i < len(self.bins) else dict.fromkeys(OUTCOMES, 0))
 
     @property
     def total(self) -> int:
@@ -96,8 +105,11 @@ class Calibration:
     def to_json(self) -> dict[str, Any]:
         """The file's content."""
         def cell(c: Cell) -> dict[str, Any]:
-            return {"counts": dict(c.counts), "total": c.total,
-                    "rates": {o: round(c.rate(o), 6) for o in c.counts}}
+            doc = {"counts": dict(c.counts), "total": c.total,
+                   "rates": {o: round(c.rate(o), 6) for o in c.counts}}
+            if c.bins:
+                doc["bins"] = [dict(b) for b in c.bins]
+            return doc
 
         return {
             "schema": SCHEMA, "asr": self.asr, "files": self.files, "made": self.made,
@@ -148,19 +160,26 @@ def measure(asr: str, vocabulary: Vocabulary,
             confirmation: its slot -> True for yes, False for no) and the recognition.
         made: How the recordings were made, for the file.
     """
+    def empty() -> list[Counts]:
+        return [dict.fromkeys(OUTCOMES, 0) for _ in BIN_EDGES[:-1]]
+
     cells: dict[str, dict[str, Counts]] = {k: {} for k in KINDS}
-    bins: list[Counts] = [dict.fromkeys(OUTCOMES, 0) for _ in BIN_EDGES[:-1]]
+    cell_bins: dict[tuple[str, str], list[Counts]] = {}
+    bins = empty()
     files = 0
     for kind, truth, rec in heard:
         files += 1
+        b = confidence_bin(rec.observation.confidence)
         for slot, value in truth.items():
             got = outcome(kind, slot, value, rec)
             cell = cells[kind.value].setdefault(slot, dict.fromkeys(OUTCOMES, 0))
             cell[got] += 1
-            bins[confidence_bin(rec.observation.confidence)][got] += 1
+            cell_bins.setdefault((kind.value, slot), empty())[b][got] += 1
+            bins[b][got] += 1
     return Calibration(
         asr=asr, vocabulary={s: tuple(vocabulary.values(s)) for s in SLOTS}, files=files,
-        cells={k: {s: Cell(c) for s, c in v.items()} for k, v in cells.items() if v},
+        cells={k: {s: Cell(c, tuple(cell_bins[k, s])) for s, c in v.items()}
+               for k, v in cells.items() if v},
         bins=tuple(Cell(b) for b in bins), made=made)
 
 
@@ -221,7 +240,14 @@ def _cell(doc: Any, where: str) -> Cell:
         r = float(r)
         if not (math.isfinite(r) and 0.0 <= r <= 1.0):
             raise BadInputError(f"{where}: rate {o} = {r} is outside [0, 1]")
-    cell = Cell(counts)
+    bins = tuple({str(o): int(n) for o, n in b.items()} for b in doc.get("bins", ()))
+    if len(bins) not in (0, len(BIN_EDGES) - 1) or any(
+            set(b) - set(OUTCOMES) or any(n < 0 for n in b.values()) for b in bins):
+        raise BadInputError(f"{where}: bins must be {len(BIN_EDGES) - 1} counts of "
+                            f"{', '.join(OUTCOMES)}, none negative")
+    if bins and any(sum(b.get(o, 0) for b in bins) != n for o, n in counts.items()):
+        raise BadInputError(f"{where}: the bins' counts do not add up to the cell's")
+    cell = Cell(counts, bins)
     for o, r in dict(doc.get("rates", {})).items():
         if cell.total and abs(float(r) - cell.rate(o)) > 1e-3:
             raise BadInputError(f"{where}: rate {o} = {r} does not match its counts")

@@ -50,6 +50,16 @@ def test_every_slot_of_every_file_is_counted_in_its_kind_and_bin() -> None:
     assert cal.bins[0].total == 2  # the low-confidence request's two slots
 
 
+def test_every_cell_keeps_its_counts_per_confidence_bin() -> None:
+    cal = _measured()
+    item = cal.cell("request", "item")
+    assert item.in_bin(0).counts["right"] == 1 and item.in_bin(3).counts["right"] == 1
+    assert cal.cell("request", "person").in_bin(0).counts["unknown"] == 1
+    for kind, slots in cal.cells.items():
+        for slot, cell in slots.items():
+            assert sum(cell.in_bin(i).total for i in range(4)) == cell.total, (kind, slot)
+
+
 def test_a_written_calibration_loads_back(tmp_path: Path) -> None:
     path = tmp_path / "cal.json"
     _measured().write(path)
@@ -85,11 +95,25 @@ def test_a_missing_file_is_one_line(tmp_path: Path) -> None:
     (lambda d: d["cells"]["request"]["item"]["counts"].update(right=-1), "none negative"),
     (lambda d: d["cells"]["request"]["item"]["rates"].update(right=0.5), "does not match"),
     (lambda d: d["cells"].update(shout={}), "unknown prompt kind"),
+    (lambda d: d["cells"]["request"]["item"]["bins"].pop(), "bins must be 4 counts"),
+    (lambda d: d["cells"]["request"]["item"]["bins"][0].update(right=-2), "none negative"),
+    (lambda d: d["cells"]["request"]["item"]["bins"][3].update(right=5), "do not add up"),
 ])
 def test_a_bad_file_is_one_line(tmp_path: Path, edit: object, says: str) -> None:
     with pytest.raises(BadInputError, match=says) as err:
         load(_bad(tmp_path, edit))
     assert "\n" not in str(err.value)
+
+
+def test_a_file_without_cell_bins_still_loads(tmp_path: Path) -> None:
+    def drop(d: dict) -> None:  # type: ignore[type-arg]
+        for slots in d["cells"].values():
+            for cell in slots.values():
+                cell.pop("bins")
+
+    cal = load(_bad(tmp_path, drop))
+    assert cal.cell("request", "item").bins == ()
+    assert cal.cell("request", "item").in_bin(3).total == 0
 
 
 def test_another_vocabulary_is_refused(tmp_path: Path) -> None:
