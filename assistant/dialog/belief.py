@@ -24,8 +24,10 @@ def likelihood(model: DialogModel, action: int, obs: Observation | int) -> Float
     `action` is a model action index or `OPENING`. `obs` is a model observation index or a
     speech `Observation`; for the latter, every slot value heard counts (through the general
     question channel of that slot), so a correction "no, coffee" after "Should I deliver a
-    coke?" and a whole request sentence are both used. A slot not heard, and UNKNOWN, give a
-    likelihood that is the same for every state.
+    coke?" and a whole request sentence are both used, each at the accuracy of the
+    observation's confidence bin where the channel has bins (`ObservationParams.accuracy_of`),
+    so a low-confidence "coke" weighs less than a clear one. A slot not heard, and UNKNOWN,
+    give a likelihood that is the same for every state.
     """
     if isinstance(obs, int | np.integer):
         if action == OPENING:
@@ -39,15 +41,13 @@ def likelihood(model: DialogModel, action: int, obs: Observation | int) -> Float
         if action != OPENING and not heard:
             return np.asarray(model.obs_prob[action, :, model.unknown], dtype=np.float64)
         for slot, value in heard.items():
-            lik = lik * model.slot_likelihood(slot, value)
+            lik = lik * model.slot_likelihood(slot, value, obs.confidence)
         return lik
     if action == OPENING:
         return np.ones(model.n)
     spec = model.actions[action]
-    if spec.kind is ActionKind.CONFIRM and obs.kind is ObservationKind.YES:
-        return np.asarray(model.obs_prob[action, :, model.yes], dtype=np.float64)
-    if spec.kind is ActionKind.CONFIRM and obs.kind is ObservationKind.NO:
-        return np.asarray(model.obs_prob[action, :, model.no], dtype=np.float64)
+    if spec.kind is ActionKind.CONFIRM and obs.kind in (ObservationKind.YES, ObservationKind.NO):
+        return model.confirm_likelihood(action, obs.kind is ObservationKind.YES, obs.confidence)
     return np.asarray(model.obs_prob[action, :, model.unknown], dtype=np.float64)
 
 

@@ -1,31 +1,47 @@
 """The dialog's observation channel from a measured calibration, with a floor.
 
-`speech.calibration` counts what the recogniser heard per prompt kind and slot. The dialog
-POMDP's channel (`ObservationParams`) has one value channel (general questions and every slot
-of the opening request) and one confirmation channel, so the cells are pooled by their counts:
+`speech.calibration` counts what the recogniser heard per prompt kind, slot and confidence
+bin. The dialog POMDP's channel (`ObservationParams`) has a value channel (general questions
+and every slot of the opening request) and a confirmation channel, each pooled over slots,
+with per-slot rates and confidence bins beside them:
 
-* value channel: the ``request`` and ``ask_slot`` cells of every slot; ``right`` and ``other``
-  give `value_accuracy`, ``yes_no`` and ``unknown`` (nothing usable for the slot) give
-  `value_unknown`;
+* value channel: the ``request`` and ``ask_slot`` cells; ``right`` and ``other`` give
+  `value_accuracy`, ``yes_no`` and ``unknown`` (nothing usable for the slot) give
+  `value_unknown`; the same over one slot's cells gives its `slot_accuracy` and
+  `slot_unknown` (a slot the recogniser hears worse is trusted less);
 * confirmation channel: the ``confirm`` cells; ``right`` and ``other`` give
-  `confirm_accuracy`, ``unknown`` gives `confirm_unknown`.
+  `confirm_accuracy`, ``unknown`` gives `confirm_unknown`. The yes/no words are the same
+  whatever the slot confirmed, so this channel has no per-slot rates;
+* confidence bins: per bin of `speech.calibration.BIN_EDGES`, the accuracy of the values (or
+  yes/noes) heard with a confidence in it, over every slot (`value_bins`, `confirm_bins`).
 
-Each of the three rates (right, other, unusable) is raised to at least `FLOOR` before the
-channel is formed (then renormalised), so no observation is impossible: a recogniser that heard
-every recording right still gets a small chance of mishearing, and one misheard word can never
-drive a request's belief to zero.
+Each of the three rates (right, other, unusable) of every one of these is raised to at least
+`FLOOR` before it is used (then renormalised), so no observation is impossible: a recogniser
+that heard every recording right still gets a small chance of mishearing, and one misheard
+word can never drive a request's belief to zero. A slot measured on fewer than `MIN_COUNT`
+recognitions keeps the pooled rates; a bin with fewer than `MIN_COUNT` values heard in it is
+left out, so its recognitions get the slot's pooled accuracy.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from assistant.dialog.pomdp import ObservationParams
-from speech.calibration import Calibration
+from speech.calibration import BIN_EDGES, OUTCOMES, Calibration, Cell
 from speech.protocols import SLOTS
 
 FLOOR = 0.01
 """Least rate of each outcome (right, other, unusable) of a channel: 1 %, about one file in a
 hundred, under what a folder of a few dozen recordings per cell can rule out. At 2 % the clean
 recordings' delivery asks a third question (docs/calibration.md)."""
+
+MIN_COUNT = 20
+"""Fewest recognitions a slot's rates, or values heard a confidence bin's accuracy, are taken
+from; a thinner cell falls back to the pooled one. At 20 one error moves a rate by 5 %."""
+
+VALUE_KINDS = ("request", "ask_slot")
+"""The prompt kinds whose cells make the value channel."""
 
 
 def floored(right: float, other: float, unusable: float, floor: float = FLOOR
@@ -38,17 +54,46 @@ def floored(right: float, other: float, unusable: float, floor: float = FLOOR
 
 def params_from(calibration: Calibration, floor: float = FLOOR) -> ObservationParams:
     """The dialog channel a calibration measured (module docstring)."""
-    value = {o: 0 for o in ("right", "other", "yes_no", "unknown")}
-    confirm = dict(value)
-    for kind, into in (("request", value), ("ask_slot", value), ("confirm", confirm)):
-        for slot in SLOTS:
-            for o, n in calibration.cell(kind, slot).counts.items():
-                into[o] += n
-    v_right, v_other, v_unk = floored(*_rates(value), floor=floor)
-    c_right, c_other, c_unk = floored(*_rates(confirm), floor=floor)
+    value = _pool(calibration.cell(k, s) for k in VALUE_KINDS for s in SLOTS)
+    confirm = _pool(calibration.cell("confirm", s) for s in SLOTS)
+    v_acc, v_unk = _channel(value, floor)
+    c_acc, c_unk = _channel(confirm, floor)
+    slot_acc, slot_unk = [], []
+    for slot in SLOTS:
+        counts = _pool(calibration.cell(k, slot) for k in VALUE_KINDS)
+        if sum(counts.values()) >= MIN_COUNT:
+            acc, unk = _channel(counts, floor)
+            slot_acc.append((slot, acc))
+            slot_unk.append((slot, unk))
     return ObservationParams(
-        value_accuracy=v_right / (v_right + v_other), value_unknown=v_unk,
-        confirm_accuracy=c_right / (c_right + c_other), confirm_unknown=c_unk)
+        value_accuracy=v_acc, value_unknown=v_unk, confirm_accuracy=c_acc,
+        confirm_unknown=c_unk, slot_accuracy=tuple(slot_acc), slot_unknown=tuple(slot_unk),
+        value_bins=_bins(calibration, VALUE_KINDS, floor),
+        confirm_bins=_bins(calibration, ("confirm",), floor))
+
+
+def _pool(cells: Iterable[Cell]) -> dict[str, int]:
+    out = dict.fromkeys(OUTCOMES, 0)
+    for cell in cells:
+        for o, n in cell.counts.items():
+            out[o] += n
+    return out
+
+
+def _channel(counts: dict[str, int], floor: float) -> tuple[float, float]:
+    """(accuracy of a heard value, rate of nothing usable), floored."""
+    right, other, unusable = floored(*_rates(counts), floor=floor)
+    return right / (right + other), unusable
+
+
+def _bins(calibration: Calibration, kinds: tuple[str, ...], floor: float
+          ) -> tuple[tuple[float, float, float], ...]:
+    out = []
+    for i in range(len(BIN_EDGES) - 1):
+        counts = _pool(calibration.cell(k, s).in_bin(i) for k in kinds for s in SLOTS)
+        if counts["right"] + counts["other"] >= MIN_COUNT:
+            out.append((BIN_EDGES[i], BIN_EDGES[i + 1], _channel(counts, floor)[0]))
+    return tuple(out)
 
 
 def _rates(counts: dict[str, int]) -> tuple[float, float, float]:

@@ -22,6 +22,7 @@ each through the same channel as its general question. The channel comes from
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -47,6 +48,11 @@ class ObservationParams:
     other value with `(1 - value_accuracy) / (m - 1)`. A confirmation is answered `unknown` with
     probability `confirm_unknown`; otherwise the true answer (yes when the value is right) is
     heard with probability `confirm_accuracy` and the opposite one otherwise.
+
+    The per-slot fields override the pooled rates slot by slot. The confidence bins refine the
+    accuracy of one recognition by the confidence the recogniser gave it: the belief update of
+    a heard value (or yes/no) uses `accuracy_of(slot, confidence)`, while the policy is planned
+    on the rates pooled over confidence (the POMDP's observations carry no confidence).
     """
 
     value_accuracy: float = 0.7
@@ -59,12 +65,35 @@ class ObservationParams:
     """P(nothing usable is heard) for a confirming question."""
     slot_accuracy: tuple[tuple[str, float], ...] = ()
     """Per-slot overrides of `value_accuracy`, (slot, accuracy) pairs: a channel defined per
-    slot (e.g. the experiments' `experiments.table1.SIM_PARAMS`); empty: `value_accuracy` on
-    every slot."""
+    slot (e.g. the experiments' `experiments.table1.SIM_PARAMS`, or a calibration's per-slot
+    rates); empty: `value_accuracy` on every slot."""
+    slot_unknown: tuple[tuple[str, float], ...] = ()
+    """Per-slot overrides of `value_unknown`, (slot, rate) pairs; empty: `value_unknown`."""
+    value_bins: tuple[tuple[float, float, float], ...] = ()
+    """Confidence bins of heard values, (low, high, accuracy): P(the heard value is right | a
+    value was heard with a confidence in [low, high)) over every slot (the top bin includes
+    its high edge). A confidence in no bin (a thin bin is left out) keeps the slot's rate."""
+    confirm_bins: tuple[tuple[float, float, float], ...] = ()
+    """The same for a heard yes/no and `confirm_accuracy`."""
 
-    def accuracy_of(self, slot: str) -> float:
-        """P(the true value of `slot` is heard | a value is heard)."""
-        return float(dict(self.slot_accuracy).get(slot, self.value_accuracy))
+    def accuracy_of(self, slot: str, confidence: float | None = None) -> float:
+        """P(the true value of `slot` is heard | a value is heard [with this confidence]).
+
+        With a confidence in one of `value_bins`, the slot's accuracy is moved by that bin's
+        evidence: its odds times the bin's odds over the pooled odds (`value_accuracy`), as if
+        slot and confidence were independent signs of a right recognition.
+        """
+        acc = float(dict(self.slot_accuracy).get(slot, self.value_accuracy))
+        return _in_bin(acc, self.value_bins, confidence, self.value_accuracy)
+
+    def unknown_of(self, slot: str) -> float:
+        """P(nothing usable is heard) for a general question about `slot` or its opening part."""
+        return float(dict(self.slot_unknown).get(slot, self.value_unknown))
+
+    def confirm_accuracy_at(self, confidence: float | None = None) -> float:
+        """P(the true yes/no is heard | yes or no is heard [with this confidence])."""
+        return _in_bin(self.confirm_accuracy, self.confirm_bins, confidence,
+                       self.confirm_accuracy)
 
     def __post_init__(self) -> None:
         """Reject rates outside [0, 1] (one-line message naming the field)."""
@@ -76,6 +105,15 @@ class ObservationParams:
             if not 0.0 <= float(v) <= 1.0:
                 raise BadInputError(f"ObservationParams.slot_accuracy[{slot}] must be in "
                                     f"[0, 1], not {v}")
+        for slot, v in self.slot_unknown:
+            if not 0.0 <= float(v) < 1.0:
+                raise BadInputError(f"ObservationParams.slot_unknown[{slot}] must be in "
+                                    f"[0, 1), not {v}")
+        for field_name in ("value_bins", "confirm_bins"):
+            for low, high, v in getattr(self, field_name):
+                if not (0.0 <= low < high <= 1.0 and 0.0 <= float(v) <= 1.0):
+                    raise BadInputError(f"ObservationParams.{field_name}: bin [{low}, {high}) "
+                                        f"with accuracy {v} is not a bin of [0, 1]")
         if self.value_unknown >= 1.0 or self.confirm_unknown >= 1.0:
             raise BadInputError("ObservationParams: an unknown rate of 1 makes questions useless")
 
@@ -97,6 +135,24 @@ class ObservationParams:
         vr, vw, vu = (c + prior_weight for c in value_counts)
         cr, cw, cu = (c + prior_weight for c in confirm_counts)
         return cls(vr / (vr + vw), vu / (vr + vw + vu), cr / (cr + cw), cu / (cr + cw + cu))
+
+
+def _logit(p: float) -> float:
+    q = min(max(p, 1e-9), 1.0 - 1e-9)
+    return math.log(q / (1.0 - q))
+
+
+def _in_bin(acc: float, bins: Sequence[tuple[float, float, float]], confidence: float | None,
+            pooled: float) -> float:
+    """`acc` moved by the evidence of the bin `confidence` falls in (`accuracy_of`)."""
+    if confidence is None:
+        return acc
+    c = float(confidence)
+    for low, high, bin_acc in bins:
+        if low <= c < high or (c == high == 1.0):
+            z = _logit(acc) + _logit(bin_acc) - _logit(pooled)
+            return 1.0 / (1.0 + math.exp(-z))
+    return acc
 
 
 TYPED = ObservationParams(value_accuracy=0.99, value_unknown=0.01, confirm_accuracy=0.999,
@@ -204,21 +260,42 @@ class DialogModel:
         """The action index of serving request `request`."""
         return len(self.actions) - self.n + request
 
-    def slot_likelihood(self, slot: str, heard: str | None) -> FloatArray:
+    def slot_likelihood(self, slot: str, heard: str | None, confidence: float | None = None
+                        ) -> FloatArray:
         """P(hearing `heard` for `slot` | s) over requests, through the general-question channel.
 
-        `heard=None` (nothing usable) gives the constant `value_unknown`.
+        `heard=None` (nothing usable) gives the constant `unknown_of(slot)`. With a
+        `confidence`, the accuracy is that of its confidence bin
+        (`ObservationParams.accuracy_of`); without one, the pooled rate the policy plans on.
         """
         k = SLOTS.index(slot)
         m = len(self.values[k])
         p = self.params
+        unk = p.unknown_of(slot)
         if heard is None or heard not in self.values[k]:
-            return np.full(self.n, p.value_unknown)
-        acc = p.accuracy_of(slot)
-        right = (1.0 - p.value_unknown) * (acc if m > 1 else 1.0)
-        wrong = (1.0 - p.value_unknown) * (1.0 - acc) / max(m - 1, 1)
+            return np.full(self.n, unk)
+        acc = p.accuracy_of(slot, confidence)
+        right = (1.0 - unk) * (acc if m > 1 else 1.0)
+        wrong = (1.0 - unk) * (1.0 - acc) / max(m - 1, 1)
         hit = self.value_index[:, k] == self.values[k].index(heard)
         return np.where(hit, right, wrong)
+
+    def confirm_likelihood(self, action: int, yes: bool, confidence: float | None = None
+                           ) -> FloatArray:
+        """P(hearing yes (or no) | s) over requests for confirming action `action`.
+
+        Without a `confidence` (or with no confirmation bins) it is the model's `obs_prob`
+        row; with one, the accuracy of its bin (`ObservationParams.confirm_accuracy_at`).
+        """
+        row = self.obs_prob[action, :, self.yes if yes else self.no]
+        if confidence is None or not self.params.confirm_bins:
+            return np.asarray(row, dtype=np.float64)
+        spec = self.actions[action]
+        k = SLOTS.index(spec.slot or "")
+        match = self.value_index[:, k] == self.values[k].index(spec.value or "")
+        acc = self.params.confirm_accuracy_at(confidence)
+        heard = 1.0 - self.params.confirm_unknown
+        return np.asarray(heard * np.where(match == yes, acc, 1.0 - acc), dtype=np.float64)
 
 
 def _obs_labels(values: Sequence[Sequence[str]]) -> tuple[str, ...]:
@@ -312,13 +389,13 @@ def build_model(
         if spec.kind is ActionKind.ASK:
             k = SLOTS.index(spec.slot or "")
             m = len(values[k])
-            acc = p.accuracy_of(spec.slot or "")
-            right = (1 - p.value_unknown) * (acc if m > 1 else 1.0)
-            wrong = (1 - p.value_unknown) * (1 - acc) / max(m - 1, 1)
+            acc, unk = p.accuracy_of(spec.slot or ""), p.unknown_of(spec.slot or "")
+            right = (1 - unk) * (acc if m > 1 else 1.0)
+            wrong = (1 - unk) * (1 - acc) / max(m - 1, 1)
             block = np.full((n, m), wrong if m > 1 else 0.0)
             block[np.arange(n), vidx[:, k]] = right
             obs[a, :, offsets[k]:offsets[k + 1]] = block
-            obs[a, :, unknown] = p.value_unknown
+            obs[a, :, unknown] = unk
             mask[a, offsets[k]:offsets[k + 1]] = True
             mask[a, unknown] = True
             reward[a] = -ask_cost

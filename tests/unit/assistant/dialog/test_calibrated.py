@@ -1,5 +1,5 @@
-"""The dialog channel from a calibration: pooled rates and the floor that keeps every
-observation possible."""
+"""The dialog channel from a calibration: pooled and per-slot rates, confidence bins, and the
+floor that keeps every observation possible."""
 
 from __future__ import annotations
 
@@ -8,8 +8,10 @@ from types import MappingProxyType
 import numpy as np
 import pytest
 
-from assistant.dialog.calibrated import FLOOR, floored, params_from
-from assistant.dialog.pomdp import build_model
+from assistant.dialog.belief import OPENING, marginals, update
+from assistant.dialog.calibrated import FLOOR, MIN_COUNT, floored, params_from
+from assistant.dialog.pomdp import ObservationParams, build_model
+from bus.errors import BadInputError
 from speech.calibration import measure
 from speech.protocols import Observation, ObservationKind, PromptKind, Recognition, Vocabulary
 
@@ -54,3 +56,91 @@ def test_nothing_measured_is_no_information() -> None:
     params = params_from(empty)
     assert params.value_accuracy == pytest.approx(0.5)
     assert params.value_unknown == pytest.approx(1 / 3)
+
+
+def _request(conf: float, **heard: str) -> Recognition:
+    return Recognition(Observation(ObservationKind.VALUES, MappingProxyType(heard), conf), "",
+                       "x")
+
+
+def _noisy(clear: int = 60, unsure: int = 30, person_errors: int = 12):  # type: ignore[no-untyped-def]
+    """Clear recognitions always right; unsure ones (confidence .6) a third wrong on the item;
+    the person misheard `person_errors` times among the clear ones' 60."""
+    truth = {"item": "coke", "room": "room1", "person": "bob"}
+    heard = [(PromptKind.REQUEST, truth, _request(0.99, item="coke", room="room1",
+                                                  person="john" if k < person_errors else "bob"))
+             for k in range(clear)]
+    heard += [(PromptKind.REQUEST, {"item": "coke"},
+               _request(0.6, item="soda" if k % 3 == 0 else "coke")) for k in range(unsure)]
+    heard += [(PromptKind.CONFIRM, {"item": True}, Recognition(
+        Observation(ObservationKind.YES), "", "x"))] * 50
+    return measure("x", VOCAB, heard)
+
+
+def _gain(params, conf: float, slot: str = "item", value: str = "coke") -> float:  # type: ignore[no-untyped-def]
+    """How much hearing `value` at confidence `conf` raises its marginal from the prior."""
+    model = build_model(REQUESTS, np.ones(len(REQUESTS)), np.full((12, 12), 0.9), params,
+                        vocabulary=VOCAB)
+    b = update(model.prior, OPENING, Observation(ObservationKind.VALUES, MappingProxyType(
+        {slot: value}), conf), model)
+    return marginals(b, model)[slot][value] - marginals(model.prior, model)[slot][value]
+
+
+def test_a_low_confidence_word_weighs_less_than_a_clear_one() -> None:
+    params = params_from(_noisy())
+    assert [b[:2] for b in params.value_bins] == [(0.5, 0.8), (0.95, 1.0)]
+    low, high = _gain(params, 0.6), _gain(params, 0.99)
+    assert 0.0 < low < high
+    assert params.accuracy_of("item", 0.6) < params.accuracy_of("item") < params.accuracy_of(
+        "item", 0.99)
+
+
+def test_a_thin_confidence_bin_falls_back_to_the_pooled_rate() -> None:
+    params = params_from(_noisy(unsure=MIN_COUNT - 1))
+    assert [b[:2] for b in params.value_bins] == [(0.95, 1.0)]
+    assert params.accuracy_of("item", 0.6) == params.accuracy_of("item")
+    assert _gain(params, 0.6) == pytest.approx(_gain(params, None))  # type: ignore[arg-type]
+
+
+def test_a_slot_heard_worse_is_trusted_less() -> None:
+    params = params_from(_noisy())
+    acc = dict(params.slot_accuracy)
+    assert acc["person"] == pytest.approx(48 / 60, abs=0.02) and acc["room"] > 0.98
+    assert _gain(params, 0.99, "person", "bob") < _gain(params, 0.99, "room", "room1")
+    model = build_model(REQUESTS, np.ones(len(REQUESTS)), np.full((12, 12), 0.9), params,
+                        vocabulary=VOCAB)  # the policy plans on the per-slot rates too
+    ask_person = model.actions.index(next(a for a in model.actions if a.slot == "person"))
+    bob = model.value_obs("person", "bob")
+    assert model.obs_prob[ask_person, 0, bob] == pytest.approx(
+        (1 - params.unknown_of("person")) * acc["person"])
+    assert dict(params.slot_unknown)["item"] == pytest.approx(params.unknown_of("item"))
+
+
+def test_a_slot_measured_too_rarely_keeps_the_pooled_rates() -> None:
+    params = params_from(_noisy(clear=MIN_COUNT - 1, unsure=0, person_errors=0))
+    assert "person" not in dict(params.slot_accuracy)
+    assert params.accuracy_of("person") == params.value_accuracy
+
+
+def test_a_confidence_bin_outside_zero_one_is_refused() -> None:
+    with pytest.raises(BadInputError, match=r"value_bins: bin \[0\.5, 1\.5\)"):
+        ObservationParams(value_bins=((0.5, 1.5, 0.9),))
+    with pytest.raises(BadInputError, match=r"slot_unknown\[item\]"):
+        ObservationParams(slot_unknown=(("item", 1.0),))
+
+
+def test_a_low_confidence_yes_weighs_less_than_a_clear_one() -> None:
+    def yes(conf: float) -> Recognition:
+        return Recognition(Observation(ObservationKind.YES, confidence=conf), "", "x")
+
+    heard = [(PromptKind.CONFIRM, {"item": True}, yes(0.99))] * 30
+    heard += [(PromptKind.CONFIRM, {"item": k % 3 != 0}, yes(0.6)) for k in range(30)]
+    params = params_from(measure("x", VOCAB, heard))
+    assert [b[:2] for b in params.confirm_bins] == [(0.5, 0.8), (0.95, 1.0)]
+    model = build_model(REQUESTS, np.ones(len(REQUESTS)), np.full((12, 12), 0.9), params,
+                        vocabulary=VOCAB)
+    coke = next(a for a, s in enumerate(model.actions) if s.value == "coke")
+    gain = {c: marginals(update(model.prior, coke, Observation(ObservationKind.YES,
+                                                                 confidence=c), model),
+                         model)["item"]["coke"] for c in (0.6, 0.99)}
+    assert 1 / 3 < gain[0.6] < gain[0.99]
