@@ -73,8 +73,12 @@ class PocketsphinxSettings:
     """Grammar score per frame below which speech counts as out of grammar."""
     reject_threshold: float = DEFAULT_REJECT_THRESHOLD
     """With the phone loop: per-frame grammar-vs-phone-loop ratio below which speech is rejected."""
-    confidence_scale: float = 2.0
-    """Spread of the sigmoid that maps the statistic to a confidence."""
+    confidence_scale: float = 4.0
+    """Spread of the sigmoid that maps the statistic to a confidence, in score units per frame.
+    4 spreads the calibration set's accepted recognitions (scripts/calibrate.sh: 20, 10 and
+    5 dB) over the confidence bins of `speech.calibration.BIN_EDGES`, whose accuracy differs
+    (99 % in the top bin, 91 % and 62 % below it); at 2 nearly all of them fell in the top bin,
+    so the confidence said nothing to the dialog."""
     phone_beam: float = 1e-20
     """Beam of the phone-loop decoder (narrow: it only needs a reference score)."""
     phone_loop: bool = False

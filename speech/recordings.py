@@ -93,18 +93,19 @@ def recording_texts(vocabulary: Vocabulary,
 
 def synthesise_recordings(directory: Path | str, vocabulary: Vocabulary,
                           voices: Sequence[str] = ("en-us",), rate: int = 150,
-                          noise_snr_db: float | None = None,
+                          noise_snr_db: float | Sequence[float] | None = None,
                           rng: np.random.Generator | None = None,
                           requests: Iterable[tuple[str, str, str]] | None = None,
                           oov: bool = True) -> list[Path]:
-    """Write a recordings folder with espeak-ng (one file per text and voice).
+    """Write a recordings folder with espeak-ng (one file per text, voice and noise level).
 
     Args:
         directory: Folder to write (created).
         vocabulary: Symbols to speak.
         voices: espeak-ng voices; the first gets plain names, others a ``__<voice>`` suffix.
         rate: Speaking rate (words per minute).
-        noise_snr_db: Mix white noise at this SNR (None: clean, kept at espeak's 22.05 kHz).
+        noise_snr_db: Mix white noise at this SNR (None: clean, kept at espeak's 22.05 kHz);
+            several SNRs: one file per SNR, each with a ``__snr<dB>`` suffix and its own noise.
         rng: Random generator for the noise (required with `noise_snr_db`).
         requests: (item, room, person) triples to record (None: all of them).
         oov: Also write the ``oov_*`` files.
@@ -116,6 +117,10 @@ def synthesise_recordings(directory: Path | str, vocabulary: Vocabulary,
     out_dir.mkdir(parents=True, exist_ok=True)
     if noise_snr_db is not None and rng is None:
         raise ValueError("noise_snr_db needs an rng")
+    snrs: tuple[float, ...] = () if noise_snr_db is None else (
+        (float(noise_snr_db),) if isinstance(noise_snr_db, int | float)
+        else tuple(float(x) for x in noise_snr_db))
+    tags = [VARIANT_SEP + f"snr{x:g}" for x in snrs] if len(snrs) > 1 else [""] * len(snrs)
     jobs = [(t, t) for t in recording_texts(vocabulary, requests)]
     if oov:
         jobs += [(f"oov_{k}", t) for k, t in OOV_SENTENCES.items()]
@@ -124,14 +129,17 @@ def synthesise_recordings(directory: Path | str, vocabulary: Vocabulary,
         for k, voice in enumerate(voices):
             suffix = "" if k == 0 else VARIANT_SEP + voice.replace("+", "-")
             for name, text in jobs:
-                path = out_dir / f"{name}{suffix}.wav"
-                if noise_snr_db is None or rng is None:
+                if not snrs or rng is None:
+                    path = out_dir / f"{name}{suffix}.wav"
                     espeak_wav(text, path, voice, rate)
-                else:
-                    raw = Path(tmp) / "x.wav"
-                    espeak_wav(text, raw, voice, rate)
-                    write_wav(path, mix_noise(read_wav(raw), noise_snr_db, rng))
-                written.append(path)
+                    written.append(path)
+                    continue
+                raw = Path(tmp) / "x.wav"
+                espeak_wav(text, raw, voice, rate)
+                for snr, tag in zip(snrs, tags, strict=True):
+                    path = out_dir / f"{name}{suffix}{tag}.wav"
+                    write_wav(path, mix_noise(read_wav(raw), snr, rng))
+                    written.append(path)
     return written
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -41,8 +42,9 @@ def add_parser(sub: Any) -> None:
                    help="espeak-ng voices for --make-recordings (comma-separated)")
     p.add_argument("--speech-rate", type=int, default=150, metavar="WPM",
                    help="speaking rate for --make-recordings (default: 150)")
-    p.add_argument("--noise-snr", type=float, default=None, metavar="DB",
-                   help="mix white noise at this SNR into --make-recordings")
+    p.add_argument("--noise-snr", default=None, metavar="DB[,DB...]",
+                   help="mix white noise at this SNR into --make-recordings; several "
+                        "(20,10,5): one file per SNR, tagged __snr<DB>")
     p.add_argument("--out", metavar="FILE", help="also write the JSON report here")
     p.add_argument("--calibrate", metavar="FILE",
                    help="also write the measured channel (per prompt kind and slot: right value, "
@@ -83,6 +85,20 @@ def _write_calibration(path: Path, asr: str, vocabulary: Any, folder: Path,
         raise BadInputError(f"--calibrate {path}: cannot write ({exc})") from None
 
 
+def _snrs(text: str | None) -> tuple[float, ...] | None:
+    """--noise-snr's levels (None: clean)."""
+    if text is None:
+        return None
+    try:
+        snrs = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise BadInputError(f"--noise-snr {text}: expected dB values separated by commas"
+                            ) from None
+    if len(set(snrs)) != len(snrs) or not all(math.isfinite(x) for x in snrs):
+        raise BadInputError(f"--noise-snr {text}: expected distinct, finite dB values")
+    return snrs
+
+
 def run(args: argparse.Namespace) -> int:
     """Make a recordings folder, or score one."""
     from speech.backends import make_recognizer
@@ -99,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
             raise BadInputError("--voices needs at least one espeak-ng voice")
         rng = Streams.from_seed(settings.seed).recordings
         files = synthesise_recordings(folder, vocabulary, voices=voices, rate=args.speech_rate,
-                                      noise_snr_db=args.noise_snr, rng=rng)
+                                      noise_snr_db=_snrs(args.noise_snr), rng=rng)
         if settings.json:
             print(json.dumps({"recordings": str(folder), "files": len(files)}))
         else:

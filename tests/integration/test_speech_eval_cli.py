@@ -6,9 +6,11 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from assistant.cli import main
+from speech.audio import read_wav
 from tests.fixtures.audio import HAVE_ESPEAK
 
 pytestmark = pytest.mark.skipif(not HAVE_ESPEAK, reason="espeak-ng not installed")
@@ -64,3 +66,29 @@ def test_bad_folder_is_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert main(["speech-eval", str(tmp_path / "nope"), "--state-dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "does not exist" in err[0]
+
+
+def test_several_noise_levels_give_one_file_each(tmp_path: Path) -> None:
+    from speech.recordings import RecordingSet, synthesise_recordings
+    from tests.fixtures.audio import VOCAB
+
+    d = tmp_path / "mixed"
+    files = synthesise_recordings(d, VOCAB, noise_snr_db=(20.0, 5.0), oov=False,
+                                  rng=np.random.default_rng(0),
+                                  requests=[("coke", "room2", "bob")])
+    names = {p.name for p in files}
+    assert {"coke__snr20.wav", "coke__snr5.wav", "yes__snr20.wav"} <= names
+    assert len(files) == 2 * len({n.split("__")[0] for n in names})
+    quiet, loud = (read_wav(d / f"coke__snr{x}.wav").samples.astype(float) for x in (20, 5))
+    assert np.std(loud) > np.std(quiet)  # the same speech under more noise
+    texts = {r.text for r in RecordingSet.load(d, VOCAB).recordings}
+    assert "coke" in texts and not any("snr" in t for t in texts)
+
+
+@pytest.mark.parametrize("snr", ["ten", "20,20", "5,nan"])
+def test_bad_noise_levels_are_exit_2(snr: str, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["speech-eval", str(tmp_path / "r"), "--make-recordings", "--noise-snr", snr,
+                 "--state-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--noise-snr" in err[0]
