@@ -319,14 +319,21 @@ def runtime_resolve(seed: int, practice: int = 300) -> None:
         warm_resolve(kb, office, seed)
 
 
-def warm_resolve(kb: KnowledgeBase, office: object, seed: int, more: int = 20) -> None:
-    """A knowledge update (`more` episodes), re-solved warm and cold, on the speech channel.
+def warm_resolve(kb: KnowledgeBase, office: object, seed: int, more: int = 60,
+                 br: float = 0.5) -> None:
+    """A knowledge update, re-solved warm and cold, on the speech channel.
+
+    The update is what re-solves the runtime's policy once its knowledge has converged: the
+    world changed (every blocking area's rate from the map's 0.3 to `br`) and one idle-learning
+    session of `more` episodes met it (the drift rule refreshes the changed pairs). Further
+    sessions in an unchanged world after the first practice change T^D by nothing, so they
+    would test no re-solve at all.
 
     Times the solver alone (the dialog model, plingo's T^D, is built once and timed apart),
     and the value gap warm - cold on a fixed probe set: 300 beliefs reachable from the prior
     and the partial openings along the cold policy (seed 7), as a share of the cold values'
-    range; beside it the gap between two cold solves with different seeds, the solver's own
-    spread.
+    range, both ways and where the warm one falls below; beside it the gap between two cold
+    solves with different seeds, the solver's own spread.
     """
     from assistant.dialog.policy import (
         _policy_explorer,
@@ -337,11 +344,19 @@ def warm_resolve(kb: KnowledgeBase, office: object, seed: int, more: int = 20) -
     from assistant.dialog.pomdp import ObservationParams
     from assistant.runtime.wiring import dialog_model
     from reasoning.learning import IdleLearner, LearnConfig
+    from sim_world.grid_sim import GridSimulator
 
     params = ObservationParams()
     before = compute_policy(dialog_model(kb, office, params), np.random.default_rng(seed),  # type: ignore[arg-type]
                             partial_openings=True, record_plans=True)
-    IdleLearner(kb, np.random.default_rng(seed + 1), LearnConfig(episodes=more)).run(None)
+    config = LearnConfig(episodes=more)
+    world = office.with_blocking_rate(br)  # type: ignore[attr-defined]
+
+    def changed(condition, rng, horizon):  # type: ignore[no-untyped-def]
+        return GridSimulator(world, condition, rng, max_steps=horizon,
+                             step_cost=config.rmax.step_cost, rmax=config.rmax.rmax)
+
+    IdleLearner(kb, np.random.default_rng(seed + 1), config, env_factory=changed).run(None)
     w0 = time.perf_counter()
     model = dialog_model(kb, office, params)  # type: ignore[arg-type]
     build = time.perf_counter() - w0
@@ -360,10 +375,13 @@ def warm_resolve(kb: KnowledgeBase, office: object, seed: int, more: int = 20) -
 
     def gap(pol: object) -> str:
         v = np.array([pol.value(b) for b in probe])  # type: ignore[attr-defined]
-        d = np.abs(v - vc)
-        return f"max {100 * d.max() / span:.2f} %, mean {100 * d.mean() / span:.2f} %"
+        d, below = np.abs(v - vc), np.maximum(vc - v, 0.0)
+        return (f"max {100 * d.max() / span:.2f} %, mean {100 * d.mean() / span:.2f} % "
+                f"(below the cold one: max {100 * below.max() / span:.2f} %, mean "
+                f"{100 * below.mean() / span:.2f} %)")
 
-    print(f"  knowledge update (+{more} episodes, T^D moved by at most "
+    was = ", ".join(sorted({f"{a.blocking_rate:g}" for a in office.blocking_areas}))  # type: ignore[attr-defined]
+    print(f"  knowledge update (br {was} -> {br:g}, +{more} episodes, T^D moved by at most "
           f"{np.abs(model.td - before.model.td).max():.3f}); model built in {build:.2f} s:")
     print(f"  warm re-solve {warm_s:.2f} s wall ({warm_cpu:.2f} s CPU), cold re-solve "
           f"{cold_s:.2f} s wall ({cold_cpu:.2f} s CPU), x{cold_cpu / warm_cpu:.1f} in CPU; "
