@@ -69,7 +69,11 @@ def opening_beliefs(model: DialogModel, m: int, rng: np.random.Generator
 def partial_opening_beliefs(model: DialogModel) -> FloatArray:
     """The belief after every opening that names some slots right and leaves the rest out.
 
-    One per distinct (subset of slots, values named): 72 for 3 items, 5 rooms and 2 persons.
+    One per distinct (subset of slots, values named): 72 for 3 items, 5 rooms and 2 persons,
+    heard through the pooled channel the policy plans on; with confidence bins
+    (`ObservationParams.value_bins`) the same openings again as heard at each bin's accuracy,
+    since the belief update moves by the bin: a clear opening of a calibrated channel gives a
+    sharper belief than the pooled rates do, and the policy needs points there too.
     "bring a coke" names the item only, which a sharp channel's `value_unknown` (1 % a slot
     for a person typing) makes rare among the sampled openings; `run` and `chat` add these so
     their policy has a point at every such belief.
@@ -81,7 +85,15 @@ def partial_opening_beliefs(model: DialogModel) -> FloatArray:
             heard.add(tuple(model.slot_offset(slot) + int(model.value_index[i, k]) if named[k]
                             else model.unknown for k, slot in enumerate(model.slots)))
     rows = np.array(sorted(heard), dtype=np.int64)
-    b = model.prior[None, :] * opening_likelihood(model, rows)
+    liks = [opening_likelihood(model, rows)]
+    for low, _high, _acc in model.params.value_bins:  # the same openings heard at each bin
+        lik = np.ones((len(rows), model.n))
+        for k, slot in enumerate(model.slots):
+            for r in np.flatnonzero(rows[:, k] != model.unknown):
+                value = model.observations[int(rows[r, k])].split("=", 1)[1]
+                lik[r] *= model.slot_likelihood(slot, value, low)
+        liks.append(lik)
+    b = model.prior[None, :] * np.vstack(liks)
     return np.asarray(b / b.sum(axis=1, keepdims=True))
 
 

@@ -144,3 +144,24 @@ def test_a_low_confidence_yes_weighs_less_than_a_clear_one() -> None:
                                                                  confidence=c), model),
                          model)["item"]["coke"] for c in (0.6, 0.99)}
     assert 1 / 3 < gain[0.6] < gain[0.99]
+
+
+def test_the_policy_has_points_where_a_clear_opening_lands() -> None:
+    """The belief update moves by the bin, so the solver starts from the openings heard at each
+    bin's accuracy too, not only through the pooled channel it plans on."""
+    from assistant.dialog.policy import partial_opening_beliefs
+
+    params = params_from(_noisy())
+    model = build_model(REQUESTS, np.ones(len(REQUESTS)), np.full((12, 12), 0.9), params,
+                        vocabulary=VOCAB)
+    pooled = build_model(REQUESTS, np.ones(len(REQUESTS)), np.full((12, 12), 0.9),
+                         ObservationParams(params.value_accuracy, params.value_unknown,
+                                           slot_accuracy=params.slot_accuracy,
+                                           slot_unknown=params.slot_unknown),
+                         vocabulary=VOCAB)
+    starts, plain = partial_opening_beliefs(model), partial_opening_beliefs(pooled)
+    assert len(starts) == len(plain) * (1 + len(params.value_bins))
+    clear = update(model.prior, OPENING, Observation(ObservationKind.VALUES, MappingProxyType(
+        {"item": "coke", "room": "room1", "person": "bob"}), 0.99), model)
+    assert np.abs(starts - clear).sum(axis=1).min() < 1e-9
+    assert np.abs(plain - clear).sum(axis=1).min() > 1e-3
