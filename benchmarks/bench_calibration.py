@@ -2,13 +2,14 @@
 
 The real runtime (`krr-assistant run --audio DIR --deliveries N --sim grid --no-learn`) hears
 recordings with pocketsphinx, once with the shipped calibration (`--calibration` left out: the
-default, measured by scripts/calibrate.sh on en-us, en-us+f3 and en-gb with 20 dB noise) and
+default, measured by scripts/calibrate.sh on en-us, en-us+f3 and en-gb at 20, 10 and 5 dB
+SNR) and
 once with the assumed 70/85 channel (``--calibration assumed``), on two sets synthesised here:
 
 * clean: the default voices (en-us, en-us+f3), no noise (what `speech-eval --make-recordings`
   writes);
 * noisy, held out: voices the calibration never heard (en-us+m3, en-gb-x-rp, en-us+f4) with
-  white noise at `--snr` dB (default 10, harsher than the calibration's 20).
+  white noise at `--snr` dB (default 10) drawn from another seed.
 
 Each run serves N requests drawn from the prior (same seed, so the same requests for both
 channels), every one named in full by the person's opening sentence; the knowledge is one
