@@ -3,8 +3,8 @@
 The real runtime (`krr-assistant run --audio DIR --deliveries N --sim grid --no-learn`) hears
 recordings with pocketsphinx, once with the shipped calibration (`--calibration` left out: the
 default, measured by scripts/calibrate.sh on en-us, en-us+f3 and en-gb at 20, 10 and 5 dB
-SNR) and
-once with the assumed 70/85 channel (``--calibration assumed``), on two sets synthesised here:
+SNR) and once with the assumed 70/85 channel (``--calibration assumed``), on two sets
+synthesised here:
 
 * clean: the default voices (en-us, en-us+f3), no noise (what `speech-eval --make-recordings`
   writes);
