@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from fractions import Fraction
 from importlib import resources
 
 from reasoning.store import factor_key
@@ -35,6 +37,16 @@ def map_facts(office: OfficeMap) -> str:
             lines.append(f"area_key({area},{factor_key(pairs)})"
                          + (" :- " + ", ".join(cond) if cond else "") + ".")
     return "\n".join(lines) + "\n"
+
+
+def owner_share_facts(offices: Mapping[str, str], strength: Fraction = Fraction(3, 5)) -> str:
+    """``owner_share(N, "p")`` for each number N of owners a room has: `strength` split N ways.
+
+    request.lp gives each owner of the requested room that share of the person probability;
+    P-log probabilities are constants, so the division is done here.
+    """
+    counts = sorted(set(Counter(offices.values()).values()))
+    return "".join(f'owner_share({n},"{strength / n}").\n' for n in counts)
 
 
 def without_lines(text: str, drop: Sequence[str]) -> str:

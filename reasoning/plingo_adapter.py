@@ -273,3 +273,42 @@ def check_syntax(program: str, origin: str) -> None:
         parse_string(program, lambda stm: None, logger=messages, message_limit=5)
     except RuntimeError as exc:
         raise _first_problem(messages, origin, exc) from None
+
+
+def declared_facts(program: str, name: str, arity: int, origin: str
+                   ) -> list[tuple[tuple[str, ...], int]]:
+    """Every ground fact ``name(...)`` written in a program, as (arguments, line), pools expanded.
+
+    Unlike `facts`, which reads the answer (where a fact written twice is one atom), this reads
+    the text, so a person declared twice in a file can be named with both lines. Rules and
+    facts with variables are not counted.
+
+    Raises:
+        KnowledgeError: the program does not parse (message names `origin`).
+    """
+    messages = _Messages(Path("<string>"), origin)
+    out: list[tuple[tuple[str, ...], int]] = []
+
+    def visit(stm: AST) -> None:
+        if stm.ast_type != clingo.ast.ASTType.Rule or stm.body:
+            return
+        for rule in stm.unpool():
+            head = rule.head
+            if head.ast_type != clingo.ast.ASTType.Literal or head.sign != 0:
+                continue
+            atom = head.atom
+            if atom.ast_type != clingo.ast.ASTType.SymbolicAtom:
+                continue
+            term = atom.symbol
+            if (term.ast_type != clingo.ast.ASTType.Function or term.name != name
+                    or len(term.arguments) != arity):
+                continue
+            args = term.arguments
+            if all(a.ast_type == clingo.ast.ASTType.SymbolicTerm for a in args):
+                out.append((tuple(str(a.symbol) for a in args), int(rule.location.begin.line)))
+
+    try:
+        parse_string(program, visit, logger=messages, message_limit=5)
+    except RuntimeError as exc:
+        raise _first_problem(messages, origin, exc) from None
+    return out

@@ -202,3 +202,41 @@ def yes_no(text: str) -> bool | None:
     if said_yes == said_no:
         return None
     return said_yes
+
+
+_WORD_RE = re.compile(r"^[a-z']+$")
+#: Words the grammars use around values; a value spoken as one of them could not be told apart.
+_FRAME_WORDS = frozenset(w for p in (*YES_FORMS, *NO_FORMS) for w in p.split()) | {"please"}
+
+
+def unspeakable(vocabulary: Vocabulary) -> tuple[str, ...]:
+    """Why some symbols of a vocabulary cannot be spoken: one line per problem, () when none.
+
+    A symbol cannot be spoken when its spoken form is empty or has a word that is not plain
+    English letters (the recognisers' lexicons are English), when it is said like another
+    symbol (the parser could not tell them apart), or when it is a yes/no word.
+    """
+    problems: list[str] = []
+    said_by: dict[str, tuple[str, str]] = {}
+    for slot in SLOTS:
+        for symbol in vocabulary.values(slot):
+            forms = spoken_forms(slot, symbol)
+            if not forms:
+                problems.append(f"{slot} {symbol} cannot be spoken (its name has no letters)")
+                continue
+            bad = [w for f in forms for w in f.split() if not _WORD_RE.match(w)]
+            if bad:
+                problems.append(f"{slot} {symbol} cannot be spoken (word {bad[0]!r} is not "
+                                "plain English letters a-z)")
+                continue
+            if forms[0] in _FRAME_WORDS:
+                problems.append(f"{slot} {symbol} cannot be spoken as a value: "
+                                f"{forms[0]!r} is a yes/no word")
+                continue
+            for form in forms:
+                other = said_by.setdefault(form, (slot, symbol))
+                if other != (slot, symbol):
+                    problems.append(f"{slot} {symbol} cannot be told from {other[0]} {other[1]} "
+                                    f"(both are said {form!r})")
+                    break
+    return tuple(problems)

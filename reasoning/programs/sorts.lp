@@ -1,10 +1,12 @@
 % Rigid knowledge (the paper's appendix): the sorts that span the space of service requests.
 % Users extend exactly this vocabulary with --kb files: item(I), person(P), room(R), office(P, R).
-% Rooms must exist on the map; a person has at most one office.
+% The rooms are the map's (map_room/1, generated from the map file), so a building's rooms need
+% no room/1 facts; a room/1 or office/2 fact naming a room the map lacks is an error, and so is a
+% person with two offices or declared twice in the --kb files.
 
 item(coke; coffee; soda).
 person(john; bob).
-room(room1; room2; room3; room4; room5).
+room(R) :- map_room(R).
 
 % Human knowledge: who works where.
 office(bob, room2).
