@@ -34,6 +34,7 @@ from speech.audio import TARGET_RATE, duration_s, utterance_samples
 from speech.grammar import Grammar, all_words, build_grammar
 from speech.interpret import interpret
 from speech.phrases import PhraseIndex
+from speech.pronounce import pronunciations
 from speech.protocols import (
     Audio,
     Expectation,
@@ -84,6 +85,9 @@ class PocketsphinxSettings:
     """Acoustic model folder (None: the wheel's bundled en-us model)."""
     dictionary: Path | None = None
     """Pronunciation dictionary (None: the bundled cmudict-en-us.dict)."""
+    pronounce_missing: bool = True
+    """Give grammar words the dictionary lacks (names such as "zainab") espeak-ng's
+    pronunciation in CMU phones (`speech.pronounce`); False: a ConfigError naming them."""
 
 
 class PocketsphinxStream:
@@ -182,7 +186,8 @@ class PocketsphinxRecognizer:
 
         Raises:
             BackendUnavailableError: The model cannot be loaded.
-            ConfigError: A grammar word is not in the dictionary (the message names it).
+            ConfigError: A grammar word is not in the dictionary and cannot be pronounced
+                (the message names it).
         """
         self.settings = settings or PocketsphinxSettings()
         self.vocabulary = vocabulary
@@ -210,16 +215,19 @@ class PocketsphinxRecognizer:
             raise BackendUnavailableError(
                 f"pocketsphinx: cannot load its model ({exc}); use --asr text"
             ) from None
-        for word, phones in (extra_words or {}).items():
-            try:
-                self._grammar_decoder.add_word(word, phones, True)
-            except RuntimeError:
-                raise ConfigError(
-                    f"pocketsphinx: cannot add word {word!r} with phones {phones!r}"
-                ) from None
+        self._add_words(extra_words or {})
         missing = sorted(w for w in all_words(vocabulary)
                          if self._grammar_decoder.lookup_word(w) is None)
-        if missing:
+        self.pronounced: Mapping[str, str] = {}
+        """Words the dictionary lacked, with the phones espeak-ng gave them."""
+        if missing and self.settings.pronounce_missing:
+            try:
+                self.pronounced = pronunciations(missing)
+            except ConfigError as exc:
+                raise ConfigError(f"pocketsphinx: grammar word(s) not in the pronunciation "
+                                  f"dictionary, and {exc}") from None
+            self._add_words(self.pronounced)
+        elif missing:
             raise ConfigError(
                 "pocketsphinx: grammar word(s) not in the pronunciation dictionary: "
                 + ", ".join(repr(w) for w in missing)
@@ -227,6 +235,15 @@ class PocketsphinxRecognizer:
             )
         for expect in _shapes(vocabulary):
             self._ensure_search(expect)
+
+    def _add_words(self, words: Mapping[str, str]) -> None:
+        for word, phones in words.items():
+            try:
+                self._grammar_decoder.add_word(word, phones, True)
+            except RuntimeError:
+                raise ConfigError(
+                    f"pocketsphinx: cannot add word {word!r} with phones {phones!r}"
+                ) from None
 
     def _ensure_search(self, expect: Expectation) -> str:
         name = _search_name(expect)
