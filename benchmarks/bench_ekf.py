@@ -28,9 +28,10 @@ POS_TARGET = 0.05
 HEAD_TARGET_DEG = 2.0
 
 
-def run(minutes: float, seed: int, br: float | None) -> dict[str, float]:
+def run(minutes: float, seed: int, br: float | None,
+        map_path: str | None = None) -> dict[str, float]:
     """Drive the tour for `minutes` simulated minutes; return the error figures."""
-    office = load_map()
+    office = load_map(map_path)
     if br is not None:
         office = office.with_blocking_rate(br)
     regions = office.anchors()
@@ -85,9 +86,11 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--br", type=float, default=None, help="override every blocking rate")
+    ap.add_argument("--map", metavar="FILE", default=None,
+                    help="map file (default: the embedded office), e.g. the building")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    r = run(args.minutes, args.seed, args.br)
+    r = run(args.minutes, args.seed, args.br, args.map)
     ok_pos = r["pos_rmse_m"] < POS_TARGET
     ok_head = r["head_rmse_deg"] < HEAD_TARGET_DEG
     diverged = r["pos_max_m"] > 0.25 or r["tasks_succeeded"] < r["tasks"]

@@ -73,8 +73,9 @@ async def _tour(bus: Transport, keys: Keys, office: OfficeMap, stop: asyncio.Eve
 
 
 async def bench_memory(sim_seconds: float, seed: int, lag: int = COMMAND_LAG_PERIODS,
-                       compensate: bool = True) -> dict[str, float]:
-    office = load_map()
+                       compensate: bool = True, map_path: str | None = None
+                       ) -> dict[str, float]:
+    office = load_map(map_path)
     keys = Keys("bench")
     hub = MemoryHub()
     stop = asyncio.Event()
@@ -99,9 +100,10 @@ async def bench_memory(sim_seconds: float, seed: int, lag: int = COMMAND_LAG_PER
             "answer_timeouts": stats.answer_timeouts}
 
 
-def bench_inprocess(sim_seconds: float, seed: int, with_nav: bool = True) -> dict[str, float]:
+def bench_inprocess(sim_seconds: float, seed: int, with_nav: bool = True,
+                    map_path: str | None = None) -> dict[str, float]:
     """The same loop without a bus (world + navigation called directly), or the world alone."""
-    office = load_map()
+    office = load_map(map_path)
     goals = [g for room in office.rooms for g in (room, SHOP)]
     done = ok = 0
     with OfficeWorld(office, np.random.default_rng(seed)) as world:
@@ -231,13 +233,19 @@ def main() -> None:
     ap.add_argument("--no-compensation", action="store_true",
                     help="navigation controls on the measured pose, ignoring the commands in "
                          "flight (to see what the latency costs without prediction)")
+    ap.add_argument("--map", metavar="FILE", default=None,
+                    help="map file for --bus memory, none or world (default: the embedded "
+                         "office), e.g. sim_world/maps/building.toml")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    if args.map is not None and args.bus == "zenoh":
+        ap.error("--map works with --bus memory, none or world")
     if args.bus in ("none", "world"):
-        res = bench_inprocess(args.sim_seconds, args.seed, with_nav=args.bus == "none")
+        res = bench_inprocess(args.sim_seconds, args.seed, with_nav=args.bus == "none",
+                              map_path=args.map)
     elif args.bus == "memory":
         res = asyncio.run(bench_memory(args.sim_seconds, args.seed, args.lag,
-                                       not args.no_compensation))
+                                       not args.no_compensation, args.map))
     else:
         res = asyncio.run(bench_zenoh(args.sim_seconds, args.seed, not args.no_compensation))
     res = {"bus": args.bus, "target_rtf": TARGET, **res}

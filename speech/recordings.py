@@ -91,6 +91,34 @@ def recording_texts(vocabulary: Vocabulary,
     return list(dict.fromkeys(texts))
 
 
+#: Request sentences a recordings folder holds at most by default (the building has 7,500).
+MAX_REQUESTS = 300
+
+
+def sample_requests(vocabulary: Vocabulary, n: int, rng: np.random.Generator
+                    ) -> list[tuple[str, str, str]]:
+    """Every request when there are at most `n`, else `n` of them naming every value.
+
+    The sample walks shuffled lists of items, rooms and persons side by side (reshuffled each
+    time one runs out), so with `n` at least the largest slot every item, room and person is in
+    some request sentence.
+    """
+    every = [(i, r, p) for i in vocabulary.items for r in vocabulary.rooms
+             for p in vocabulary.persons]
+    if len(every) <= n:
+        return every
+    pools = [list(vocabulary.items), list(vocabulary.rooms), list(vocabulary.persons)]
+    orders: list[list[str]] = [[], [], []]
+    chosen: dict[tuple[str, str, str], None] = {}
+    while len(chosen) < n:
+        for k, pool in enumerate(pools):
+            if not orders[k]:
+                orders[k] = [pool[j] for j in rng.permutation(len(pool))]
+        item, room, person = (order.pop() for order in orders)
+        chosen[(item, room, person)] = None
+    return list(chosen)
+
+
 def synthesise_recordings(directory: Path | str, vocabulary: Vocabulary,
                           voices: Sequence[str] = ("en-us",), rate: int = 150,
                           noise_snr_db: float | None = None,

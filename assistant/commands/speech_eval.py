@@ -41,6 +41,9 @@ def add_parser(sub: Any) -> None:
                    help="espeak-ng voices for --make-recordings (comma-separated)")
     p.add_argument("--speech-rate", type=int, default=150, metavar="WPM",
                    help="speaking rate for --make-recordings (default: 150)")
+    p.add_argument("--requests", type=int, default=None, metavar="N",
+                   help="request sentences --make-recordings writes at most: a seeded sample "
+                   "naming every item, room and person when there are more (default: 300)")
     p.add_argument("--noise-snr", type=float, default=None, metavar="DB",
                    help="mix white noise at this SNR into --make-recordings")
     p.add_argument("--out", metavar="FILE", help="also write the JSON report here")
@@ -88,7 +91,12 @@ def run(args: argparse.Namespace) -> int:
     from speech.backends import make_recognizer
     from speech.evaluation import evaluate
     from speech.frontend import AudioFrontend
-    from speech.recordings import RecordingSet, synthesise_recordings
+    from speech.recordings import (
+        MAX_REQUESTS,
+        RecordingSet,
+        sample_requests,
+        synthesise_recordings,
+    )
 
     settings = CommonSettings.from_args(args)
     vocabulary = _vocabulary(settings)
@@ -97,9 +105,12 @@ def run(args: argparse.Namespace) -> int:
         voices = tuple(v.strip() for v in args.voices.split(",") if v.strip())
         if not voices:
             raise BadInputError("--voices needs at least one espeak-ng voice")
+        if args.requests is not None and args.requests < 1:
+            raise BadInputError(f"--requests must be at least 1, not {args.requests}")
         rng = Streams.from_seed(settings.seed).recordings
+        requests = sample_requests(vocabulary, args.requests or MAX_REQUESTS, rng)
         files = synthesise_recordings(folder, vocabulary, voices=voices, rate=args.speech_rate,
-                                      noise_snr_db=args.noise_snr, rng=rng)
+                                      noise_snr_db=args.noise_snr, rng=rng, requests=requests)
         if settings.json:
             print(json.dumps({"recordings": str(folder), "files": len(files)}))
         else:

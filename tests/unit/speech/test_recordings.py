@@ -55,3 +55,21 @@ def test_recording_texts_cover_the_vocabulary() -> None:
     texts = recording_texts(VOCAB)
     assert len([t for t in texts if " for " in t]) == 30
     assert {"coke", "room one", "john", "yes", "no"} <= set(texts)
+
+
+def test_a_sample_of_requests_names_every_value_and_is_seeded() -> None:
+    import numpy as np
+
+    from speech.protocols import Vocabulary
+    from speech.recordings import sample_requests
+
+    v = Vocabulary(items=("coke", "tea", "water"), rooms=tuple(f"room{i}" for i in range(1, 31)),
+                   persons=tuple(f"p{c}" for c in "abcdefghijklmnopqrst"))
+    few = sample_requests(v, 40, np.random.default_rng(1))
+    assert len(few) == len(set(few)) == 40
+    for k, values in enumerate((v.items, v.rooms, v.persons)):
+        assert {r[k] for r in few} == set(values)
+    assert few == sample_requests(v, 40, np.random.default_rng(1))
+    small = Vocabulary(items=("coke",), rooms=("room1", "room2"), persons=("bob",))
+    assert sample_requests(small, 40, np.random.default_rng(1)) == [
+        ("coke", "room1", "bob"), ("coke", "room2", "bob")]
