@@ -204,7 +204,6 @@ def yes_no(text: str) -> bool | None:
     return said_yes
 
 
-_WORD_RE = re.compile(r"^[a-z']+$")
 #: Words the grammars use around values; a value spoken as one of them could not be told apart.
 _FRAME_WORDS = frozenset(w for p in (*YES_FORMS, *NO_FORMS) for w in p.split()) | {"please"}
 
@@ -212,9 +211,11 @@ _FRAME_WORDS = frozenset(w for p in (*YES_FORMS, *NO_FORMS) for w in p.split()) 
 def unspeakable(vocabulary: Vocabulary) -> tuple[str, ...]:
     """Why some symbols of a vocabulary cannot be spoken: one line per problem, () when none.
 
-    A symbol cannot be spoken when its spoken form is empty or has a word that is not plain
-    English letters (the recognisers' lexicons are English), when it is said like another
-    symbol (the parser could not tell them apart), or when it is a yes/no word.
+    A symbol cannot be spoken when its spoken form is empty or has a word that is not made of
+    letters, when it is said like another symbol (the parser could not tell them apart), or
+    when it is a yes/no word. Whether a recogniser knows the words is its own check at
+    start-up (pocketsphinx pronounces English-looking ones, `speech.pronounce`; a vosk model
+    has its lexicon), so a Korean model can still hear Korean names.
     """
     problems: list[str] = []
     said_by: dict[str, tuple[str, str]] = {}
@@ -224,10 +225,10 @@ def unspeakable(vocabulary: Vocabulary) -> tuple[str, ...]:
             if not forms:
                 problems.append(f"{slot} {symbol} cannot be spoken (its name has no letters)")
                 continue
-            bad = [w for f in forms for w in f.split() if not _WORD_RE.match(w)]
+            bad = [w for f in forms for w in f.split() if not w.replace("'", "").isalpha()]
             if bad:
                 problems.append(f"{slot} {symbol} cannot be spoken (word {bad[0]!r} is not "
-                                "plain English letters a-z)")
+                                "made of letters)")
                 continue
             if forms[0] in _FRAME_WORDS:
                 problems.append(f"{slot} {symbol} cannot be spoken as a value: "

@@ -66,7 +66,7 @@ def test_the_owners_of_a_shared_office_split_the_owner_preference(building: Offi
     ("person(dana).\noffice(dana, room3).\noffice(dana, room4).\n", "dana has two offices"),
     ("office(zed, room3).\n", r"people\.lp:1: office\(zed, room3\) names zed, who is not a "
                               r"person/1"),
-    ('person("Zoë").\n', "person \"Zoë\" cannot be spoken .*'zoë' is not plain English"),
+    ('person("x٣").\n', "person \"x٣\" cannot be spoken .*'٣' is not made of letters"),
     ("person(yes).\n", "person yes cannot be spoken as a value: 'yes' is a yes/no word"),
     ("person(coke).\n", "person coke cannot be told from item coke"),
     ('person("?!").\n', r"person \"\?!\" cannot be spoken \(its name has no letters\)"),

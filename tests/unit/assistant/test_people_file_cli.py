@@ -16,7 +16,7 @@ BAD = {
                      "lacks"),
     "person twice": ("person(dana).\nperson(eve; dana).\n",
                      "people.lp:2: person dana is declared twice"),
-    "unspeakable": ('person(dana; "Zoë").\n', 'person "Zoë" cannot be spoken'),
+    "unspeakable": ('person(dana; "?!").\n', 'person "?!" cannot be spoken'),
 }
 
 

@@ -37,12 +37,12 @@ def _vocab(persons: tuple[str, ...], rooms: tuple[str, ...] = ("room1", "room12"
 
 
 def test_ordinary_names_and_numbered_rooms_can_be_spoken() -> None:
-    assert unspeakable(_vocab(("bob", "zainab", "mary_ann", "r2d2"))) == ()
+    assert unspeakable(_vocab(("bob", "zainab", "mary_ann", "r2d2", '"Zoë"', '"철수"'))) == ()
 
 
 @pytest.mark.parametrize(("persons", "says"), [
     (('"?!"',), 'person "?!" cannot be spoken (its name has no letters)'),
-    (('"Zoë"',), "person \"Zoë\" cannot be spoken (word 'zoë' is not plain English letters"),
+    (('"x٣"',), "person \"x٣\" cannot be spoken (word '٣' is not made of letters)"),
     (("no",), "person no cannot be spoken as a value: 'no' is a yes/no word"),
     (("tea",), "person tea cannot be told from item tea (both are said 'tea')"),
     (("room_12",), "person room_12 cannot be told from room room12 (both are said 'room "
