@@ -224,6 +224,11 @@ class RecordingSet:
         return self._pick(found, "the request " + ", ".join(f"{k}={v}" for k, v in want.items()),
                           rng)
 
+    def has_request(self, truth: Mapping[str, str]) -> bool:
+        """Whether the folder holds a request sentence naming exactly `truth`'s slots."""
+        want = {s: truth[s] for s in SLOTS if s in truth}
+        return any(not r.oov and dict(r.slots) == want for r in self.recordings)
+
     def value(self, slot: str, value: str, rng: np.random.Generator | None = None) -> Path:
         """A recording naming only this slot value ("coke.wav", "office two.wav")."""
         found = [r for r in self.recordings

@@ -33,7 +33,7 @@ from reasoning.learning import IdleLearner, LearnConfig
 from sim_world.office_map import load_map
 from speech.backends import make_recognizer
 from speech.frontend import AudioFrontend
-from speech.protocols import Recognition, Recognizer
+from speech.protocols import SLOTS, Recognition, Recognizer
 from speech.recordings import RecordingSet
 
 Openings = Callable[[], Awaitable[Recognition | None]]
@@ -96,6 +96,17 @@ def _recorded(settings: RunSettings, knowledge: RobotKnowledge, console: Console
         raise BadInputError(f"--truth {','.join(settings.truth)}: not a request the knowledge "
                             f"base knows (items {', '.join(vocab.items)}; rooms "
                             f"{', '.join(vocab.rooms)}; persons {', '.join(vocab.persons)})")
+    # A folder may hold a sample of the requests (speech-eval --make-recordings --requests):
+    # the simulated person only wants requests it can say.
+    recorded = np.array([recordings.has_request(dict(zip(SLOTS, r, strict=True)))
+                         for r in requests])
+    if settings.truth is not None and not recorded[requests.index(settings.truth)]:
+        raise BadInputError(f"--truth {','.join(settings.truth)}: {settings.audio_dir} has no "
+                            "recording of that request")
+    if not recorded.any():
+        raise BadInputError(f"{settings.audio_dir}: no request sentence recordings")
+    if not recorded.all():
+        prior = prior * recorded / float((prior * recorded).sum())
     left = [settings.deliveries]
 
     async def opening() -> Recognition | None:

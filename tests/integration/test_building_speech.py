@@ -85,3 +85,18 @@ def test_make_recordings_on_the_building_names_everyone(tmp_path: Path) -> None:
         assert person in names  # one file per value
         assert any(f"for {person} " in n for n in requests)  # and in some request sentence
     assert {"room thirty", "water", "yes", "no"} <= names
+
+
+def test_run_audio_on_a_sampled_folder_wants_only_recorded_requests(tmp_path: Path,
+                                                                    capsys: pytest.CaptureFixture
+                                                                    [str]) -> None:
+    folder = tmp_path / "recs"
+    folder.mkdir()
+    for name in ("a coke for bob to room two.wav", "coke.wav", "room two.wav", "bob.wav",
+                 "yes.wav", "no.wav"):
+        (folder / name).write_bytes(b"")  # only the names matter before a file is played
+    argv = ["run", "--audio", str(folder), "--sim", "grid", "--no-learn", "--tts", "none",
+            "--asr", "pocketsphinx", "--state-dir", str(tmp_path / "state")]
+    assert main([*argv, "--truth", "item=coke,room=room3,person=john"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "has no recording of that request" in err[0]

@@ -73,3 +73,15 @@ def test_a_sample_of_requests_names_every_value_and_is_seeded() -> None:
     small = Vocabulary(items=("coke",), rooms=("room1", "room2"), persons=("bob",))
     assert sample_requests(small, 40, np.random.default_rng(1)) == [
         ("coke", "room1", "bob"), ("coke", "room2", "bob")]
+
+
+def test_has_request_says_which_requests_a_sampled_folder_can_say(tmp_path) -> None:
+    from speech.protocols import Vocabulary
+    from speech.recordings import RecordingSet
+
+    for name in ("a coke for bob to room two.wav", "coke.wav", "yes.wav"):
+        (tmp_path / name).write_bytes(b"")
+    v = Vocabulary(items=("coke",), rooms=("room1", "room2"), persons=("bob",))
+    recs = RecordingSet.load(tmp_path, v)
+    assert recs.has_request({"item": "coke", "room": "room2", "person": "bob"})
+    assert not recs.has_request({"item": "coke", "room": "room1", "person": "bob"})
