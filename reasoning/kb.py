@@ -36,10 +36,9 @@ from reasoning.facts import (
 from reasoning.requests import Request, all_requests
 from reasoning.store import MOVES, OUTCOMES, KnowledgeStore
 from reasoning.types import FactorEvidence, LearnedKnowledge
+from reasoning.vocabulary import read_vocabulary
 from sim_world.map_model import SHOP
 from sim_world.office_map import OPEN, OfficeMap
-from speech.phrases import unspeakable
-from speech.protocols import Vocabulary
 
 #: The bundled human-knowledge programs, in the order they are combined.
 PROGRAMS: tuple[str, ...] = ("sorts.lp", "request.lp", "factors.lp", "navigation.lp")
@@ -77,7 +76,9 @@ class KnowledgeBase:
         self._map_facts = map_facts(office)
         rigid = program_text("sorts.lp") + "".join(text for _, text in self._user)
         self._rigid = rigid + self._map_facts
-        self.vocabulary = self._read_vocabulary()
+        # the request sorts, and who works where (person -> room)
+        self.vocabulary, self.offices = read_vocabulary(self._rigid, self._user, office)
+        self._rigid += owner_share_facts(self.offices)
         self._learned, self._learned_lp = (store.load() if store is not None
                                            else (LearnedKnowledge(office.name), ""))
         self.version = self._learned.version
@@ -103,65 +104,6 @@ class KnowledgeBase:
         return cls(office, user, store)
 
     # -- vocabulary and requests ---------------------------------------------------------
-
-    def _read_vocabulary(self) -> Vocabulary:
-        origin = "knowledge base (" + ", ".join(["sorts.lp", *(p for p, _ in self._user)]) + ")"
-        sigs = [("item", 1), ("room", 1), ("person", 1), ("office", 2)]
-        found = plingo_adapter.facts(self._rigid, sigs, origin=origin)
-        items = tuple(a[0] for a in found[("item", 1)])
-        persons = tuple(a[0] for a in found[("person", 1)])
-        named = {a[0] for a in found[("room", 1)]}
-        map_rooms = ", ".join(self.office.rooms)
-        for room in sorted(named - set(self.office.rooms)):
-            raise KnowledgeError(f"{origin}: room {room} has no region on map "
-                                 f"{self.office.name} (rooms: {map_rooms})")
-        rooms = tuple(r for r in self.office.rooms if r in named)  # the map's order
-        for name, values in (("item", items), ("room", rooms), ("person", persons)):
-            if not values:
-                raise KnowledgeError(f"{origin}: no {name}/1 facts")
-        self._check_declared_once()
-        offices: dict[str, str] = {}
-        for person, room in found[("office", 2)]:
-            if room not in self.office.rooms:
-                raise KnowledgeError(f"{self._where('office', (person, room), origin)}: "
-                                     f"office({person}, {room}) names room {room}, which map "
-                                     f"{self.office.name} lacks (rooms: {map_rooms})")
-            if person not in persons:
-                raise KnowledgeError(f"{self._where('office', (person, room), origin)}: "
-                                     f"office({person}, {room}) names {person}, who is not a "
-                                     "person/1")
-            if person in offices:
-                raise KnowledgeError(f"{origin}: {person} has two offices "
-                                     f"({offices[person]}, {room})")
-            offices[person] = room
-        self.offices: Mapping[str, str] = offices
-        self._rigid += owner_share_facts(offices)
-        vocabulary = Vocabulary(items=items, rooms=rooms, persons=persons)
-        problems = unspeakable(vocabulary)
-        if problems:
-            raise KnowledgeError(f"{origin}: {problems[0]}"
-                                 + (f" (and {len(problems) - 1} more)" if len(problems) > 1
-                                    else ""))
-        return vocabulary
-
-    def _where(self, name: str, args: tuple[str, ...], origin: str) -> str:
-        """The first ``--kb`` file and line that writes the fact, else `origin`."""
-        for path, text in self._user:
-            for found, line in plingo_adapter.declared_facts(text, name, len(args), path):
-                if found == args:
-                    return f"{path}:{line}"
-        return origin
-
-    def _check_declared_once(self) -> None:
-        """A person declared twice in the ``--kb`` files is an error naming both places."""
-        first: dict[str, str] = {}
-        for path, text in self._user:
-            for (person,), line in plingo_adapter.declared_facts(text, "person", 1, path):
-                here = f"{path}:{line}"
-                if person in first:
-                    raise KnowledgeError(f"{here}: person {person} is declared twice "
-                                         f"(first at {first[person]})")
-                first[person] = here
 
     def busy(self) -> frozenset[tuple[str, str]]:
         """Human knowledge of busy areas: (area, factor value) pairs, no probabilities."""
