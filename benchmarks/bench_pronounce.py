@@ -18,7 +18,14 @@ import pocketsphinx
 
 from speech.pronounce import pronunciations
 
-WORDS = ["john", "bob", "alice", "amir", "anna", "ben", "carla", "chen", "david", "dana", "elena", "emma", "fatima", "george", "grace", "hana", "hugo", "ines", "ivan", "jack", "julia", "kai", "kenji", "laura", "leo", "lucia", "maya", "mei", "mohammed", "nadia", "noah", "olga", "omar", "paul", "quinn", "rosa", "ravi", "sara", "sofia", "tariq", "tom", "uma", "victor", "wei", "zoe", "coffee", "water", "tea", "soda", "coke", "room", "office", "twenty", "thirty", "please"]
+WORDS: tuple[str, ...] = (
+    "john", "bob", "alice", "amir", "anna", "ben", "carla", "chen", "david", "dana", "elena",
+    "emma", "fatima", "george", "grace", "hana", "hugo", "ines", "ivan", "jack", "julia", "kai",
+    "kenji", "laura", "leo", "lucia", "maya", "mei", "mohammed", "nadia", "noah", "olga", "omar",
+    "paul", "quinn", "rosa", "ravi", "sara", "sofia", "tariq", "tom", "uma", "victor", "wei",
+    "zoe", "coffee", "water", "tea", "soda", "coke", "room", "office", "twenty", "thirty",
+    "please",
+)
 
 
 def cmudict() -> dict[str, str]:
