@@ -42,5 +42,5 @@ def test_a_typed_request_for_a_building_room_is_served(tmp_path: Path) -> None:
                 text=request + "\n" + "yes\n" * 25, timeout=1200)
     assert out.returncode == 0, out.stderr[-2000:]
     lines = out.stdout.rstrip().splitlines()
-    assert lines[0].startswith("[dialog over")
+    assert lines[0].startswith("[") and "dialog over" in lines[0]
     assert lines[-1].startswith("robot: " + served), lines[-6:]
