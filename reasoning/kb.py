@@ -26,13 +26,19 @@ from reasoning.construction import (
     navigation_success,
     navigation_table,
 )
-from reasoning.facts import map_facts, program_text, rules_out, without_lines
+from reasoning.facts import (
+    map_facts,
+    owner_share_facts,
+    program_text,
+    rules_out,
+    without_lines,
+)
 from reasoning.requests import Request, all_requests
 from reasoning.store import MOVES, OUTCOMES, KnowledgeStore
 from reasoning.types import FactorEvidence, LearnedKnowledge
+from reasoning.vocabulary import read_vocabulary
 from sim_world.map_model import SHOP
 from sim_world.office_map import OPEN, OfficeMap
-from speech.protocols import Vocabulary
 
 #: The bundled human-knowledge programs, in the order they are combined.
 PROGRAMS: tuple[str, ...] = ("sorts.lp", "request.lp", "factors.lp", "navigation.lp")
@@ -70,7 +76,9 @@ class KnowledgeBase:
         self._map_facts = map_facts(office)
         rigid = program_text("sorts.lp") + "".join(text for _, text in self._user)
         self._rigid = rigid + self._map_facts
-        self.vocabulary = self._read_vocabulary()
+        # the request sorts, and who works where (person -> room)
+        self.vocabulary, self.offices = read_vocabulary(self._rigid, self._user, office)
+        self._rigid += owner_share_facts(self.offices)
         self._learned, self._learned_lp = (store.load() if store is not None
                                            else (LearnedKnowledge(office.name), ""))
         self.version = self._learned.version
@@ -96,32 +104,6 @@ class KnowledgeBase:
         return cls(office, user, store)
 
     # -- vocabulary and requests ---------------------------------------------------------
-
-    def _read_vocabulary(self) -> Vocabulary:
-        origin = "knowledge base (" + ", ".join(["sorts.lp", *(p for p, _ in self._user)]) + ")"
-        sigs = [("item", 1), ("room", 1), ("person", 1), ("office", 2)]
-        found = plingo_adapter.facts(self._rigid, sigs, origin=origin)
-        items = tuple(a[0] for a in found[("item", 1)])
-        rooms = tuple(a[0] for a in found[("room", 1)])
-        persons = tuple(a[0] for a in found[("person", 1)])
-        for name, values in (("item", items), ("room", rooms), ("person", persons)):
-            if not values:
-                raise KnowledgeError(f"{origin}: no {name}/1 facts")
-        for room in rooms:
-            if room not in self.office.rooms:
-                raise KnowledgeError(f"{origin}: room {room} has no region on map "
-                                     f"{self.office.name} (rooms: {', '.join(self.office.rooms)})")
-        offices: dict[str, str] = {}
-        for person, room in found[("office", 2)]:
-            if person not in persons or room not in rooms:
-                raise KnowledgeError(f"{origin}: office({person},{room}) names an unknown "
-                                     "person or room")
-            if person in offices:
-                raise KnowledgeError(f"{origin}: {person} has two offices "
-                                     f"({offices[person]}, {room})")
-            offices[person] = room
-        self.offices: Mapping[str, str] = offices
-        return Vocabulary(items=items, rooms=rooms, persons=persons)
 
     def busy(self) -> frozenset[tuple[str, str]]:
         """Human knowledge of busy areas: (area, factor value) pairs, no probabilities."""

@@ -42,6 +42,9 @@ def add_parser(sub: Any) -> None:
                    help="espeak-ng voices for --make-recordings (comma-separated)")
     p.add_argument("--speech-rate", type=int, default=150, metavar="WPM",
                    help="speaking rate for --make-recordings (default: 150)")
+    p.add_argument("--requests", type=int, default=None, metavar="N",
+                   help="request sentences --make-recordings writes at most: a seeded sample "
+                   "naming every item, room and person when there are more (default: 300)")
     p.add_argument("--noise-snr", default=None, metavar="DB[,DB...]",
                    help="mix white noise at this SNR into --make-recordings; several "
                         "(20,10,5): one file per SNR, tagged __snr<DB>")
@@ -104,7 +107,12 @@ def run(args: argparse.Namespace) -> int:
     from speech.backends import make_recognizer
     from speech.evaluation import evaluate
     from speech.frontend import AudioFrontend
-    from speech.recordings import RecordingSet, synthesise_recordings
+    from speech.recordings import (
+        MAX_REQUESTS,
+        RecordingSet,
+        sample_requests,
+        synthesise_recordings,
+    )
 
     settings = CommonSettings.from_args(args)
     vocabulary = _vocabulary(settings)
@@ -113,9 +121,13 @@ def run(args: argparse.Namespace) -> int:
         voices = tuple(v.strip() for v in args.voices.split(",") if v.strip())
         if not voices:
             raise BadInputError("--voices needs at least one espeak-ng voice")
+        if args.requests is not None and args.requests < 1:
+            raise BadInputError(f"--requests must be at least 1, not {args.requests}")
         rng = Streams.from_seed(settings.seed).recordings
+        requests = sample_requests(vocabulary, args.requests or MAX_REQUESTS, rng)
         files = synthesise_recordings(folder, vocabulary, voices=voices, rate=args.speech_rate,
-                                      noise_snr_db=_snrs(args.noise_snr), rng=rng)
+                                      noise_snr_db=_snrs(args.noise_snr), rng=rng,
+                                      requests=requests)
         if settings.json:
             print(json.dumps({"recordings": str(folder), "files": len(files)}))
         else:
