@@ -7,7 +7,8 @@ Debian's headless chromium, driven by playwright, opened on the shipped layout
 ``foxglove.websocket.v1``, the SDK ``foxglove.sdk.v1``). Real zenoh on loopback, the real
 runtime and pybullet simulator run a scripted delivery; the test reads the page's text: the
 view's topic names in the Topics list and the dialog's log line in the Log panel. It saves a
-screenshot to ``docs/img/studio-live.png``.
+screenshot in its temporary folder, or to ``docs/img/studio-live.png`` (the README's picture)
+when ``KRR_SCREENSHOT=1`` is set, so a test run leaves the tracked picture alone.
 
 Needs `scripts/install_browser_test.sh` (chromium, playwright, the npm packages); without them
 it skips and says what is missing.
@@ -163,8 +164,10 @@ def test_studio_shows_a_live_delivery(tmp_path: Path, host_url: str) -> None:
                         await until_text(page, "goal d", timeout=180)
                         await asyncio.sleep(1.5)  # the robot on its way, the scan drawn
                         await close_hint(page)
-                        SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-                        await page.screenshot(path=str(SCREENSHOT))
+                        shot = (SCREENSHOT if os.environ.get("KRR_SCREENSHOT") == "1"
+                                else tmp_path / SCREENSHOT.name)
+                        shot.parent.mkdir(parents=True, exist_ok=True)
+                        await page.screenshot(path=str(shot))
                         assert rt.stdout is not None
                         await asyncio.wait_for(rt.stdout.read(), 300)
                         assert await asyncio.wait_for(rt.wait(), 30) == 0
