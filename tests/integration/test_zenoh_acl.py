@@ -1,6 +1,7 @@
 """The shipped access-control profile (config/zenoh/) on real zenoh: a `krr-assistant router`
 with users and ACL rules; a "monitor" user's puts on cmd_vel, request and nav/goal never reach
-the robot's processes, while a monitor still sees pose and belief."""
+the robot's processes (a plain session standing in for them, and the real simulator, whose
+ground truth does not move), while a monitor still sees pose and belief."""
 
 from __future__ import annotations
 
@@ -121,3 +122,50 @@ def test_a_profile_with_a_syntax_error_is_one_line_and_exit_2(tmp_path: Path) ->
     assert proc.returncode == 2
     line, = err.strip().splitlines()
     assert line.startswith(f"krr-assistant router: error: zenoh config {bad}: rejected by zenoh")
+
+
+def test_a_denied_drive_never_reaches_the_simulator() -> None:
+    """The real `krr-assistant sim` as the robot user: the monitor user's cmd_vel leaves the
+    robot where it stands (its ground truth does not move), the robot user's drives it."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = cli("router", "--zenoh-config", str(PROFILES / "router-acl.json5"), "--listen",
+                 endpoint, "--json")
+    sim: subprocess.Popen[str] | None = None
+
+    async def drive(user: ZenohTransport, watcher: ZenohTransport, seconds: float
+                    ) -> tuple[float, float]:
+        """Put cmd_vel v=0.5 as `user` for `seconds` of sim time, each stamped with the latest
+        truth (the simulator drives only with fresh commands); the truth's x before and after."""
+        truth = watcher.subscribe(K.truth)
+        _key, first = await truth.recv(T)
+        x0, last = first.x, first
+        while last.stamp - first.stamp < seconds:
+            await user.publish(K.cmd_vel, CmdVel(stamp=last.stamp, v=0.5, omega=0.0))
+            for _key, msg in truth.take_ready():
+                last = msg
+            await asyncio.sleep(0.02)
+        await truth.close()
+        return x0, last.x
+
+    async def scenario() -> None:
+        nonlocal sim
+        assert router.stdout is not None
+        ready = await asyncio.wait_for(asyncio.to_thread(router.stdout.readline), T)
+        assert json.loads(ready)["event"] == "ready", router.stderr
+        sim = cli("sim", "--zenoh-config", str(PROFILES / "robot.json5"), "--connect",
+                  endpoint, "--realtime", "--sim-time", "60", "--json")
+        async with await as_user("robot", endpoint) as robot, \
+                await as_user("monitor", endpoint) as watcher:
+            assert await watcher.wait_for_subscribers(K.cmd_vel, 60), "the sim never subscribed"
+            before, after = await drive(watcher, watcher, 2.0)
+            assert abs(after - before) < 0.01, (before, after)  # denied: it stood still
+            before, after = await drive(robot, watcher, 2.0)
+            assert abs(after - before) > 0.2, (before, after)  # allowed: it drove
+
+    try:
+        asyncio.run(asyncio.wait_for(scenario(), 120))
+    finally:
+        for proc in (sim, router):
+            if proc is not None and proc.poll() is None:
+                proc.terminate()
+                proc.wait(20)
