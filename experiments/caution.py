@@ -26,6 +26,7 @@ from experiments.common import (
     save_figure,
 )
 from experiments.simulate import run_dialogs
+from experiments.spread import aggregate, ci95_factor, solver_rng
 from experiments.table1 import (
     BLOCKING_RATES,
     STATIC_BR,
@@ -44,13 +45,13 @@ COLUMNS = ("model_br", "qa_cost", "qa_se", "identified", "identified_se", "quest
            "td_correct")
 
 
-def run(ctx: BenchContext) -> BenchResult:
-    """Learn, solve and run `trials` dialogs for every model br; check the curve's claims."""
+def curve(ctx: BenchContext, solver_seed: int = 0) -> list[dict[str, Any]]:
+    """The curve's rows with every policy solved with `solver_seed` (`spread.solver_rng`)."""
     seed = ctx.settings.seed
     rows: list[dict[str, Any]] = []
     truth = None
     for br in progress(ctx, MODEL_RATES, "caution model br", len(MODEL_RATES)):
-        robot = robot_for(ctx, knowledge_for(ctx, br), np.random.default_rng([seed, 3]))
+        robot = robot_for(ctx, knowledge_for(ctx, br), solver_rng(seed, 3, solver_seed))
         model = robot.policy.model
         if truth is None:  # the prior does not depend on br: one set of requests for all
             truth = sample_requests(model, ctx.trials, np.random.default_rng([seed, 20]))
@@ -64,10 +65,54 @@ def run(ctx: BenchContext) -> BenchResult:
             "questions": float(d.questions.mean()),
             "td_correct": float(np.diag(td) @ model.prior),
         })
-    claims = check_claims(rows)
+    return rows
+
+
+def run(ctx: BenchContext) -> BenchResult:
+    """Learn, solve and run `trials` dialogs for every model br; check the curve's claims.
+
+    With `--solver-seeds N` > 1 the curve is measured once per solver seed 0..N-1 (the
+    learning, requests and draws fixed): each row is the mean over the solver seeds with its
+    standard deviation (`_sd`; `_ci95` the 95 % interval's half-width), and every claim is
+    checked per solver seed.
+    """
+    n = ctx.solver_seeds
+    if n == 1:
+        rows = curve(ctx)
+        claims = check_claims(rows)
+        plot = _plot(ctx, rows)
+        return BenchResult(rows=rows, columns=COLUMNS, notes=_notes(claims), plots=[plot],
+                           extra={"claims": claims})
+    curves = [curve(ctx, j) for j in range(n)]
+    rows = aggregate(curves, ("model_br",), SPREAD_KEYS)
+    per_seed = [check_claims(c) for c in curves]
+    claims = [{**c, "holds": all(p[i]["holds"] for p in per_seed),
+               "held_at": sum(p[i]["holds"] for p in per_seed)}
+              for i, c in enumerate(check_claims(rows))]
     plot = _plot(ctx, rows)
-    return BenchResult(rows=rows, columns=COLUMNS, notes=_notes(claims), plots=[plot],
-                       extra={"claims": claims})
+    return BenchResult(rows=rows, columns=SPREAD_COLUMNS,
+                       notes=[_spread_note(n), *_notes(claims, n)], plots=[plot],
+                       extra={"claims": claims, "solver_seeds": list(range(n)),
+                              "per_solver_seed": [{"solver_seed": j, "rows": c, "claims": p}
+                                                  for j, (c, p) in enumerate(
+                                                      zip(curves, per_seed, strict=True))]})
+
+
+SPREAD_KEYS = ("qa_cost", "identified", "questions", "td_correct", "qa_se", "identified_se")
+"""The columns `--solver-seeds` averages over the solver seeds."""
+
+SPREAD_COLUMNS = ("model_br", "qa_cost", "qa_cost_sd", "qa_se", "identified", "identified_sd",
+                  "identified_se", "questions", "td_correct")
+
+
+def _spread_note(n: int) -> str:
+    return (f"**Over {n} solver seeds** (0..{n - 1}; 0 is the default solve): each row is the "
+            "mean over the solver seeds, every solve on the same model, requests and draws; "
+            "`qa_cost_sd`, `identified_sd`: the sample standard deviation over the solver "
+            f"seeds (the 95 % interval of the mean is ± {ci95_factor(n):.2f} sd for {n} "
+            "seeds: `_ci95` in the JSON); `qa_se`, `identified_se`: the mean within one "
+            "solve's dialogs. **measured** below: the means; **holds**: with every solver "
+            "seed, and at how many of them.")
 
 
 def _binomial_se(x: np.ndarray) -> float:
@@ -102,9 +147,12 @@ def check_claims(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def _notes(claims: list[dict[str, Any]]) -> list[str]:
-    lines = "\n".join(f"| {c['claim']} | {'yes' if c['holds'] else 'no'} | {c['measured']} |"
-                      for c in claims)
+def _notes(claims: list[dict[str, Any]], solver_seeds: int = 1) -> list[str]:
+    def held(c: dict[str, Any]) -> str:
+        yes = "yes" if c["holds"] else "no"
+        return yes if solver_seeds == 1 else f"{yes} ({c['held_at']} of {solver_seeds})"
+
+    lines = "\n".join(f"| {c['claim']} | {held(c)} | {c['measured']} |" for c in claims)
     return [
         "**model_br**: the blocking rate the robot's navigation model was learned at (R-Max, "
         "as in table1); **qa_cost**: mean Σ question costs of the first dialog (qa_se: its "
@@ -134,7 +182,12 @@ def _plot(ctx: BenchContext, rows: list[dict[str, Any]]) -> Any:
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for ax, key, label in ((axes[0], "qa_cost", "QA cost of the first dialog"),
                            (axes[1], "identified", "first dialog identified")):
-        ax.plot(br, [r[key] for r in rows], "o-", label="ours (robot with a model learned at br)")
+        label_ours = "ours (robot with a model learned at br)"
+        if f"{key}_sd" in rows[0]:  # --solver-seeds: mean ± sd over the solver seeds
+            ax.errorbar(br, [r[key] for r in rows], yerr=[r[f"{key}_sd"] for r in rows],
+                        fmt="o-", capsize=3, label=label_ours + ", ± sd over solver seeds")
+        else:
+            ax.plot(br, [r[key] for r in rows], "o-", label=label_ours)
         paper_key = "qa_cost" if key == "qa_cost" else "fulfilled"
         static = [p for p in TABLE1_PAPER if p["policy"] == "static"]
         krr = [p for p in TABLE1_PAPER if p["policy"] == "krr-rl"]

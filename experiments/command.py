@@ -29,6 +29,9 @@ EXPERIMENTS: dict[str, str] = {
 TRAP_EXPERIMENTS = ("table1", "table2", "cdf", "trial", "caution")
 """The dialog experiments, whose office comes from `dialog_world.office_of`."""
 
+SOLVER_SEED_EXPERIMENTS = ("table1", "caution")
+"""The experiments that take `--solver-seeds`."""
+
 
 def add_parser(sub: Any) -> None:
     """Register `bench` on the top-level sub-parsers."""
@@ -43,6 +46,12 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("experiment", metavar="NAME", help="experiment name (see below)")
     p.add_argument("--trials", type=int, default=None, help="trials (default: per experiment)")
+    p.add_argument(
+        "--solver-seeds", type=int, metavar="N", default=1,
+        help=f"{' and '.join(SOLVER_SEED_EXPERIMENTS)} only: solve every dialog policy with "
+        "solver seeds 0..N-1 (the learning, requests and draws fixed) and print each cell's "
+        "mean and standard deviation over them (default 1: the single solve)",
+    )
     p.add_argument(
         "--out", metavar="DIR", default="out/bench", help="output folder (default: out/bench)"
     )
@@ -95,6 +104,16 @@ def parse_extraction(text: str) -> tuple[str, ...]:
     return tuple(dict.fromkeys(w for w in ways if w != "none"))
 
 
+def check_solver_seeds(n: int, experiment: str) -> int:
+    """`--solver-seeds`: at least 1, and above 1 only for `SOLVER_SEED_EXPERIMENTS`."""
+    if n < 1:
+        raise BadInputError(f"--solver-seeds must be at least 1, not {n}")
+    if n > 1 and experiment not in SOLVER_SEED_EXPERIMENTS:
+        raise BadInputError(f"--solver-seeds applies to {' and '.join(SOLVER_SEED_EXPERIMENTS)} "
+                            f"only, not {experiment}")
+    return n
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the named experiment and write its outputs."""
     if args.experiment not in EXPERIMENTS:
@@ -111,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
         if not 0.0 <= args.trap <= 1.0:
             raise BadInputError(f"--trap must be a share in [0, 1], not {args.trap:g}")
     extraction = parse_extraction(args.extraction)
+    solver_seeds = check_solver_seeds(args.solver_seeds, args.experiment)
     if args.extraction != "kb" and args.experiment != "navigation":
         raise BadInputError(f"--extraction applies to navigation only, not {args.experiment}")
     if (args.krr_start != "outdated" or args.static != "outdated") and (
@@ -129,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
     ctx = BenchContext(
         settings=settings, trials=trials, out_dir=Path(args.out),
         progress=(not settings.json) and sys.stderr.isatty(), trap=args.trap,
+        solver_seeds=solver_seeds,
         extraction=extraction, krr_start=args.krr_start,
         wrong_serve_penalty=args.wrong_serve_penalty, leg_stake=args.leg_stake,
         static=args.static,

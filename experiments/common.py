@@ -30,6 +30,9 @@ class BenchContext:
     """Show tqdm progress bars (off with --json or when stderr is not a terminal in CI)."""
     trap: float | None = None
     """`--trap`: the walkers' trap share instead of the map's (dialog experiments only)."""
+    solver_seeds: int = 1
+    """`--solver-seeds` (bench table1, caution): solve every dialog policy with solver seeds
+    0..N-1 and report the spread over them (`experiments.spread`); 1 is the single solve."""
     extraction: tuple[str, ...] = ("kb",)
     """`--extraction` (bench navigation): how the shop-room1 model reaches the shop-room2
     learner, compared with none (always run): "kb" (through the knowledge base), "counts"."""
@@ -106,6 +109,9 @@ def write_outputs(
     if ctx.trap is not None:
         doc["trap"] = ctx.trap
         header += f", walkers trap {ctx.trap:g} of their blocks (--trap)"
+    if ctx.solver_seeds > 1:
+        doc["solver_seeds_n"] = ctx.solver_seeds
+        header += f", {ctx.solver_seeds} solver seeds (--solver-seeds)"
     table = markdown_table(result.rows, result.columns)
     md = [f"## bench {name}", "", header, "", "### ours", "", table]
     if result.paper:

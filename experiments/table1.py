@@ -22,6 +22,7 @@ from assistant.dialog.serve_model import WRONG_SERVE_PENALTY, NavKnowledge
 from experiments import dialog_world as dw
 from experiments.common import BenchContext, BenchResult, progress
 from experiments.delivery import DeliveryBatch, deliver_batch
+from experiments.spread import aggregate, ci95_factor, solver_rng, spread
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -139,18 +140,32 @@ def _row(br: float, name: str, b: DeliveryBatch) -> dict[str, Any]:
     }
 
 
-def run(ctx: BenchContext) -> BenchResult:
-    """Run the experiment (10,000 deliveries per policy and blocking rate by default)."""
+@dataclass(frozen=True, slots=True)
+class Solve:
+    """One solver seed's Table 1: its rows, the rewards behind them, the models' sources."""
+
+    rows: list[dict[str, Any]]
+    rewards: dict[float, tuple[FloatArray, FloatArray]]
+    """Per br, the static and KRR-RL rewards of every delivery."""
+    sources: set[str]
+
+
+def solve_and_deliver(ctx: BenchContext, solver_seed: int = 0) -> Solve:
+    """Both robots' policies solved with `solver_seed`, run on the experiment seed's deliveries.
+
+    The learning, the true requests and the deliveries' draws depend on the experiment seed
+    only; the solver seed changes only the point-based solver's draws (`spread.solver_rng`).
+    """
     seed = ctx.settings.seed
     office = dw.office_of(ctx)
-    static = robot_for(ctx, knowledge_for(ctx, STATIC_BR), np.random.default_rng([seed, 3]),
+    static = robot_for(ctx, knowledge_for(ctx, STATIC_BR), solver_rng(seed, 3, solver_seed),
                        nav_blind=ctx.static == "nav-blind")
     rows: list[dict[str, Any]] = []
     rewards: dict[float, tuple[FloatArray, FloatArray]] = {}
     sources = {static.knowledge.source}
     for k, br in enumerate(progress(ctx, BLOCKING_RATES, "table1 br", len(BLOCKING_RATES))):
         krr_know, learning = krr_knowledge_for(ctx, br)
-        krr = robot_for(ctx, krr_know, np.random.default_rng([seed, 10 + k]))
+        krr = robot_for(ctx, krr_know, solver_rng(seed, 10 + k, solver_seed))
         sources.add(krr.knowledge.source)
         world = office.with_blocking_rate(br)
         truth = sample_requests(static.policy.model, ctx.trials,
@@ -167,17 +182,117 @@ def run(ctx: BenchContext) -> BenchResult:
         rows.append({**_row(br, "krr-rl", batches["krr-rl"]), "p_value": float(welch.pvalue),
                      "p_paired": float(paired.pvalue), **learning})
         rewards[br] = (static_r, krr_r)
+    return Solve(rows, rewards, sources)
+
+
+def run(ctx: BenchContext) -> BenchResult:
+    """Run the experiment (10,000 deliveries per policy and blocking rate by default).
+
+    With `--solver-seeds N` > 1 the policies are solved N times (`solver_seeded`).
+    """
+    if ctx.solver_seeds > 1:
+        return solver_seeded(ctx)
+    seed = ctx.settings.seed
+    one = solve_and_deliver(ctx)
+    rows, sources = one.rows, one.sources
     claims = check_claims(rows)
-    extra: dict[str, Any] = {"sim_params": _params_dict(SIM_PARAMS),
-                             "navigation_source": sorted(sources), "claims": claims,
-                             "krr_start": ctx.krr_start, "learn_budget": dw.LEARN_EPISODES,
-                             "static": ctx.static, "leg_stake": ctx.leg_stake,
-                             "wrong_serve_penalty": WRONG_SERVE_PENALTY
-                             if ctx.wrong_serve_penalty is None else ctx.wrong_serve_penalty}
-    extra["paper_protocol"] = paper_protocol(rewards, np.random.default_rng([seed, 99]))
+    extra = _extra(ctx, sources, claims)
+    extra["paper_protocol"] = paper_protocol(one.rewards, np.random.default_rng([seed, 99]))
     return BenchResult(rows=rows, paper=PAPER, columns=COLUMNS,
                        notes=_notes(sources) + _learning_notes(ctx, rows) + _claim_notes(claims)
                        + _protocol_notes(extra.get("paper_protocol")), extra=extra)
+
+
+def _extra(ctx: BenchContext, sources: set[str], claims: dict[str, bool]) -> dict[str, Any]:
+    return {"sim_params": _params_dict(SIM_PARAMS), "navigation_source": sorted(sources),
+            "claims": claims, "krr_start": ctx.krr_start, "learn_budget": dw.LEARN_EPISODES,
+            "static": ctx.static, "leg_stake": ctx.leg_stake,
+            "wrong_serve_penalty": WRONG_SERVE_PENALTY
+            if ctx.wrong_serve_penalty is None else ctx.wrong_serve_penalty}
+
+
+SPREAD_KEYS = ("reward", "fulfilled", "qa_cost", "identified", "nav_reward", "questions")
+"""The cells `--solver-seeds` reports as mean and spread over the solver seeds."""
+
+SPREAD_COLUMNS = ("br", "policy", "reward", "reward_sd", "gain", "gain_sd", "p_max",
+                  "fulfilled", "fulfilled_sd", "qa_cost", "qa_cost_sd", "identified",
+                  "identified_sd", "learn_episodes", "refreshes")
+
+
+def solver_seeded(ctx: BenchContext) -> BenchResult:
+    """Table 1 with the policies solved with solver seeds 0..N-1, everything else fixed.
+
+    Rows: each cell's mean over the solver seeds, `_sd` its standard deviation (`_ci95` in the
+    JSON: the 95 % interval's half-width); KRR-RL's rows add its reward gain over static
+    (mean, sd) and `p_max`, the largest Welch p over the solver seeds. The claims are checked
+    per solver seed. The learning is shared by all solves (it does not depend on the solver).
+    """
+    seed = ctx.settings.seed
+    solves = [solve_and_deliver(ctx, j) for j in range(ctx.solver_seeds)]
+    rows = aggregate([s.rows for s in solves], ("br", "policy"), SPREAD_KEYS)
+    for row in rows:
+        if row["policy"] != "krr-rl":
+            continue
+        per = [_krr_gain(s.rows, row["br"]) for s in solves]
+        g = spread([gain for gain, _ in per])
+        first = next(r for r in solves[0].rows if r["br"] == row["br"]
+                     and r["policy"] == "krr-rl")
+        row.update({"gain": g.mean, "gain_sd": g.sd, "gain_ci95": g.ci95,
+                    "p_max": max(p for _, p in per)},
+                   **{k: first[k] for k in ("learn_episodes", "refreshes", "forgotten",
+                                            "learn_ended") if k in first})
+    claims = [check_claims(s.rows) for s in solves]
+    protocols = [paper_protocol(s.rewards, np.random.default_rng([seed, 99])) for s in solves]
+    sources = set().union(*(s.sources for s in solves))
+    extra = _extra(ctx, sources, {name: all(c[name] for c in claims) for name in claims[0]})
+    extra.update({
+        "solver_seeds": list(range(ctx.solver_seeds)),
+        "per_solver_seed": [{"solver_seed": j, "rows": s.rows, "claims": c,
+                             "paper_protocol": pp}
+                            for j, (s, c, pp) in enumerate(zip(solves, claims, protocols,
+                                                               strict=True))]})
+    return BenchResult(rows=rows, paper=PAPER, columns=SPREAD_COLUMNS,
+                       notes=[_spread_note(ctx.solver_seeds), *_notes(sources),
+                              *_learning_notes(ctx, rows), *_spread_claim_notes(claims),
+                              *_spread_protocol_notes(protocols)], extra=extra)
+
+
+def _krr_gain(rows: list[dict[str, Any]], br: float) -> tuple[float, float]:
+    """KRR-RL's reward minus static's at `br`, and its Welch p."""
+    at = {r["policy"]: r for r in rows if r["br"] == br}
+    return (float(at["krr-rl"]["reward"] - at["static"]["reward"]),
+            float(at["krr-rl"]["p_value"]))
+
+
+def _spread_note(n: int) -> str:
+    return (f"**Over {n} solver seeds** (0..{n - 1}; 0 is the default solve): every policy is "
+            "solved once per solver seed, with the learning, the true requests and the "
+            "deliveries' draws fixed by the experiment seed. Each cell is the mean over the "
+            "solver seeds; `_sd` is their sample standard deviation (the 95 % interval of the "
+            f"mean is ± {ci95_factor(n):.2f} sd for {n} seeds: `_ci95` in the JSON). **gain**: "
+            "KRR-RL's reward minus static's; **p_max**: the largest Welch p over the solver "
+            "seeds.")
+
+
+def _spread_claim_notes(claims: list[dict[str, bool]]) -> list[str]:
+    n = len(claims)
+    held = [sum(c[name] for c in claims) for name in claims[0]]
+    every = sum(h == n for h in held)
+    return [f"Table 1 claims over {n} solver seeds: {every} of {len(held)} hold with every "
+            "solver seed: " + "; ".join(f"{name}: {h} of {n}"
+                                        for name, h in zip(claims[0], held, strict=True))
+            + "."]
+
+
+def _spread_protocol_notes(protocols: list[list[dict[str, float]]]) -> list[str]:
+    brs = [r["br"] for r in protocols[0]]
+    cells = []
+    for i, br in enumerate(brs):
+        s = spread([p[i]["share_p_below_05"] for p in protocols])
+        cells.append(f"{s.text(2)} at br {br:g}")
+    return [f"The paper's protocol ({PROTOCOL_SAMPLE} random trials per robot, Welch's t-test, "
+            f"repeated {PROTOCOL_REPEATS} times), share of repeats with p < .05, mean ± sd over "
+            "the solver seeds: " + ", ".join(cells) + "."]
 
 
 def _params_dict(p: ObservationParams) -> dict[str, Any]:
