@@ -4,6 +4,7 @@ Static: the robot's navigation model was learned under br = 0.3 and never update
 dialog policy (through T^D) and its navigation policies come from that model. KRR-RL: the model
 is learned under the actual br. Both run the same deliveries (same true requests, same seed
 per br) in the true grid simulator at the actual br, with the same simulated people.
+`--solver-seeds N` repeats the dialog policies' solves with N solver seeds (`experiments.spread`).
 """
 
 from __future__ import annotations
@@ -225,7 +226,9 @@ def solver_seeded(ctx: BenchContext) -> BenchResult:
     Rows: each cell's mean over the solver seeds, `_sd` its standard deviation (`_ci95` in the
     JSON: the 95 % interval's half-width); KRR-RL's rows add its reward gain over static
     (mean, sd) and `p_max`, the largest Welch p over the solver seeds. The claims are checked
-    per solver seed. The learning is shared by all solves (it does not depend on the solver).
+    per solver seed (the JSON's `claims`: held with every one; `per_solver_seed`: each solve's
+    rows, claims and paper protocol). The learning is shared by all solves (it does not depend
+    on the solver).
     """
     seed = ctx.settings.seed
     solves = [solve_and_deliver(ctx, j) for j in range(ctx.solver_seeds)]
