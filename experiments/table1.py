@@ -1,10 +1,11 @@
 """`bench table1`: static policy vs KRR-RL in delivery tasks at blocking rates 0.1, 0.5, 0.7.
 
 Static: the robot's navigation model was learned under br = 0.3 and never updated, so both its
-dialog policy (through T^D) and its navigation policies come from that model. KRR-RL: the model
-is learned under the actual br. Both run the same deliveries (same true requests, same seed
-per br) in the true grid simulator at the actual br, with the same simulated people.
-`--solver-seeds N` repeats the dialog policies' solves with N solver seeds (`experiments.spread`).
+dialog policy (through T^D) and its navigation policies come from that model. KRR-RL: that
+model updated by learning at the actual br (`krr_knowledge_for`). Both run the same deliveries
+(same true requests, same seed per br) in the true grid simulator at the actual br, with the
+same simulated people. `--solver-seeds N` repeats the dialog policies' solves with N solver
+seeds (`experiments.spread`).
 """
 
 from __future__ import annotations
