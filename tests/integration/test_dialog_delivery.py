@@ -134,3 +134,18 @@ def test_bench_experiments_small(tmp_path, capsys, name):
         # a robot that learned a riskier world believes its correct serves succeed less often
         td = [r["td_correct"] for r in doc["rows"]]
         assert td[0] > td[-1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["table1", "caution"])
+def test_bench_solver_seeds_small(tmp_path, capsys, name):
+    # two solves per policy on the real pipeline; solver seed 0 is the single solve
+    assert main(["bench", name, "--trials", "200", "--solver-seeds", "2",
+                 "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / f"{name}.json").read_text())
+    per = doc["per_solver_seed"]
+    assert [p["solver_seed"] for p in per] == [0, 1] and doc["solver_seeds_n"] == 2
+    key = "reward" if name == "table1" else "qa_cost"
+    assert all(f"{key}_sd" in r and r[f"{key}_sd"] >= 0 for r in doc["rows"])
+    assert [r[key] for r in per[0]["rows"]] != [r[key] for r in per[1]["rows"]]
+    assert "2 solver seeds (--solver-seeds)" in capsys.readouterr().out
