@@ -198,16 +198,51 @@ def sampled_matrices(grid: FloatArray, prior: FloatArray, accuracy: float, unkno
 
 @dataclass(frozen=True, slots=True)
 class Profiles:
-    """Serve profiles: per profile (right, same-room wrong, other-room wrong) rewards."""
+    """Serve profiles: per profile (right, same-room wrong, other-room wrong) rewards.
+
+    Adding a constant to all three rewards of a profile adds it to every summary value (the
+    summary dynamics are row-stochastic and every dialog ends in a serve), so a room is planned
+    with the profile of its group shifted by `offset`: exact for a room whose gains
+    (``right - same``, ``right - other``) are its group's.
+    """
 
     of_room: IntArray
     """[R]: each room's profile."""
     rewards: FloatArray
     """[C, 3]: right, same, other."""
+    offset: FloatArray
+    """[R]: each room's right-serve reward minus its profile's (0 where a room has its own)."""
+
+
+def _cluster(gains: FloatArray, k: int, rounds: int = 50) -> IntArray:
+    """Deterministic k-means of the rows of `gains` ([R, 2]) into `k` groups (labels [R]).
+
+    Starts from the rows at the quantiles of their sum; an emptied group keeps its centre.
+    """
+    order = np.argsort(gains.sum(axis=1), kind="stable")
+    centres = gains[order[np.linspace(0, len(order) - 1, k).round().astype(np.int64)]].copy()
+    labels = np.zeros(len(gains), dtype=np.int64)
+    for _ in range(rounds):
+        dist = ((gains[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+        new = np.argmin(dist, axis=1).astype(np.int64)
+        for c in range(k):
+            if np.any(new == c):
+                centres[c] = gains[new == c].mean(axis=0)
+        if np.array_equal(new, labels):
+            break
+        labels = new
+    return labels
 
 
 def serve_profiles(space: ScaledModel, limit: int = MAX_PROFILES) -> Profiles:
-    """One profile per room (grouped by right-serve reward beyond `limit` rooms)."""
+    """One profile per room; beyond `limit` rooms, rooms with alike gains share one.
+
+    What a serve decision weighs is what being right gains over a wrong serve in the same room
+    and in another room; the level of the rewards only shifts every value (`Profiles`). So
+    rooms are grouped by those two gains (`_cluster`), and each keeps its own level as an
+    offset: a hard room (low P^N, a low right-serve reward) is not planned at the level of
+    easier rooms that happen to share its group.
+    """
     serve = space.serve
     n_rooms = serve.wrong.shape[0]
     room_prior = np.bincount(serve.room_of, weights=space.prior, minlength=n_rooms)
@@ -220,13 +255,14 @@ def serve_profiles(space: ScaledModel, limit: int = MAX_PROFILES) -> Profiles:
         other = float(w @ serve.wrong[:, r] / w.sum()) if w.sum() > 0 else serve.wrong[r, r]
         per_room[r] = (right, serve.wrong[r, r], other)
     if n_rooms <= limit:
-        return Profiles(np.arange(n_rooms, dtype=np.int64), per_room)
-    order = np.argsort(per_room[:, 0], kind="stable")
-    of_room = np.empty(n_rooms, dtype=np.int64)
-    for c, members in enumerate(np.array_split(order, limit)):
-        of_room[members] = c
-    rewards = np.array([per_room[of_room == c].mean(axis=0) for c in range(limit)])
-    return Profiles(of_room, rewards)
+        return Profiles(np.arange(n_rooms, dtype=np.int64), per_room, np.zeros(n_rooms))
+    gains = per_room[:, :1] - per_room[:, 1:]                      # [R, 2]
+    labels = _cluster(gains, limit)
+    used = np.unique(labels)
+    of_room = np.searchsorted(used, labels).astype(np.int64)
+    rewards = np.array([per_room[of_room == c].mean(axis=0) for c in range(used.size)])
+    offset = per_room[:, 0] - rewards[of_room, 0]
+    return Profiles(of_room, rewards, np.asarray(offset, dtype=np.float64))
 
 
 @dataclass(frozen=True, slots=True)
@@ -350,14 +386,16 @@ class ScaledPolicy(Generic[M]):
         if live.size:
             b = beliefs[live]
             top, arg = self.summary_of(b)
-            profile = self.plan.profiles.of_room[space.serve.room_of[best[live]]]
-            q = _interp(self.plan, to_go[live], top, profile)
+            room = space.serve.room_of[best[live]]
+            profile = self.plan.profiles.of_room[room]
+            shift = self.plan.profiles.offset[room]
+            q = _interp(self.plan, to_go[live], top, profile) + shift[:, None]
             serve_j, serve_value = space.serve.best_batch(b)
             serve_act[live] = space.serve_index(0) + serve_j
             choice = np.argmax(q, axis=1)
             # serve only when it beats the best question both in the summary model's own
             # terms (the Q-values' units) and exactly (`RoomServe.best_batch`)
-            own = summary_serve(self.plan.profiles, top, profile)
+            own = summary_serve(self.plan.profiles, top, profile) + shift
             ask = q[np.arange(live.size), choice] > np.minimum(serve_value, own)
             offsets = np.cumsum([0, *(len(v) for v in space.values)])[:3]
             slot = choice % 3
