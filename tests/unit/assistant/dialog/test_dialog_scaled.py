@@ -111,16 +111,20 @@ def test_summary_dynamics_are_stochastic_and_deterministic_by_seed() -> None:
     np.testing.assert_allclose(scaled.ask_matrix(grid, 5, 0.7, 0.1).sum(axis=1), 1.0)
 
 
-def test_rooms_beyond_the_profile_limit_share_profiles() -> None:
+def test_rooms_beyond_the_profile_limit_share_profiles_by_their_gains() -> None:
     n_rooms = 12
     vocab = Vocabulary(items=("coke",), rooms=tuple(f"room{k}" for k in range(n_rooms)),
                        persons=("bob",))
     right = np.linspace(50, 150, n_rooms)
-    serve = RoomServe(np.arange(n_rooms), right, np.full((n_rooms, n_rooms), -50.0))
+    # rooms 0-5 lose 100 on a wrong serve, rooms 6-11 lose 300: two kinds of gains
+    loss = np.where(np.arange(n_rooms) < 6, 100.0, 300.0)
+    serve = RoomServe(np.arange(n_rooms), right, np.broadcast_to(right - loss, (n_rooms, n_rooms)))
     space = build_scaled(vocab, np.ones(n_rooms), serve, TYPED)
     prof = scaled.serve_profiles(space, limit=4)
-    assert prof.rewards.shape == (4, 3)
-    assert list(prof.of_room) == sorted(prof.of_room)        # grouped by right-serve reward
+    assert prof.rewards.shape[0] <= 4
+    assert set(prof.of_room[:6]).isdisjoint(prof.of_room[6:])  # grouped by gains, not level
+    # each room keeps its own level: the profile shifted by the offset is the room's right
+    np.testing.assert_allclose(prof.rewards[prof.of_room, 0] + prof.offset, right)
 
 
 def test_flat_and_scaled_agree_on_the_obvious_cases(
