@@ -1,9 +1,9 @@
 """`krr-assistant run` on the building: a typed request delivered in the pybullet building.
 
 Real zenoh on loopback, the real pybullet simulator child on `sim_world/maps/building.toml`,
-real plingo knowledge and the real dialog policy. With the default people (john, bob) the flat
-dialog has 3 x 30 x 2 = 180 requests and takes minutes to solve; where `run` has
-``--dialog`` (the scaled manager of issue 16), the test uses it with the 50-people file.
+real plingo knowledge and the real dialog policy: the summary-space manager (``--dialog
+scaled``) with the 50-people file, for room12's owner Emma (room12 has two owners and a low
+P^N: the hard case of issue 16).
 """
 
 from __future__ import annotations
@@ -26,19 +26,14 @@ BUILDING = Path(sim_world.__file__).resolve().parent / "maps" / "building.toml"
 PEOPLE = ROOT / "examples" / "building-people.lp"
 
 
-def _people_args() -> list[str]:
-    helptext = subprocess.run([sys.executable, "-m", "assistant.cli", "run", "--help"],
-                              capture_output=True, text=True, check=True, timeout=60).stdout
-    if "--dialog" in helptext:
-        return ["--dialog", "scaled", "--kb", str(PEOPLE)]
-    return []
+PEOPLE_ARGS = ["--dialog", "scaled", "--kb", str(PEOPLE)]
 
 
 @pytest.mark.timeout(1500)
 def test_a_typed_request_is_delivered_in_the_pybullet_building(tmp_path: Path) -> None:
     script = tmp_path / "script.txt"
     # room12 is past ba2 in corridor A: a route through two blocking areas
-    script.write_text("a coffee for bob to office twelve\n" + "yes\n" * 12)
+    script.write_text("a coffee for emma to office twelve\n" + "yes\n" * 12)
 
     # What the robot knows of the building's navigation, learned first (`learn`, as a user
     # would), so that the run solves its dialog policy once and does no idle learning.
@@ -50,7 +45,7 @@ def test_a_typed_request_is_delivered_in_the_pybullet_building(tmp_path: Path) -
     async def main() -> tuple[int, Captured, RuntimeProcess]:
         async with watched_bus() as (port, got, _hub):
             rt = RuntimeProcess(["--script", str(script), "--map", str(BUILDING),
-                                 "--no-learn", *_people_args()], port, state)
+                                 "--no-learn", *PEOPLE_ARGS], port, state)
             await rt.start()
             rc = await rt.wait(timeout=1400)
         return rc, got, rt
