@@ -10,7 +10,10 @@ planner sees only a summary of it whose size does not grow with the vocabulary:
   (``right``), when the room is right but another slot wrong (``same``) and when the room is
   wrong (``other``, the prior-weighted mean over the other rooms): the navigation-aware T^D
   and the moves of the delivery, so a hard room asks for a sharper belief. At most
-  `MAX_PROFILES` profiles (rooms with alike rewards share one beyond that);
+  `MAX_PROFILES` profiles: beyond that, rooms whose gains (``right - same``, ``right -
+  other``) are alike share one, and each room keeps its own level as an offset added to its
+  values (a constant added to every serve reward adds itself to every value, `Profiles`), so
+  the question values stay in the units of the room's exact serve reward;
 * the questions still allowed before the turn limit.
 
 Summary actions: ask slot k, confirm the top value of slot k, serve the top request. Their
