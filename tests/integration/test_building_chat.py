@@ -14,8 +14,6 @@ import pytest
 
 import sim_world
 
-pytestmark = pytest.mark.slow
-
 ROOT = Path(__file__).resolve().parents[2]
 BUILDING = Path(sim_world.__file__).resolve().parent / "maps" / "building.toml"
 PEOPLE = ROOT / "examples" / "building-people.lp"
@@ -26,13 +24,13 @@ def _chat(*args: str, text: str, timeout: float) -> subprocess.CompletedProcess[
                           capture_output=True, text=True, timeout=timeout, check=False)
 
 
-@pytest.mark.timeout(1300)
+@pytest.mark.timeout(300)
 def test_a_typed_request_for_a_building_room_is_served(tmp_path: Path) -> None:
     people = ["--dialog", "scaled", "--kb", str(PEOPLE)]
     request, served = ("a tea for zainab to office twenty five",
                        "I will deliver a tea to room twenty five for Zainab")
     out = _chat("--map", str(BUILDING), *people, "--once", "--state-dir", str(tmp_path),
-                text=request + "\n" + "yes\n" * 25, timeout=1200)
+                text=request + "\n" + "yes\n" * 25, timeout=240)
     assert out.returncode == 0, out.stderr[-2000:]
     lines = out.stdout.rstrip().splitlines()
     assert lines[0].startswith("[") and "dialog over" in lines[0]

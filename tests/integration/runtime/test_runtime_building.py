@@ -19,7 +19,7 @@ from runtime_harness import Captured, RuntimeProcess, watched_bus
 import sim_world
 from bus.messages import Pose, TaskEvent
 
-pytestmark = [pytest.mark.sim, pytest.mark.slow]
+pytestmark = pytest.mark.sim
 
 ROOT = Path(__file__).resolve().parents[3]
 BUILDING = Path(sim_world.__file__).resolve().parent / "maps" / "building.toml"
@@ -29,7 +29,7 @@ PEOPLE = ROOT / "examples" / "building-people.lp"
 PEOPLE_ARGS = ["--dialog", "scaled", "--kb", str(PEOPLE)]
 
 
-@pytest.mark.timeout(1500)
+@pytest.mark.timeout(600)
 def test_a_typed_request_is_delivered_in_the_pybullet_building(tmp_path: Path) -> None:
     script = tmp_path / "script.txt"
     # room12 is past ba2 in corridor A: a route through two blocking areas
@@ -40,14 +40,14 @@ def test_a_typed_request_is_delivered_in_the_pybullet_building(tmp_path: Path) -
     state = tmp_path / "state"
     subprocess.run([sys.executable, "-m", "assistant.cli", "learn", "--map", str(BUILDING),
                     "--episodes", "300", "--state-dir", str(state)],
-                   check=True, capture_output=True, timeout=600)
+                   check=True, capture_output=True, timeout=300)
 
     async def main() -> tuple[int, Captured, RuntimeProcess]:
         async with watched_bus() as (port, got, _hub):
             rt = RuntimeProcess(["--script", str(script), "--map", str(BUILDING),
                                  "--no-learn", *PEOPLE_ARGS], port, state)
             await rt.start()
-            rc = await rt.wait(timeout=1400)
+            rc = await rt.wait(timeout=400)
         return rc, got, rt
 
     rc, got, rt = asyncio.run(main())
