@@ -30,9 +30,12 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from bus.errors import KnowledgeError
 from nav.outcomes import ACTIONS
 from nav.outcomes import OUTCOMES as NAV_OUTCOMES
+from nav.rmax import chi2_critical, homogeneity_g
 
 # The stored value types, defined with the protocols' other types and re-exported here.
 from reasoning.types import CellCounts as CellCounts
@@ -55,6 +58,9 @@ def pr_atoms(learned: LearnedKnowledge) -> str:
 
     Probabilities are exact fractions of the counts (so each context's atoms sum to exactly 1);
     zero-count outcomes get no atom, which P-log's semantics then rules out for that context.
+    A known context that never saw an outcome its area's other moves saw, and whose counts do
+    not differ significantly from theirs, gets the area's pooled frequencies instead (marked
+    ``pooled``: `rules_out_seen`), so that chance zeros of a thin sample are not ruled out.
 
     Back-off: a move not yet known in an (area, factor values) where other moves are known gets
     the pooled frequencies of those moves (marked ``backoff`` in a comment), instead of P-log's
@@ -74,7 +80,15 @@ def pr_atoms(learned: LearnedKnowledge) -> str:
         for i, c in enumerate(e.counts):
             acc[i] += c
         moves_known.setdefault(group, set()).add(e.context.move)
-        lines += _context_atoms(e.context, e.counts)
+    for e in known:
+        group = (e.context.area, e.context.factors)
+        if rules_out_seen(e.counts, tuple(pooled[group])):
+            lines.append(f"% pooled: {e.context.move} in {e.context.area} "
+                         f"({factor_key(e.context.factors)}) never saw an outcome the area's "
+                         "other moves saw, and its counts do not differ from theirs")
+            lines += _context_atoms(e.context, tuple(pooled[group]))
+        else:
+            lines += _context_atoms(e.context, e.counts)
     for (area, factors), counts in sorted(pooled.items()):
         for move in MOVES:
             if move not in moves_known[(area, factors)]:
@@ -82,6 +96,30 @@ def pr_atoms(learned: LearnedKnowledge) -> str:
                              "area's other moves")
                 lines += _context_atoms(Context(area, factors, move), tuple(counts))
     return "\n".join(lines) + "\n"
+
+
+POOL_ALPHA = 1e-3
+"""False-alarm rate of the test that lets a move keep an outcome rate of zero (`rules_out_seen`)."""
+
+
+def rules_out_seen(counts: tuple[int, ...], group: tuple[int, ...],
+                   alpha: float = POOL_ALPHA) -> bool:
+    """Whether a context's rates would rule out, by chance alone, an outcome its area has.
+
+    True when the context never saw an outcome that the other moves of its (area, factor
+    values) group saw, and its counts do not differ from theirs (a G-test of homogeneity at
+    false-alarm rate `alpha`). A zero count becomes a zero rate in P-log, and a planner uses a
+    move whose rare outcome (a trap, about 1 % in a blocking area) is ruled out as a safe
+    one: after the refresh rule forgot an area, a few dozen fresh samples often hold no trap,
+    and a policy then drives that move into a wall, waiting for a veer, instead of crossing
+    the area. Such a context takes its group's pooled counts instead (`pr_atoms`).
+    """
+    own = np.asarray(counts, dtype=np.float64)
+    rest = np.asarray(group, dtype=np.float64) - own
+    if rest.sum() == 0 or not ((own == 0) & (rest > 0)).any():
+        return False
+    g = float(homogeneity_g(own[None], rest[None])[0])
+    return g <= float(chi2_critical((own + rest)[None], alpha)[0])
 
 
 def _context_atoms(ctx: Context, counts: tuple[int, ...]) -> list[str]:
