@@ -187,14 +187,18 @@ class Update:
 
     knowledge: NavKnowledge
     episodes: int
-    """Episodes of Procedure 1 in the new world until the model converged (or the budget)."""
+    """Episodes of Procedure 1 in the new world until the model converged (or the budget),
+    over all sessions."""
     ended: str
     """Why the learning ended ("converged" or "episodes": the budget, `LEARN_EPISODES`)."""
     refreshes: int
     """Known pairs whose model the drift rule replaced (the refresh rule fired)."""
     forgotten: int
-    """(area, factor values, move) contexts the confirmed drift made stale and forgot."""
+    """(area, factor values, move) contexts the confirmed drift made stale and forgot (summed
+    over the sessions: a context forgotten twice counts twice)."""
     steps: int
+    sessions: int = 1
+    """Sessions of Procedure 1: a session that forgot contexts is followed by another."""
 
 
 @functools.lru_cache(maxsize=16)
@@ -208,7 +212,11 @@ def updated_knowledge(office: OfficeMap, from_br: float, br: float, seed: int,
     `br`, and Procedure 1 runs again (`IdleLearner`: agents resume from the stored counts and
     the knowledge base's partial model, the drift rule of `nav.rmax` and the area
     confirmation of `reasoning.learning` refresh what changed) until every task converged or
-    `LEARN_EPISODES` are spent. Procedure 2 then reads the updated pr-atoms back.
+    `LEARN_EPISODES` are spent. A session whose write-back forgot contexts has not converged:
+    the forgotten cells hold no counts yet (only the drifted pairs' fresh windows, the few that
+    fired), so Procedure 1 runs again from the knowledge base, re-exploring them, until a
+    session forgets nothing or the budget (`LEARN_EPISODES` over all sessions) is spent.
+    Procedure 2 then reads the updated pr-atoms back.
     """
     world = office.with_blocking_rate(br)
     paths = [Path(p) for p in kb_paths]
@@ -217,16 +225,26 @@ def updated_knowledge(office: OfficeMap, from_br: float, br: float, seed: int,
         state = Path(tmp) / "state"
         shutil.copytree(before, state)
         kb = KnowledgeBase.load(world, paths, state)
-        learner = IdleLearner(kb, np.random.default_rng([seed, 5000 + round(br * 1000)]),
-                              LearnConfig(episodes=LEARN_EPISODES))
-        report = learner.run()
-        refreshes = sum(e.refreshed for e in report.episodes)
+        episodes = refreshes = forgotten = steps = sessions = 0
+        ended = "episodes"
+        while episodes < LEARN_EPISODES:
+            seq = [seed, 5000 + round(br * 1000)] + ([sessions] if sessions else [])
+            learner = IdleLearner(kb, np.random.default_rng(seq),
+                                  LearnConfig(episodes=LEARN_EPISODES - episodes))
+            report = learner.run()
+            sessions += 1
+            episodes += len(report.episodes)
+            refreshes += sum(e.refreshed for e in report.episodes)
+            forgotten += len(learner.forgotten)
+            steps += report.steps
+            ended = report.ended
+            if not learner.forgotten or ended != "converged":
+                break
         source = (f"R-Max at br={from_br:g}, then Procedure 1 at br={br:g} from that knowledge "
-                  f"({len(report.episodes)} episodes, {report.ended}, the refresh rule fired "
-                  f"{refreshes} times) -> P-log knowledge base -> Procedure 2")
+                  f"({episodes} episodes in {sessions} sessions, {ended}, the refresh rule "
+                  f"fired {refreshes} times) -> P-log knowledge base -> Procedure 2")
         return Update(from_knowledge_base(kb, world, source, objective=objective),
-                      len(report.episodes),
-                      report.ended, refreshes, len(learner.forgotten), report.steps)
+                      episodes, ended, refreshes, forgotten, steps, sessions)
 
 
 NAVIGATION_LEG = TaskObjective(rmax=100.0, gamma=0.99)

@@ -6,10 +6,10 @@ On the earlier experiments' office with seed 0 the refresh rule forgets ba1 and 
 re-learned moves hold a few dozen samples each, some without a trap; ruled out as P-log zeros,
 those made the updated policy wait against a wall inside ba4 (legs to rooms 2-5 arrived
 .07-.11 of the time against the outdated model's .68-.91).
-
-Room3 still falls short (a known gap, docs/results.md): the updated model rates ba1 below the
-truth (its fresh counts are mostly the drift windows that fired) and ba2/ba3, never forgotten,
-above it, so it takes ba4 + ba3 + ba2 where the west door and ba1 arrive more often.
+With that fixed, room3 still fell short (.74 against .89) while the update stopped after the
+session that forgot: the forgotten areas' rates came from the few drift windows that fired
+(biased towards blocked), so the updated model took ba4 + ba3 + ba2 instead of the west door
+and ba1; `updated_knowledge` now runs Procedure 1 again until a session forgets nothing.
 """
 
 import numpy as np
@@ -40,14 +40,9 @@ def _arrivals(room: str) -> dict[str, float]:
     return arrive
 
 
-@pytest.mark.parametrize("room", ["room1", "room2", "room4", "room5"])
+@pytest.mark.parametrize("room", ["room1", "room2", "room3", "room4", "room5"])
 def test_updated_legs_arrive_at_least_as_often_as_the_outdated_models(room: str) -> None:
     arrive = _arrivals(room)
     # 400 legs: a standard error near .02
     assert arrive["updated"] >= arrive["outdated"] - 0.06, arrive
 
-
-@pytest.mark.xfail(strict=True, reason="the updated model's biased ba1-ba3 rates (known gap)")
-def test_updated_legs_to_room3_arrive_as_often_as_the_outdated_models() -> None:
-    arrive = _arrivals("room3")
-    assert arrive["updated"] >= arrive["outdated"] - 0.06, arrive
