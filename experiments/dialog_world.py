@@ -241,7 +241,8 @@ def updated_knowledge(office: OfficeMap, from_br: float, br: float, seed: int,
             if not learner.forgotten or ended != "converged":
                 break
         source = (f"R-Max at br={from_br:g}, then Procedure 1 at br={br:g} from that knowledge "
-                  f"({episodes} episodes in {sessions} sessions, {ended}, the refresh rule "
+                  f"({episodes} episodes in {sessions} session{'s' * (sessions != 1)}, {ended}, "
+                  f"the refresh rule "
                   f"fired {refreshes} times) -> P-log knowledge base -> Procedure 2")
         return Update(from_knowledge_base(kb, world, source, objective=objective),
                       episodes, ended, refreshes, forgotten, steps, sessions)
