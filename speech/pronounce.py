@@ -11,12 +11,11 @@ than guessed.
 
 from __future__ import annotations
 
-import shutil
-import subprocess
 import unicodedata
 from collections.abc import Iterable
 
 from bus.errors import BackendUnavailableError, ConfigError
+from speech.espeak import espeak
 
 #: IPA (as espeak-ng writes US English) -> ARPAbet; longest keys are matched first.
 IPA_TO_ARPABET: dict[str, str] = {
@@ -81,15 +80,7 @@ def espeak_ipa(word: str, voice: str = "en-us") -> str:
     Raises:
         BackendUnavailableError: espeak-ng is not installed or fails.
     """
-    exe = shutil.which("espeak-ng")
-    if exe is None:
-        raise BackendUnavailableError("espeak-ng is not installed (apt-get install espeak-ng)")
-    try:
-        done = subprocess.run([exe, "-q", "--ipa", "-v", voice, word], check=True,
-                              capture_output=True, text=True, timeout=30)
-    except (subprocess.CalledProcessError, subprocess.TimeoutExpired) as exc:
-        raise BackendUnavailableError(f"espeak-ng failed on {word!r}: {exc}") from None
-    return done.stdout.strip()
+    return espeak(["-q", "--ipa", "-v", voice, word], f"{word!r}", timeout=30).strip()
 
 
 def pronunciations(words: Iterable[str], voice: str = "en-us") -> dict[str, str]:

@@ -11,8 +11,6 @@ request) to one of these files; `synthesise_recordings` writes such a folder wit
 
 from __future__ import annotations
 
-import shutil
-import subprocess
 import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -20,8 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bus.errors import BackendUnavailableError, BadInputError
+from bus.errors import BadInputError
 from speech.audio import read_wav, write_wav
+from speech.espeak import espeak
 from speech.phrases import NO_FORMS, YES_FORMS, PhraseIndex, normalise, request_sentence, say
 from speech.protocols import SLOTS, Audio, Expectation, PromptKind, Vocabulary
 
@@ -60,14 +59,8 @@ def espeak_wav(text: str, path: Path | str, voice: str = "en-us", rate: int = 15
     Raises:
         BackendUnavailableError: espeak-ng is not installed or fails.
     """
-    exe = shutil.which("espeak-ng")
-    if exe is None:
-        raise BackendUnavailableError("espeak-ng is not installed (apt-get install espeak-ng)")
-    try:
-        subprocess.run([exe, "-v", voice, "-s", str(int(rate)), "-w", str(path), text],
-                       check=True, capture_output=True, timeout=60)
-    except (subprocess.CalledProcessError, subprocess.TimeoutExpired) as exc:
-        raise BackendUnavailableError(f"espeak-ng failed on voice {voice!r}: {exc}") from None
+    espeak(["-v", voice, "-s", str(int(rate)), "-w", str(path), text], f"voice {voice!r}",
+           timeout=60)
 
 
 def mix_noise(audio: Audio, snr_db: float, rng: np.random.Generator) -> Audio:
