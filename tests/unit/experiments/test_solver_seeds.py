@@ -137,8 +137,9 @@ def _fake_solve(solver_seed: int) -> table1.Solve:
     return table1.Solve(rows, rewards, {"fake"})
 
 
-def test_table1_over_solver_seeds_reports_mean_sd_gain_and_claims_per_seed(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.fixture
+def table1_solves(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Table 1's solves faked (`_fake_solve`); the solver seeds they were asked for."""
     seen: list[int] = []
 
     def fake(ctx: BenchContext, solver_seed: int = 0) -> table1.Solve:
@@ -146,6 +147,12 @@ def test_table1_over_solver_seeds_reports_mean_sd_gain_and_claims_per_seed(
         return _fake_solve(solver_seed)
 
     monkeypatch.setattr(table1, "solve_and_deliver", fake)
+    return seen
+
+
+def test_table1_over_solver_seeds_reports_mean_sd_gain_and_claims_per_seed(
+        tmp_path: Path, table1_solves: list[int]) -> None:
+    seen = table1_solves
     result = table1.run(_ctx(tmp_path, 3))
     assert seen == [0, 1, 2]
     krr = next(r for r in result.rows if r["br"] == 0.1 and r["policy"] == "krr-rl")
@@ -163,14 +170,8 @@ def test_table1_over_solver_seeds_reports_mean_sd_gain_and_claims_per_seed(
 
 
 def test_table1_with_one_solver_seed_is_the_single_solve(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    seen: list[int] = []
-
-    def fake(ctx: BenchContext, solver_seed: int = 0) -> table1.Solve:
-        seen.append(solver_seed)
-        return _fake_solve(solver_seed)
-
-    monkeypatch.setattr(table1, "solve_and_deliver", fake)
+        tmp_path: Path, table1_solves: list[int]) -> None:
+    seen = table1_solves
     result = table1.run(_ctx(tmp_path, 1))
     assert seen == [0]
     assert "per_solver_seed" not in result.extra
