@@ -47,15 +47,16 @@ def read_vocabulary(rigid: str, user: Sequence[tuple[str, str]], office: OfficeM
     _check_declared_once(user)
     offices: dict[str, str] = {}
     for person, room in found[("office", 2)]:
-        where = _where(user, "office", (person, room), origin)
+        problem = None
         if room not in office.rooms:
-            raise KnowledgeError(f"{where}: office({person}, {room}) names room {room}, which "
-                                 f"map {office.name} lacks (rooms: {map_rooms})")
-        if person not in persons:
-            raise KnowledgeError(f"{where}: office({person}, {room}) names {person}, who is not "
-                                 "a person/1")
-        if person in offices:
-            raise KnowledgeError(f"{where}: {person} has two offices ({offices[person]}, {room})")
+            problem = (f"office({person}, {room}) names room {room}, which map {office.name} "
+                       f"lacks (rooms: {map_rooms})")
+        elif person not in persons:
+            problem = f"office({person}, {room}) names {person}, who is not a person/1"
+        elif person in offices:
+            problem = f"{person} has two offices ({offices[person]}, {room})"
+        if problem is not None:  # only now find the file and line (it parses the --kb files)
+            raise KnowledgeError(f"{_where(user, 'office', (person, room), origin)}: {problem}")
         offices[person] = room
     vocabulary = Vocabulary(items=items, rooms=rooms, persons=persons)
     problems = unspeakable(vocabulary)
