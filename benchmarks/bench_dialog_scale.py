@@ -173,8 +173,7 @@ def per_turn(policy: Any, space: Any, dialogs: int, seed: int) -> tuple[float, f
 
 def child(kind: str, items: int, rooms: int, persons: int, dialogs: int, seed: int) -> None:
     """One manager at one size, the whole way to ready; one JSON line on stdout."""
-    from assistant.dialog.kb_model import model_from_kb
-    from assistant.dialog.pomdp import ObservationParams
+    from assistant.dialog.pomdp import ObservationParams, build_model
     from assistant.dialog.scaled_model import of_model
     from experiments.dialog_world import from_simulator
     from reasoning.kb import KnowledgeBase
@@ -226,13 +225,13 @@ def child(kind: str, items: int, rooms: int, persons: int, dialogs: int, seed: i
         td, extra = nav.delivery_success(reqs), nav.serve_extra(reqs)
         steps["td"] = time.perf_counter() - t
         t = time.perf_counter()
-        model = model_from_kb(kb, params, delivery_success=td, serve_extra=extra)
+        model = build_model(reqs, prior, td, params, vocabulary=kb.vocabulary,
+                            serve_extra=extra)
         steps["model"] = time.perf_counter() - t
         t = time.perf_counter()
         policy = compute_policy(model, np.random.default_rng(seed), partial_openings=True)
         steps["solve"] = time.perf_counter() - t
         space = of_model(model)
-        del prior
     ready = time.perf_counter() - t0 - steps.get("kb_td", 0.0)  # kb T^D: timed, not used
     peak = _rss_mb()
     turn, turn_cpu = per_turn(policy, space, 50, seed)

@@ -23,15 +23,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from assistant.dialog.belief import OPENING
 from assistant.dialog.pomdp import ActionKind, ActionSpec, DialogModel, ObservationParams
 from bus.errors import BadInputError
 from speech.protocols import SLOTS, Observation, ObservationKind, Vocabulary
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-
-OPENING = -1
-"""Action index of the opening request sentence (as `belief.OPENING`)."""
 
 
 def grouped(beliefs: FloatArray, group: IntArray, size: int) -> FloatArray:
@@ -67,16 +65,7 @@ class RoomServe:
         """E_b[R(., serve j)] = sum_i b_i R(i, serve j)."""
         rj = int(self.room_of[j])
         by_room = np.bincount(self.room_of, weights=b, minlength=self.wrong.shape[0])
-        return float(b[j] * (self.right[j] - self.wrong[rj, rj]) + by_room @ self.wrong[:, rj])
-
-    def expected_batch(self, beliefs: FloatArray, j: IntArray) -> FloatArray:
-        """The same for m beliefs ([m, n]) and served requests ([m])."""
-        m = beliefs.shape[0]
-        by_room = grouped(beliefs, self.room_of, self.wrong.shape[0])
-        rj = self.room_of[j]
-        bj = beliefs[np.arange(m), j]
-        return np.asarray(bj * (self.right[j] - self.wrong[rj, rj])
-                          + np.einsum("mr,rm->m", by_room, self.wrong[:, rj]))
+        return float(b[j] * self.gain[j] + by_room @ self.wrong[:, rj])
 
     def best_batch(self, beliefs: FloatArray) -> tuple[IntArray, FloatArray]:
         """Per belief the serve with the highest expected reward and that reward ([m] each).

@@ -86,8 +86,6 @@ class FoxgloveView:
         self.context = foxglove.Context()
         self.server: Any = None
         self.writer: Any = None
-        self.samples = 0
-        """Raw samples logged so far."""
         if serve:
             try:
                 self.server = foxglove.start_server(
@@ -147,7 +145,6 @@ class FoxgloveView:
                 schema=foxglove.Schema(name=schema_name, encoding="jsonschema", data=b""))
             self._raw[key] = channel
         channel.log(payload, log_time=log_time)
-        self.samples += 1
 
     def message(self, msg: Message, log_time: int) -> None:
         """Log the typed view of one decoded message (messages without a view are skipped)."""
