@@ -167,16 +167,18 @@ def build_scaled(vocabulary: Vocabulary, prior: npt.ArrayLike, serve: RoomServe,
                        serve, float(ask_cost), float(confirm_cost), int(max_turns))
 
 
-def slot_likelihood(model: ScaledModel, slot: str, heard: str | None) -> FloatArray:
-    """P(hearing `heard` for `slot` | s) over requests (as `DialogModel.slot_likelihood`)."""
+def slot_likelihood(model: ScaledModel, slot: str, heard: str | None,
+                    confidence: float | None = None) -> FloatArray:
+    """P(hearing `heard` for `slot` | s) over requests, as `DialogModel.slot_likelihood`."""
     k = SLOTS.index(slot)
     m = len(model.values[k])
     p = model.params
+    unk = p.unknown_of(slot)
     if heard is None or heard not in model.values[k]:
-        return np.full(model.n, p.value_unknown)
-    acc = p.accuracy_of(slot)
-    right = (1.0 - p.value_unknown) * (acc if m > 1 else 1.0)
-    wrong = (1.0 - p.value_unknown) * (1.0 - acc) / max(m - 1, 1)
+        return np.full(model.n, unk)
+    acc = p.accuracy_of(slot, confidence)
+    right = (1.0 - unk) * (acc if m > 1 else 1.0)
+    wrong = (1.0 - unk) * (1.0 - acc) / max(m - 1, 1)
     hit = model.value_index[:, k] == model.values[k].index(heard)
     return np.where(hit, right, wrong)
 
@@ -192,7 +194,7 @@ def likelihood(model: ScaledModel, action: int, obs: Observation) -> FloatArray:
             return _unknown(model, action)
         lik = np.ones(model.n)
         for slot, value in heard.items():
-            lik = lik * slot_likelihood(model, slot, value)
+            lik = lik * slot_likelihood(model, slot, value, obs.confidence)
         return lik
     if action == OPENING:
         return np.ones(model.n)
@@ -201,7 +203,9 @@ def likelihood(model: ScaledModel, action: int, obs: Observation) -> FloatArray:
         k = SLOTS.index(spec.slot or "")
         match = model.value_index[:, k] == model.values[k].index(spec.value or "")
         heard_p = 1 - p.confirm_unknown
-        yes = np.where(match, heard_p * p.confirm_accuracy, heard_p * (1 - p.confirm_accuracy))
+        acc = (p.confirm_accuracy if obs.confidence is None or not p.confirm_bins
+               else p.confirm_accuracy_at(obs.confidence))
+        yes = np.where(match, heard_p * acc, heard_p * (1 - acc))
         return np.asarray(yes if obs.kind is ObservationKind.YES else heard_p - yes)
     return _unknown(model, action)
 

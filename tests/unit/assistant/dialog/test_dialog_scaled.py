@@ -11,6 +11,7 @@ from assistant.dialog.manager import DialogManager
 from assistant.dialog.policy import compute_policy
 from assistant.dialog.pomdp import TYPED, ActionKind, DialogModel, ObservationParams, build_model
 from assistant.dialog.scaled_model import RoomServe, ScaledModel, build_scaled, of_model
+from assistant.dialog.scaled_model import update as scaled_update
 from speech.protocols import Observation, ObservationKind, Vocabulary
 
 from .conftest import PN, prior, requests, td
@@ -166,3 +167,26 @@ def test_a_flat_model_too_big_for_memory_is_refused_in_one_line() -> None:
     with pytest.raises(BadInputError, match=r"flat POMDP over 7500 requests needs 3,416 GB; "
                                             r"use --dialog scaled"):
         build_model(reqs, np.ones(7500), np.zeros((1, 1)), TYPED)
+
+
+BINNED = ObservationParams(value_accuracy=0.9, value_unknown=0.1, confirm_accuracy=0.9,
+                           confirm_unknown=0.05, slot_accuracy=(("room", 0.8),),
+                           slot_unknown=(("room", 0.2),),
+                           value_bins=((0.5, 0.8, 0.55), (0.95, 1.0, 0.99)),
+                           confirm_bins=((0.5, 0.8, 0.6),))
+
+
+@pytest.mark.parametrize("obs", [
+    Observation(ObservationKind.VALUES, {"item": "coke", "room": "room3"}, 0.6),
+    Observation(ObservationKind.VALUES, {"room": "room2"}, 0.99),
+    Observation(ObservationKind.YES, confidence=0.7),
+    Observation(ObservationKind.NO, confidence=0.99),
+])
+@pytest.mark.parametrize("action", [OPENING, 1, 5, 12])
+def test_a_calibrated_channels_update_is_the_flat_models_bin_by_bin(action: int,
+                                                                    obs: Observation) -> None:
+    """Per-slot rates and confidence bins (a measured channel) weigh alike in both managers."""
+    model = build_model(requests(), prior(), td(PN), BINNED)
+    space = of_model(model)
+    b = np.random.default_rng(2).dirichlet(np.ones(model.n))
+    np.testing.assert_allclose(scaled_update(b, action, obs, space), update(b, action, obs, model))
