@@ -10,6 +10,13 @@ rejected. Otherwise the statistic is the grammar path's score per frame, ``r = s
 frame, so ``r`` says how far the best grammar path falls below the frame-wise best), and
 ``r < score_threshold`` gives UNKNOWN. ``confidence = sigmoid((r - threshold) / confidence_scale)``.
 
+The first utterance is decoded twice. pocketsphinx normalises the cepstra by a running mean it
+updates after each utterance, and the first starts from the model's default mean, far from a
+given microphone's or voice's: a clean "a coke for bob to room two" (espeak-ng en-us+f3)
+scores 0.73 decoded first and 0.91-0.92 decoded again, the middling confidence at which a
+noisy recording's room is usually wrong. The first pass only updates the mean; every later
+utterance starts from the mean the earlier ones left.
+
 With ``phone_loop=True`` the utterance is also decoded in step by a free context-independent
 phone loop, and the statistic becomes ``(score_grammar - score_phone_loop) / frames`` against
 `reject_threshold`. That costs 2.8x the CPU and, on held-out espeak-ng speech (other voices,
@@ -78,7 +85,7 @@ class PocketsphinxSettings:
     """Spread of the sigmoid that maps the statistic to a confidence, in score units per frame.
     4 spreads the calibration set's accepted recognitions (scripts/calibrate.sh: 20, 10 and
     5 dB) over the confidence bins of `speech.calibration.BIN_EDGES`, whose accuracy differs
-    (99 % in the top bin, 91 % and 62 % below it); at 2 nearly all of them fell in the top bin,
+    (99 % in the top bin, 93 % and 53 % below it); at 2 nearly all of them fell in the top bin,
     so the confidence said nothing to the dialog."""
     phone_beam: float = 1e-20
     """Beam of the phone-loop decoder (narrow: it only needs a reference score)."""
@@ -104,6 +111,8 @@ class PocketsphinxStream:
         self._samples = 0
         self._started = time.perf_counter()
         self._busy = 0.0
+        self._first: list[bytes] | None = None
+        """The audio fed so far, kept only for the recogniser's first utterance."""
         owner._lock.acquire()
         try:
             owner._grammar_decoder.activate_search(owner._ensure_search(expect))
@@ -113,6 +122,8 @@ class PocketsphinxStream:
         except BaseException:
             owner._lock.release()
             raise
+        if not owner._mean_adapted:
+            self._first = []
         self._open = True
 
     def feed(self, samples: bytes, whole: bool = False) -> None:
@@ -123,6 +134,8 @@ class PocketsphinxStream:
         self._owner._grammar_decoder.process_raw(samples, False, whole)
         if self._owner._phone_decoder is not None:
             self._owner._phone_decoder.process_raw(samples, False, whole)
+        if self._first is not None:
+            self._first.append(samples)
         self._samples += len(samples) // 2
         self._busy += time.perf_counter() - t0
 
@@ -135,6 +148,16 @@ class PocketsphinxStream:
         try:
             g, p = owner._grammar_decoder, owner._phone_decoder
             g.end_utt()
+            if p is not None:
+                p.end_utt()
+            if self._first:  # the first utterance: decode again from the updated mean
+                audio = b"".join(self._first)
+                for d in (g, p):
+                    if d is not None:
+                        d.start_utt()
+                        d.process_raw(audio, False, True)
+                        d.end_utt()
+            owner._mean_adapted = owner._mean_adapted or bool(self._first)
             frames = max(1, int(g.n_frames()))
             hyp = g.hyp()
             text = hyp.hypstr if hyp is not None else ""
@@ -146,7 +169,6 @@ class PocketsphinxStream:
                 ratio = _raw_score(hyp) / frames if accepted else -math.inf
             else:
                 threshold = s.reject_threshold
-                p.end_utt()
                 phone = p.hyp()
                 ratio = (
                     (_raw_score(hyp) - _raw_score(phone)) / frames
@@ -197,6 +219,8 @@ class PocketsphinxRecognizer:
         self.vocabulary = vocabulary
         self.index = PhraseIndex.build(vocabulary)
         self._lock = threading.Lock()
+        self._mean_adapted = False
+        """Whether an utterance has updated the decoders' cepstral mean (module docstring)."""
         self._grammars: dict[str, Grammar] = {}
         base: dict[str, object] = {"lm": None, "loglevel": "FATAL", "bestpath": False}
         if self.settings.model_dir is not None:

@@ -13,7 +13,15 @@ with per-slot rates and confidence bins beside them:
   `confirm_accuracy`, ``unknown`` gives `confirm_unknown`. The yes/no words are the same
   whatever the slot confirmed, so this channel has no per-slot rates;
 * confidence bins: per bin of `speech.calibration.BIN_EDGES`, the accuracy of the values (or
-  yes/noes) heard with a confidence in it, over every slot (`value_bins`, `confirm_bins`).
+  yes/noes) heard with a confidence in it, over every slot (`value_bins`, `confirm_bins`);
+* per-slot confidence bins (`slot_bins`): the same per slot of the value channel. A slot's
+  bin holds few recognitions, so its accuracy is shrunk towards what the pooled bins say of
+  it (the slot's accuracy moved by the pooled bin, `ObservationParams.accuracy_of`): ``(right
+  + SHRINK * prior) / (heard + SHRINK)``, a Beta prior worth `SHRINK` recognitions. It is
+  bounded by the floor like every rate (at most ``1 - FLOOR``) unless the pooled rule already
+  trusts the bin more (a clear item: the slot's 98.6 % moved by the top bin's 99 % is 99.8 %):
+  a slot's own counts in a bin can lower the trust the pooled bins give it, and raise it only
+  up to the floor.
 
 Each of the three rates (right, other, unusable) of every one of these is raised to at least
 `FLOOR` before it is used (then renormalised), so no observation is impossible: a recogniser
@@ -25,6 +33,7 @@ left out, so its recognitions get the slot's pooled accuracy.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable
 
 from assistant.dialog.pomdp import ObservationParams
@@ -40,6 +49,13 @@ MIN_COUNT = 20
 """Fewest recognitions a slot's rates, or values heard a confidence bin's accuracy, are taken
 from; a thinner cell falls back to the pooled one. At 20 one error moves a rate by 5 %."""
 
+SHRINK = 5
+"""Recognitions the pooled estimate of a slot's confidence bin is worth against the slot's own
+counts in that bin (`slot_bins`). Chosen by the leave-one-out log-loss of right and wrong over
+the 644 values heard in the shipped calibration (`benchmarks/bench_calibration_loo.py`): 0.1360
+at 5, 0.1358-0.1366 from 2 to 40, against 0.1392 for the pooled bins alone and 0.2046 for the
+slot's rate alone."""
+
 VALUE_KINDS = ("request", "ask_slot")
 """The prompt kinds whose cells make the value channel."""
 
@@ -52,7 +68,8 @@ def floored(right: float, other: float, unusable: float, floor: float = FLOOR
     return rates[0] / total, rates[1] / total, rates[2] / total
 
 
-def params_from(calibration: Calibration, floor: float = FLOOR) -> ObservationParams:
+def params_from(calibration: Calibration, floor: float = FLOOR, shrink: float = SHRINK
+                ) -> ObservationParams:
     """The dialog channel a calibration measured (module docstring)."""
     value = _pool(calibration.cell(k, s) for k in VALUE_KINDS for s in SLOTS)
     confirm = _pool(calibration.cell("confirm", s) for s in SLOTS)
@@ -65,11 +82,29 @@ def params_from(calibration: Calibration, floor: float = FLOOR) -> ObservationPa
             acc, unk = _channel(counts, floor)
             slot_acc.append((slot, acc))
             slot_unk.append((slot, unk))
-    return ObservationParams(
+    pooled = ObservationParams(
         value_accuracy=v_acc, value_unknown=v_unk, confirm_accuracy=c_acc,
         confirm_unknown=c_unk, slot_accuracy=tuple(slot_acc), slot_unknown=tuple(slot_unk),
         value_bins=_bins(calibration, VALUE_KINDS, floor),
         confirm_bins=_bins(calibration, ("confirm",), floor))
+    return dataclasses.replace(pooled, slot_bins=_slot_bins(calibration, pooled, floor, shrink))
+
+
+def _slot_bins(calibration: Calibration, pooled: ObservationParams, floor: float,
+               shrink: float) -> tuple[tuple[str, float, float, float], ...]:
+    """Per measured slot and bin with a value heard: its shrunk accuracy (module docstring)."""
+    out = []
+    for slot, _acc in pooled.slot_accuracy:
+        for i in range(len(BIN_EDGES) - 1):
+            counts = _pool(calibration.cell(k, slot).in_bin(i) for k in VALUE_KINDS)
+            heard = counts["right"] + counts["other"]
+            if heard == 0:
+                continue
+            low, high = BIN_EDGES[i], BIN_EDGES[i + 1]
+            prior = pooled.accuracy_of(slot, (low + high) / 2)
+            acc = (counts["right"] + shrink * prior) / (heard + shrink)
+            out.append((slot, low, high, min(max(acc, floor), max(1.0 - floor, prior))))
+    return tuple(out)
 
 
 def _pool(cells: Iterable[Cell]) -> dict[str, int]:

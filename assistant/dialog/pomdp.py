@@ -79,14 +79,26 @@ class ObservationParams:
     its high edge). A confidence in no bin (a thin bin is left out) keeps the slot's rate."""
     confirm_bins: tuple[tuple[float, float, float], ...] = ()
     """The same for a heard yes/no and `confirm_accuracy`."""
+    slot_bins: tuple[tuple[str, float, float, float], ...] = ()
+    """Confidence bins of one slot, (slot, low, high, accuracy): P(the heard value of `slot` is
+    right | it was heard with a confidence in [low, high)). Where a slot has its own bin, that
+    accuracy is used as it is; a calibration measures them (`assistant.dialog.calibrated`),
+    because how much a confidence says differs by slot (a heard item was never wrong at any
+    confidence in the shipped calibration, a heard room often was at a middling one)."""
 
     def accuracy_of(self, slot: str, confidence: float | None = None) -> float:
         """P(the true value of `slot` is heard | a value is heard [with this confidence]).
 
-        With a confidence in one of `value_bins`, the slot's accuracy is moved by that bin's
+        With a confidence in one of the slot's own `slot_bins`, that bin's accuracy. Otherwise,
+        with a confidence in one of `value_bins`, the slot's accuracy is moved by that bin's
         evidence: its odds times the bin's odds over the pooled odds (`value_accuracy`), as if
         slot and confidence were independent signs of a right recognition.
         """
+        if confidence is not None:
+            c = float(confidence)
+            for name, low, high, bin_acc in self.slot_bins:
+                if name == slot and (low <= c < high or c == high == 1.0):
+                    return float(bin_acc)
         acc = float(dict(self.slot_accuracy).get(slot, self.value_accuracy))
         return _in_bin(acc, self.value_bins, confidence, self.value_accuracy)
 
@@ -118,6 +130,10 @@ class ObservationParams:
                 if not (0.0 <= low < high <= 1.0 and 0.0 <= float(v) <= 1.0):
                     raise BadInputError(f"ObservationParams.{field_name}: bin [{low}, {high}) "
                                         f"with accuracy {v} is not a bin of [0, 1]")
+        for slot, low, high, v in self.slot_bins:
+            if not (0.0 <= low < high <= 1.0 and 0.0 <= float(v) <= 1.0):
+                raise BadInputError(f"ObservationParams.slot_bins: {slot} bin [{low}, {high}) "
+                                    f"with accuracy {v} is not a bin of [0, 1]")
         if self.value_unknown >= 1.0 or self.confirm_unknown >= 1.0:
             raise BadInputError("ObservationParams: an unknown rate of 1 makes questions useless")
 

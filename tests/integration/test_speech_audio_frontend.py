@@ -67,6 +67,26 @@ def test_a_simulated_person_answers_every_question(frontend: AudioFrontend,
     assert right >= 10  # of 12 (espeak-ng voices are far from the acoustic model's speakers)
 
 
+def test_the_first_utterance_scores_as_one_decoded_later(recordings: RecordingSet) -> None:
+    """The recogniser's first utterance starts from the model's default cepstral mean; it is
+    decoded again from the mean it updated, so a clean request is not scored as a doubtful
+    one (the f3 voice's: 0.73 decoded once, 0.81-0.95 decoded after another clip)."""
+    from speech.pocketsphinx_backend import PocketsphinxRecognizer
+
+    before = [r.path for r in recordings.recordings if not r.oov][:3]
+    for truth in (TRUTH, {"item": "soda", "room": "room5", "person": "john"}):
+        for clip in [r.path for r in recordings.recordings
+                     if not r.oov and dict(r.slots) == truth]:
+            first = AudioFrontend(PocketsphinxRecognizer(VOCAB)).recognize(clip, REQUEST)
+            assert dict(first.observation.slots) == truth
+            later = []
+            for other in before:
+                fe = AudioFrontend(PocketsphinxRecognizer(VOCAB))
+                fe.recognize(other, REQUEST)
+                later.append(fe.recognize(clip, REQUEST).observation.confidence)
+            assert first.observation.confidence >= min(later) - 0.03, (clip.name, later)
+
+
 def test_oov_recordings_are_mostly_rejected(frontend: AudioFrontend,
                                             recordings: RecordingSet) -> None:
     oov = [r for r in recordings.recordings if r.oov]

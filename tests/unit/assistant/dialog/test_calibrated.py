@@ -3,13 +3,14 @@ floor that keeps every observation possible."""
 
 from __future__ import annotations
 
+import dataclasses
 from types import MappingProxyType
 
 import numpy as np
 import pytest
 
 from assistant.dialog.belief import OPENING, marginals, update
-from assistant.dialog.calibrated import FLOOR, MIN_COUNT, floored, params_from
+from assistant.dialog.calibrated import FLOOR, MIN_COUNT, SHRINK, floored, params_from
 from assistant.dialog.pomdp import ObservationParams, build_model
 from bus.errors import BadInputError
 from speech.calibration import measure
@@ -95,11 +96,32 @@ def test_a_low_confidence_word_weighs_less_than_a_clear_one() -> None:
         "item", 0.99)
 
 
-def test_a_thin_confidence_bin_falls_back_to_the_pooled_rate() -> None:
+def test_a_thin_pooled_bin_is_left_out_and_the_slots_own_bin_shrinks_to_its_rate() -> None:
     params = params_from(_noisy(unsure=MIN_COUNT - 1))
     assert [b[:2] for b in params.value_bins] == [(0.95, 1.0)]
-    assert params.accuracy_of("item", 0.6) == params.accuracy_of("item")
-    assert _gain(params, 0.6) == pytest.approx(_gain(params, None))  # type: ignore[arg-type]
+    pooled = dataclasses.replace(params, slot_bins=())
+    assert pooled.accuracy_of("item", 0.6) == pooled.accuracy_of("item")
+    # 19 unsure items, 7 of them wrong: (12 + SHRINK * the slot's rate) / (19 + SHRINK)
+    want = (12 + SHRINK * pooled.accuracy_of("item")) / (19 + SHRINK)
+    assert params.accuracy_of("item", 0.6) == pytest.approx(want)
+    assert ("item", 0.5, 0.8, pytest.approx(want)) in params.slot_bins
+    assert params_from(_noisy(unsure=MIN_COUNT - 1), shrink=1e12).accuracy_of(
+        "item", 0.6) == pytest.approx(pooled.accuracy_of("item"))
+
+
+def test_a_confidence_says_more_about_the_slot_it_was_measured_on() -> None:
+    """Unsure items are a third wrong, unsure rooms never: the pooled bins lower both alike,
+    the slots' own bins keep the room trusted."""
+    truth = {"item": "coke", "room": "room1", "person": "bob"}
+    heard = [(PromptKind.REQUEST, truth, _request(0.99, **truth))] * 60
+    heard += [(PromptKind.REQUEST, {"item": "coke", "room": "room1"}, _request(
+        0.6, item="soda" if k % 3 == 0 else "coke", room="room1")) for k in range(40)]
+    params = params_from(measure("x", VOCAB, heard))
+    pooled = dataclasses.replace(params, slot_bins=())
+    assert pooled.accuracy_of("room", 0.6) < pooled.accuracy_of("room") - 0.02
+    assert params.accuracy_of("room", 0.6) == pytest.approx(1 - FLOOR)  # 40 of 40 right
+    assert params.accuracy_of("item", 0.6) < 0.8
+    assert _gain(params, 0.6, "room", "room1") > _gain(pooled, 0.6, "room", "room1")
 
 
 def test_a_slot_heard_worse_is_trusted_less() -> None:
@@ -125,6 +147,8 @@ def test_a_slot_measured_too_rarely_keeps_the_pooled_rates() -> None:
 def test_a_confidence_bin_outside_zero_one_is_refused() -> None:
     with pytest.raises(BadInputError, match=r"value_bins: bin \[0\.5, 1\.5\)"):
         ObservationParams(value_bins=((0.5, 1.5, 0.9),))
+    with pytest.raises(BadInputError, match=r"slot_bins: item bin \[0\.5, 1\.5\)"):
+        ObservationParams(slot_bins=(("item", 0.5, 1.5, 0.9),))
     with pytest.raises(BadInputError, match=r"slot_unknown\[item\]"):
         ObservationParams(slot_unknown=(("item", 1.0),))
 
