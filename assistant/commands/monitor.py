@@ -21,7 +21,6 @@ import contextlib
 import json
 import math
 import os
-import signal
 import sys
 import time
 from collections.abc import Callable
@@ -30,6 +29,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from assistant.bars import bar
+from assistant.commands import stop_on_signals
 from assistant.settings import CommonSettings, add_bus_options, add_common_options
 from assistant.watch.bridge import BridgeStats, bridge
 from assistant.watch.foxglove_view import FoxgloveView
@@ -208,11 +208,7 @@ async def _main(
     monitor: Monitor,
     duration: float | None,
 ) -> None:
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            loop.add_signal_handler(sig, stop.set)
+    stop = stop_on_signals()
     async with await ZenohTransport.open(config) as bus:
         role = {"hub": f"listening on {config.hub}", "member": f"joined via {config.hub}"}.get(
             bus.role, config.describe())
@@ -245,11 +241,7 @@ def run_view(settings: MonitorSettings, config: ZenohConfig) -> int:
 
 async def _view_main(config: ZenohConfig, settings: MonitorSettings, view: FoxgloveView
                      ) -> BridgeStats:
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            loop.add_signal_handler(sig, stop.set)
+    stop = stop_on_signals()
 
     def ready() -> None:
         parts = []
@@ -266,7 +258,7 @@ async def _view_main(config: ZenohConfig, settings: MonitorSettings, view: Foxgl
 
     async with await ZenohTransport.open(config) as bus:
         if settings.duration is not None:
-            loop.call_later(settings.duration, stop.set)
+            asyncio.get_running_loop().call_later(settings.duration, stop.set)
         return await bridge(bus, settings.expr, view, stop, clock_ns=time.time_ns, ready=ready)
 
 

@@ -19,12 +19,12 @@ import asyncio
 import contextlib
 import json
 import math
-import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from assistant.commands import stop_on_signals
 from assistant.settings import CommonSettings, add_bus_options, add_common_options
 from assistant.watch.recording import Recording, Sample, read_recording
 from bus.config import ZenohConfig
@@ -128,11 +128,7 @@ def window(rec: Recording, start: float) -> list[Sample]:
 
 
 async def _main(config: ZenohConfig, samples: list[Sample], settings: ReplaySettings) -> int:
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            loop.add_signal_handler(sig, stop.set)
+    stop = stop_on_signals()
     async with await ZenohTransport.open(config) as bus:
         if samples and settings.wait > 0:
             await bus.wait_for_subscribers(samples[0].key, settings.wait)

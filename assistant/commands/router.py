@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import json
-import signal
 import sys
 from typing import Any
 
+from assistant.commands import stop_on_signals
 from assistant.settings import add_common_options
 from bus.config import ZenohConfig
 from bus.zenoh_transport import ZenohTransport
@@ -45,11 +44,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 async def _main(config: ZenohConfig, as_json: bool) -> None:
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            loop.add_signal_handler(sig, stop.set)
+    stop = stop_on_signals()
     async with await ZenohTransport.open(config):
         if as_json:
             print(json.dumps({"event": "ready", "bus": config.describe()}), flush=True)

@@ -15,12 +15,12 @@ import asyncio
 import contextlib
 import json
 import math
-import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from assistant.commands import stop_on_signals
 from assistant.seeds import Streams
 from assistant.settings import CommonSettings, add_bus_options, add_common_options
 from assistant.watch.recorder import RecorderProcess
@@ -148,11 +148,7 @@ def run(args: argparse.Namespace) -> int:
 async def _main(world: OfficeWorld, office: OfficeMap, keys: Keys, config: ZenohConfig,
                 node: SimNodeSettings, settings: SimSettings) -> SimStats:
     demo, as_json = settings.demo, settings.common.json
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            loop.add_signal_handler(sig, stop.set)
+    stop = stop_on_signals()
 
     def started() -> None:
         mode = ("GUI" if settings.gui else "headless") + (", real time" if node.realtime
