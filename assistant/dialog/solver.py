@@ -249,10 +249,23 @@ def _backup(beliefs: FloatArray, gam: FloatArray, prep: _Backup,
     Returns:
         The backed-up alpha vector [m, n] and its action [m] at each belief.
     """
+    vectors, acts, _ = _backup_children(beliefs, gam, prep, alphas)
+    return vectors, acts
+
+
+def _backup_children(beliefs: FloatArray, gam: FloatArray, prep: _Backup, alphas: FloatArray
+                     ) -> tuple[FloatArray, IntArray, IntArray]:
+    """`_backup`, also returning each new vector's children.
+
+    The children [m, P] are, per belief and (action, observation) pair, the index into
+    `alphas` the new vector continues with: the plans a warm re-solve re-values
+    (`assistant.dialog.warm`).
+    """
     m, n = beliefs.shape
     n_pairs = gam.shape[0]
     n_act = prep.reward.shape[0]
     cand = np.broadcast_to(prep.reward, (m, n_act, n)).copy()
+    best = np.zeros((m, n_pairs), dtype=np.int64)
     if n_pairs:
         best = np.argmax(_pair_values(beliefs, alphas, prep), axis=2).T[:, prep.rep_row]
         chosen = gam[np.arange(n_pairs)[None, :], best]          # [m, P, n]
@@ -260,7 +273,7 @@ def _backup(beliefs: FloatArray, gam: FloatArray, prep: _Backup,
         cand[:, prep.looping] += prep.gamma * summed
     values = np.einsum("mn,man->ma", beliefs, cand)
     act = np.argmax(values, axis=1)
-    return cand[np.arange(m), act], act.astype(np.int64)
+    return cand[np.arange(m), act], act.astype(np.int64), best
 
 
 def _unique(alphas: FloatArray, actions: IntArray) -> tuple[FloatArray, IntArray]:

@@ -31,7 +31,13 @@ import numpy as np
 import numpy.typing as npt
 
 from assistant.dialog.finite import HorizonPolicy
-from assistant.dialog.solver import AlphaPolicy, Pomdp, _Backup, _pair_values, _prepare
+from assistant.dialog.solver import (
+    AlphaPolicy,
+    Pomdp,
+    _backup_children,
+    _prepare,
+    _unique,
+)
 from bus.errors import BadInputError
 
 FloatArray = npt.NDArray[np.float64]
@@ -55,24 +61,6 @@ class Plans:
     """[k, n]: the start beliefs, the prior first (a warm re-solve backs up the first ones)."""
 
 
-def _backup_children(beliefs: FloatArray, gam: FloatArray, prep: _Backup, alphas: FloatArray
-                     ) -> tuple[FloatArray, IntArray, IntArray]:
-    """`solver._backup`, also returning each new vector's children [m, P]."""
-    m, n = beliefs.shape
-    n_pairs = gam.shape[0]
-    n_act = prep.reward.shape[0]
-    cand = np.broadcast_to(prep.reward, (m, n_act, n)).copy()
-    best = np.zeros((m, n_pairs), dtype=np.int64)
-    if n_pairs:
-        best = np.argmax(_pair_values(beliefs, alphas, prep), axis=2).T[:, prep.rep_row]
-        chosen = gam[np.arange(n_pairs)[None, :], best]
-        summed = np.add.reduceat(chosen, prep.pair_start, axis=1)
-        cand[:, prep.looping] += prep.gamma * summed
-    values = np.einsum("mn,man->ma", beliefs, cand)
-    act = np.argmax(values, axis=1)
-    return cand[np.arange(m), act], act.astype(np.int64), best
-
-
 def _keep(alphas: FloatArray, acts: IntArray, children: IntArray, beliefs: FloatArray
           ) -> tuple[FloatArray, IntArray, IntArray]:
     """`solver._unique`, then only the vectors best somewhere on `beliefs` (as pbvi_horizon)."""
@@ -91,7 +79,7 @@ def pbvi_horizon_recorded(pomdp: Pomdp, beliefs: FloatArray, horizon: int,
     if prep.ending.size == 0:
         raise BadInputError("finite-horizon PBVI needs actions that end the episode")
     n_pairs = prep.pair_matrix.shape[0]
-    stages = [AlphaPolicy(*_unique_only(prep.reward[prep.ending].copy(), prep.ending.copy()))]
+    stages = [AlphaPolicy(*_unique(prep.reward[prep.ending].copy(), prep.ending.copy()))]
     children: list[IntArray] = [np.zeros((len(stages[0].alphas), n_pairs), dtype=np.int64)]
     for _ in range(int(horizon)):
         cur = stages[-1]
@@ -105,12 +93,6 @@ def pbvi_horizon_recorded(pomdp: Pomdp, beliefs: FloatArray, horizon: int,
         children.append(kids)
     return HorizonPolicy(tuple(stages)), Plans(
         tuple(children), beliefs, beliefs[:1] if starts is None else starts)
-
-
-def _unique_only(alphas: FloatArray, acts: IntArray) -> tuple[FloatArray, IntArray]:
-    _, idx = np.unique(np.round(alphas, 9), axis=0, return_index=True)
-    idx = np.sort(idx)
-    return alphas[idx], acts[idx]
 
 
 def _select(alphas: FloatArray, beliefs: FloatArray) -> tuple[IntArray, IntArray]:
@@ -171,7 +153,7 @@ def warm_horizon(pomdp: Pomdp, previous: HorizonPolicy, plans: Plans,
     loop_of[prep.looping] = np.arange(prep.looping.size)
     pair_loop = np.repeat(np.arange(prep.looping.size),
                           np.diff(np.append(prep.pair_start, n_pairs)))
-    alphas0, acts0 = _unique_only(prep.reward[prep.ending].copy(), prep.ending.copy())
+    alphas0, acts0 = _unique(prep.reward[prep.ending].copy(), prep.ending.copy())
     stages = [AlphaPolicy(alphas0, acts0)]
     children: list[IntArray] = [np.zeros((len(alphas0), n_pairs), dtype=np.int64)]
     # stage 0 is rebuilt from the same ending actions: old index i is new index i
