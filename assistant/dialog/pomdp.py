@@ -288,17 +288,8 @@ class DialogModel:
         `confidence`, the accuracy is that of its confidence bin
         (`ObservationParams.accuracy_of`); without one, the pooled rate the policy plans on.
         """
-        k = SLOTS.index(slot)
-        m = len(self.values[k])
-        p = self.params
-        unk = p.unknown_of(slot)
-        if heard is None or heard not in self.values[k]:
-            return np.full(self.n, unk)
-        acc = p.accuracy_of(slot, confidence)
-        right = (1.0 - unk) * (acc if m > 1 else 1.0)
-        wrong = (1.0 - unk) * (1.0 - acc) / max(m - 1, 1)
-        hit = self.value_index[:, k] == self.values[k].index(heard)
-        return np.where(hit, right, wrong)
+        return heard_value_likelihood(self.params, self.values, self.value_index, slot, heard,
+                                      confidence)
 
     def confirm_likelihood(self, action: int, yes: bool, confidence: float | None = None
                            ) -> FloatArray:
@@ -310,12 +301,42 @@ class DialogModel:
         row = self.obs_prob[action, :, self.yes if yes else self.no]
         if confidence is None or not self.params.confirm_bins:
             return np.asarray(row, dtype=np.float64)
-        spec = self.actions[action]
-        k = SLOTS.index(spec.slot or "")
-        match = self.value_index[:, k] == self.values[k].index(spec.value or "")
-        acc = self.params.confirm_accuracy_at(confidence)
-        heard = 1.0 - self.params.confirm_unknown
-        return np.asarray(heard * np.where(match == yes, acc, 1.0 - acc), dtype=np.float64)
+        return heard_answer_likelihood(self.params, self.values, self.value_index,
+                                       self.actions[action], yes,
+                                       self.params.confirm_accuracy_at(confidence))
+
+
+def heard_value_likelihood(params: ObservationParams, values: Sequence[Sequence[str]],
+                           value_index: IntArray, slot: str, heard: str | None,
+                           confidence: float | None = None) -> FloatArray:
+    """P(hearing `heard` for `slot` | s) over requests, through the general-question channel.
+
+    The one form of the flat (`DialogModel.slot_likelihood`) and the summary-space
+    (`scaled_model.slot_likelihood`) models: `heard=None` (nothing usable) gives the constant
+    `unknown_of(slot)`; a heard value is right at `accuracy_of(slot, confidence)` and each
+    other value of the slot shares the rest.
+    """
+    k = SLOTS.index(slot)
+    m = len(values[k])
+    unk = params.unknown_of(slot)
+    if heard is None or heard not in values[k]:
+        return np.full(len(value_index), unk)
+    acc = params.accuracy_of(slot, confidence)
+    right = (1.0 - unk) * (acc if m > 1 else 1.0)
+    wrong = (1.0 - unk) * (1.0 - acc) / max(m - 1, 1)
+    hit = value_index[:, k] == list(values[k]).index(heard)
+    return np.where(hit, right, wrong)
+
+
+def heard_answer_likelihood(params: ObservationParams, values: Sequence[Sequence[str]],
+                            value_index: IntArray, spec: ActionSpec, yes: bool, accuracy: float
+                            ) -> FloatArray:
+    """P(hearing yes (or no) | s) over requests for confirming `spec`, right at `accuracy`."""
+    k = SLOTS.index(spec.slot or "")
+    match = value_index[:, k] == list(values[k]).index(spec.value or "")
+    heard = 1.0 - params.confirm_unknown
+    return np.asarray(heard * np.where(match == yes, accuracy, 1.0 - accuracy),
+                      dtype=np.float64)
 
 
 def _obs_labels(values: Sequence[Sequence[str]]) -> tuple[str, ...]:

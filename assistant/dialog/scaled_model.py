@@ -24,7 +24,14 @@ import numpy as np
 import numpy.typing as npt
 
 from assistant.dialog.belief import OPENING
-from assistant.dialog.pomdp import ActionKind, ActionSpec, DialogModel, ObservationParams
+from assistant.dialog.pomdp import (
+    ActionKind,
+    ActionSpec,
+    DialogModel,
+    ObservationParams,
+    heard_answer_likelihood,
+    heard_value_likelihood,
+)
 from bus.errors import BadInputError
 from speech.protocols import SLOTS, Observation, ObservationKind, Vocabulary
 
@@ -169,18 +176,9 @@ def build_scaled(vocabulary: Vocabulary, prior: npt.ArrayLike, serve: RoomServe,
 
 def slot_likelihood(model: ScaledModel, slot: str, heard: str | None,
                     confidence: float | None = None) -> FloatArray:
-    """P(hearing `heard` for `slot` | s) over requests, as `DialogModel.slot_likelihood`."""
-    k = SLOTS.index(slot)
-    m = len(model.values[k])
-    p = model.params
-    unk = p.unknown_of(slot)
-    if heard is None or heard not in model.values[k]:
-        return np.full(model.n, unk)
-    acc = p.accuracy_of(slot, confidence)
-    right = (1.0 - unk) * (acc if m > 1 else 1.0)
-    wrong = (1.0 - unk) * (1.0 - acc) / max(m - 1, 1)
-    hit = model.value_index[:, k] == model.values[k].index(heard)
-    return np.where(hit, right, wrong)
+    """P(hearing `heard` for `slot` | s) over requests (`pomdp.heard_value_likelihood`)."""
+    return heard_value_likelihood(model.params, model.values, model.value_index, slot, heard,
+                                  confidence)
 
 
 def likelihood(model: ScaledModel, action: int, obs: Observation) -> FloatArray:
@@ -200,13 +198,10 @@ def likelihood(model: ScaledModel, action: int, obs: Observation) -> FloatArray:
         return np.ones(model.n)
     spec = model.actions[action]
     if spec.kind is ActionKind.CONFIRM and obs.kind in (ObservationKind.YES, ObservationKind.NO):
-        k = SLOTS.index(spec.slot or "")
-        match = model.value_index[:, k] == model.values[k].index(spec.value or "")
-        heard_p = 1 - p.confirm_unknown
         acc = (p.confirm_accuracy if obs.confidence is None or not p.confirm_bins
                else p.confirm_accuracy_at(obs.confidence))
-        yes = np.where(match, heard_p * acc, heard_p * (1 - acc))
-        return np.asarray(yes if obs.kind is ObservationKind.YES else heard_p - yes)
+        return heard_answer_likelihood(p, model.values, model.value_index, spec,
+                                       obs.kind is ObservationKind.YES, acc)
     return _unknown(model, action)
 
 
