@@ -80,10 +80,51 @@ def _poll_empty(stream: BoundedStream[T], timeout: float | None) -> None:
 
 
 class _StreamBase(Generic[T]):
-    def __init__(self, key_expr: str, maxsize: int, on_close: Callable[[], None]) -> None:
+    """The bounded queue behind a subscription or a watch, and the three ways to take from it.
+
+    ``pull``, where the transport batches, delivers what the transport holds for this stream;
+    it is called before every take and wait, so nothing that arrived is left behind.
+    """
+
+    def __init__(self, key_expr: str, maxsize: int, on_close: Callable[[], None],
+                 pull: Callable[[], None] | None = None) -> None:
         self.key_expr = key_expr
         self._stream: BoundedStream[T] = BoundedStream(maxsize)
         self._on_close: Callable[[], None] | None = on_close
+        self._pull = pull
+
+    def _pull_pending(self) -> None:
+        if self._pull is not None:
+            self._pull()
+
+    async def _next_item(self) -> T:
+        """The next item for ``__anext__`` (StopAsyncIteration once closed and drained)."""
+        self._pull_pending()
+        try:
+            return await self._stream.get()
+        except EOFError:
+            raise StopAsyncIteration from None
+
+    def _take_items(self) -> list[T]:
+        """Every item queued now, oldest first, without waiting or yielding."""
+        self._pull_pending()
+        out = []
+        while self._stream.pending():
+            out.append(self._stream.get_nowait())
+        return out
+
+    async def _recv_item(self, timeout: float | None) -> T:
+        """The next item within ``timeout`` s (TimeoutError); EOFError once closed.
+
+        ``timeout=0`` polls: an item already queued, else TimeoutError at once, without
+        yielding to the event loop.
+        """
+        self._pull_pending()
+        if self._stream.pending():  # fast path: no timer, no task
+            return self._stream.get_nowait()
+        _poll_empty(self._stream, timeout)
+        async with asyncio.timeout(timeout):  # a timer only, no task (unlike wait_for)
+            return await self._stream.get()
 
     @property
     def dropped(self) -> int:
@@ -116,7 +157,13 @@ class _StreamBase(Generic[T]):
         await self.close()
 
 
-class QueueSubscription(_StreamBase[tuple[str, bytes]]):
+class _PayloadStream(_StreamBase[tuple[str, bytes]]):
+    def deliver(self, key: str, payload: bytes) -> None:
+        """Queue one raw payload (event-loop thread only)."""
+        self._stream.push((key, payload))
+
+
+class QueueSubscription(_PayloadStream):
     """A `bus.protocols.Subscription` over raw payloads, decoded as the consumer takes them."""
 
     def __init__(
@@ -130,10 +177,6 @@ class QueueSubscription(_StreamBase[tuple[str, bytes]]):
         super().__init__(key_expr, maxsize, on_close)
         self.expected = expected
 
-    def deliver(self, key: str, payload: bytes) -> None:
-        """Queue one raw payload (event-loop thread only)."""
-        self._stream.push((key, payload))
-
     def _decode(self, key: str, payload: bytes) -> Received:
         try:
             return key, codec.decode(payload, self.expected)
@@ -141,18 +184,11 @@ class QueueSubscription(_StreamBase[tuple[str, bytes]]):
             return key, BadPayload(key=key, error=str(exc), payload=payload[:MAX_BAD_PAYLOAD])
 
     async def __anext__(self) -> Received:
-        try:
-            key, payload = await self._stream.get()
-        except EOFError:
-            raise StopAsyncIteration from None
-        return self._decode(key, payload)
+        return self._decode(*await self._next_item())
 
     def take_ready(self) -> list[Received]:
         """Every item queued now, oldest first, without waiting or yielding (maybe none)."""
-        out = []
-        while self._stream.pending():
-            out.append(self._decode(*self._stream.get_nowait()))
-        return out
+        return [self._decode(key, payload) for key, payload in self._take_items()]
 
     async def recv(self, timeout: float | None = None) -> Received:
         """The next item within ``timeout`` seconds (TimeoutError); EOFError once closed.
@@ -161,60 +197,27 @@ class QueueSubscription(_StreamBase[tuple[str, bytes]]):
         yielding to the event loop (so a consumer can take what arrived before another
         subscription's item, in arrival order).
         """
-        if self._stream.pending():  # fast path: no timer, no task
-            key, payload = self._stream.get_nowait()
-        else:
-            _poll_empty(self._stream, timeout)
-            async with asyncio.timeout(timeout):  # a timer only, no task (unlike wait_for)
-                key, payload = await self._stream.get()
-        return self._decode(key, payload)
+        return self._decode(*await self._recv_item(timeout))
 
 
-class RawQueueSubscription(_StreamBase[tuple[str, bytes]]):
+class RawQueueSubscription(_PayloadStream):
     """A `bus.protocols.RawSubscription`: payloads exactly as they were sent, never decoded.
 
     What recorders and bridges take: the bytes go into a recording unchanged, and whoever wants
-    the message decodes it (`bus.codec.decode`). ``pull``, where the transport batches
-    (`bus.protocols.Transport.subscribe_raw`'s ``batch_s``), delivers what the transport holds
-    for it; it is called before every take and wait, so nothing that arrived is left behind.
+    the message decodes it (`bus.codec.decode`). ``pull`` is the transport's batch, where it
+    batches (`bus.protocols.Transport.subscribe_raw`'s ``batch_s``; `_StreamBase`).
     """
 
-    def __init__(self, key_expr: str, maxsize: int, on_close: Callable[[], None],
-                 pull: Callable[[], None] | None = None) -> None:
-        super().__init__(key_expr, maxsize, on_close)
-        self._pull = pull
-
-    def deliver(self, key: str, payload: bytes) -> None:
-        """Queue one raw payload (event-loop thread only)."""
-        self._stream.push((key, payload))
-
-    def _pull_pending(self) -> None:
-        if self._pull is not None:
-            self._pull()
-
     async def __anext__(self) -> tuple[str, bytes]:
-        self._pull_pending()
-        try:
-            return await self._stream.get()
-        except EOFError:
-            raise StopAsyncIteration from None
+        return await self._next_item()
 
     def take_ready(self) -> list[tuple[str, bytes]]:
         """Every item queued now, oldest first, without waiting or yielding (maybe none)."""
-        self._pull_pending()
-        out = []
-        while self._stream.pending():
-            out.append(self._stream.get_nowait())
-        return out
+        return self._take_items()
 
     async def recv(self, timeout: float | None = None) -> tuple[str, bytes]:
         """The next ``(key, payload)`` within ``timeout`` s (TimeoutError); EOFError once closed."""
-        self._pull_pending()
-        if self._stream.pending():
-            return self._stream.get_nowait()
-        _poll_empty(self._stream, timeout)
-        async with asyncio.timeout(timeout):
-            return await self._stream.get()
+        return await self._recv_item(timeout)
 
 
 class QueueLivelinessWatch(_StreamBase[LivelinessEvent]):
@@ -225,15 +228,8 @@ class QueueLivelinessWatch(_StreamBase[LivelinessEvent]):
         self._stream.push(event)
 
     async def __anext__(self) -> LivelinessEvent:
-        try:
-            return await self._stream.get()
-        except EOFError:
-            raise StopAsyncIteration from None
+        return await self._next_item()
 
     async def recv(self, timeout: float | None = None) -> LivelinessEvent:
         """The next event within ``timeout`` seconds (TimeoutError); EOFError once closed."""
-        if self._stream.pending():
-            return self._stream.get_nowait()
-        _poll_empty(self._stream, timeout)
-        async with asyncio.timeout(timeout):
-            return await self._stream.get()
+        return await self._recv_item(timeout)
