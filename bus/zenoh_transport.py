@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import json
 import threading
 from collections.abc import Callable
@@ -248,7 +249,7 @@ class ZenohTransport:
         check_expr(key_expr)
         sub = QueueSubscription(key_expr, expected=expected, maxsize=maxsize,
                                 on_close=lambda: self._forget(sub))
-        self._declare_subscriber(key_expr, sub, sub.deliver)
+        self._declare_subscriber(key_expr, sub, functools.partial(self._handoff, sub.deliver))
         return sub
 
     def subscribe_raw(self, key_expr: str, *, maxsize: int = 256,
@@ -264,7 +265,8 @@ class ZenohTransport:
         check_expr(key_expr)
         if batch_s is None:
             sub = RawQueueSubscription(key_expr, maxsize, lambda: self._forget(sub))
-            self._declare_subscriber(key_expr, sub, sub.deliver)
+            self._declare_subscriber(key_expr, sub,
+                                     functools.partial(self._handoff, sub.deliver))
             return sub
         if batch_s <= 0:
             raise ValueError(f"batch_s must be positive, not {batch_s}")
@@ -272,23 +274,20 @@ class ZenohTransport:
                                    pull=lambda: batch.pull())
         batch = _Batch(self._loop, batch_s, sub.deliver)
         self._batches[sub] = batch
-        put = zenoh.SampleKind.PUT
-
-        def on_sample(sample: zenoh.Sample) -> None:
-            if sample.kind == put:
-                batch.add(str(sample.key_expr), sample.payload.to_bytes())
-
-        self.subscriptions[sub] = self.session.declare_subscriber(key_expr, on_sample)
+        self._declare_subscriber(key_expr, sub, batch.add)
         return sub
 
     def _declare_subscriber(self, key_expr: str, sub: QueueSubscription | RawQueueSubscription,
-                            deliver: Callable[[str, bytes], None]) -> None:
-        """Hand every put on `key_expr` (key, payload bytes) to `deliver` on the loop."""
+                            on_put: Callable[[str, bytes], None]) -> None:
+        """Call `on_put(key, payload bytes)` for every put on `key_expr`, on zenoh's thread.
+
+        `_handoff` takes it to the loop; a `_Batch` keeps it for the loop to pull.
+        """
         put = zenoh.SampleKind.PUT
 
         def on_sample(sample: zenoh.Sample) -> None:
             if sample.kind == put:
-                self._handoff(deliver, str(sample.key_expr), sample.payload.to_bytes())
+                on_put(str(sample.key_expr), sample.payload.to_bytes())
 
         self.subscriptions[sub] = self.session.declare_subscriber(key_expr, on_sample)
 
