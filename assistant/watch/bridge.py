@@ -90,6 +90,9 @@ async def bridge(bus: BusReader, expr: str, view: ViewSink, stop: asyncio.Event,
     counts = stats.counts
     gap = int(1e9 / VIEW_RATE)
     last_view: dict[str, int] = {}
+    kinds: dict[str, int] = {}
+    """Per key: 0 not viewed, 1 viewed, 2 viewed and thinned (a stream); a key's kind is
+    fixed, so its suffix is looked up once."""
     sub = bus.subscribe_raw(expr, maxsize=QUEUE, batch_s=BATCH_S)
     view.show_map(clock_ns())
     if ready is not None:
@@ -100,10 +103,13 @@ async def bridge(bus: BusReader, expr: str, view: ViewSink, stop: asyncio.Event,
         view.raw(key, payload, t)
         stats.samples += 1
         counts[key] = counts.get(key, 0) + 1
-        suffix = key.split("/", 2)[-1]
-        if suffix not in VIEWED:
+        kind = kinds.get(key)
+        if kind is None:
+            suffix = key.split("/", 2)[-1]
+            kind = kinds[key] = 0 if suffix not in VIEWED else 2 if suffix in STREAMS else 1
+        if not kind:
             return
-        if suffix in STREAMS:
+        if kind == 2:
             last = last_view.get(key)
             if last is not None and t - last < gap:
                 return

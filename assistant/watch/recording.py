@@ -87,7 +87,7 @@ def read_recording(path: Path | str, key_expr: str | None = None) -> Recording:
         raise BadInputError(f"{p}: no such file") from None
     except OSError as exc:
         raise BadInputError(f"{p}: cannot read ({exc.strerror})") from None
-    raw: dict[int, str] = {}
+    raw: dict[int, str | None] = {}
     samples: list[Sample] = []
     complete = False
     bytes_read = 0
@@ -107,11 +107,12 @@ def read_recording(path: Path | str, key_expr: str | None = None) -> Recording:
             bytes_read = f.tell()
             if isinstance(record, Channel):
                 any_channel = True
-                if RAW in record.metadata:
-                    raw[record.id] = record.topic
+                if RAW in record.metadata:  # None: a bus channel --key leaves out
+                    raw[record.id] = (record.topic if key_expr is None
+                                      or matches(key_expr, record.topic) else None)
             elif isinstance(record, Message):
                 key = raw.get(record.channel_id)
-                if key is not None and (key_expr is None or matches(key_expr, key)):
+                if key is not None:
                     samples.append(Sample(record.log_time, key, bytes(record.data)))
             elif isinstance(record, Footer):
                 complete = True
