@@ -43,11 +43,10 @@ def run(map_path: str, kb_paths: list[str], episodes: int, seed: int) -> dict[st
         t0 = time.perf_counter()
         to_room = {r: kb.navigation_success("shop", r) for r in kb.vocabulary.rooms}
         t_pn = time.perf_counter() - t0
-    v = kb.vocabulary
     return {
         "map": office.name, "grid": f"{office.width}x{office.height}",
         "free_cells": int(np.count_nonzero(office.free)), "rooms": len(office.rooms),
-        "requests": len(v.items) * len(v.rooms) * len(v.persons),
+        "requests": len(kb.requests()),
         "kb_load_s": t_load, "prior_s": t_prior,
         "episodes": len(report.episodes), "episodes_reached": sum(e.success for e in
                                                                   report.episodes),

@@ -187,8 +187,8 @@ async def bench_zenoh(sim_seconds: float, seed: int, compensate: bool = True,
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         attached = [subprocess.Popen(
             [sys.executable, "-m", "assistant.cli", *argv, "--connect", f"tcp/127.0.0.1:{port}"],
-            cwd=attach_root, env=dict(env, PYTHONPATH=str(attach_root)), stdout=subprocess.PIPE,
-            stderr=subprocess.DEVNULL, text=True)
+            cwd=attach_root, env=dict(os.environ, PYTHONPATH=str(attach_root)),
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
             for argv in attach]
         for other in attached:
             assert other.stdout is not None

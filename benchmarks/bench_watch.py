@@ -145,6 +145,12 @@ def bridge_mix_cost(recording: Path) -> tuple[int, float]:
     return len(items), cpu / max(len(items), 1) * 1e6
 
 
+def monitor_argv(record: Path) -> tuple[str, ...]:
+    """A live view with a recorder to `record`, on a free port (what a pair's run attaches)."""
+    return ("monitor", "--foxglove", "--port", str(free_port()), "--record", str(record),
+            "--robot", "bench", "--json")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sim-seconds", type=float, default=60.0)
@@ -163,9 +169,8 @@ def main() -> None:
         for i in range(args.pairs):
             a = asyncio.run(bench_zenoh(args.sim_seconds, i))
             without.append(a["rtf_wall"])
-            watch = ("monitor", "--foxglove", "--port", str(free_port()), "--record",
-                     str(Path(tmp) / f"run{i}.mcap"), "--robot", "bench", "--json")
-            b = asyncio.run(bench_zenoh(args.sim_seconds, i, attach=(watch,)))
+            b = asyncio.run(bench_zenoh(args.sim_seconds, i,
+                                        attach=(monitor_argv(Path(tmp) / f"run{i}.mcap"),)))
             with_view.append(b["rtf_wall"])
             print(f"pair {i + 1}: RTF x{a['rtf_wall']:.1f} without, x{b['rtf_wall']:.1f} with "
                   f"the live view and a recorder ({b['tasks_succeeded']}/{b['tasks_done']} "
@@ -174,8 +179,7 @@ def main() -> None:
                   f"{b['cpu_s_attached_timed']:.2f} while timed ({b['cpu_s_attached']:.1f} "
                   "with its start-up)")
             if args.compare is not None:
-                other = ("monitor", "--foxglove", "--port", str(free_port()), "--record",
-                         str(Path(tmp) / f"other{i}.mcap"), "--robot", "bench", "--json")
+                other = monitor_argv(Path(tmp) / f"other{i}.mcap")
                 old = asyncio.run(bench_zenoh(args.sim_seconds, i, attach=(other,),
                                               attach_root=args.compare.resolve()))
                 with_other.append(old["rtf_wall"])

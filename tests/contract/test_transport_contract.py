@@ -118,7 +118,7 @@ def test_batched_raw_subscription_keeps_every_sample_in_order(bus: Bus) -> None:
             await ready(a, KEYS.pose)
             for i in range(200):
                 await a.publish(KEYS.pose, pose(float(i)))
-            got = [await raw.recv(T)]  # woken by the batch's timer
+            got = [await raw.recv(T)]  # woken by the batch's timer (zenoh), at once (memory)
             while len(got) < 200:
                 got += raw.take_ready() or [await raw.recv(T)]
             assert [json.loads(p)["stamp"] for _k, p in got] == [float(i) for i in range(200)]
