@@ -218,17 +218,30 @@ class RecordingSet:
             return found[0].path
         return found[int(rng.integers(len(found)))].path
 
+    def _requests_naming(self, truth: Mapping[str, str]
+                         ) -> tuple[dict[str, str], list[Recording]]:
+        """`truth`'s slot values (SLOTS order) and the request sentences naming exactly them."""
+        want = {s: truth[s] for s in SLOTS if s in truth}
+        return want, [r for r in self.recordings if not r.oov and dict(r.slots) == want]
+
     def request(self, truth: Mapping[str, str], rng: np.random.Generator | None = None) -> Path:
         """A request sentence naming all of `truth`'s slots (item, room, person)."""
-        want = {s: truth[s] for s in SLOTS if s in truth}
-        found = [r for r in self.recordings if not r.oov and dict(r.slots) == want]
+        want, found = self._requests_naming(truth)
         return self._pick(found, "the request " + ", ".join(f"{k}={v}" for k, v in want.items()),
                           rng)
 
     def has_request(self, truth: Mapping[str, str]) -> bool:
         """Whether the folder holds a request sentence naming exactly `truth`'s slots."""
-        want = {s: truth[s] for s in SLOTS if s in truth}
-        return any(not r.oov and dict(r.slots) == want for r in self.recordings)
+        return bool(self._requests_naming(truth)[1])
+
+    def recorded_requests(self) -> set[tuple[str, ...]]:
+        """The (item, room, person) of every request sentence naming exactly all SLOTS.
+
+        ``r in recorded_requests()`` is ``has_request(dict(zip(SLOTS, r)))`` for a full request,
+        built once for the folder instead of scanning every recording per request.
+        """
+        return {tuple(r.slots[s] for s in SLOTS) for r in self.recordings
+                if not r.oov and r.slots.keys() == set(SLOTS)}
 
     def value(self, slot: str, value: str, rng: np.random.Generator | None = None) -> Path:
         """A recording naming only this slot value ("coke.wav", "office two.wav")."""

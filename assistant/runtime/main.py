@@ -33,7 +33,7 @@ from reasoning.learning import IdleLearner, LearnConfig
 from sim_world.office_map import load_map
 from speech.backends import make_recognizer
 from speech.frontend import AudioFrontend
-from speech.protocols import SLOTS, Recognition, Recognizer
+from speech.protocols import Recognition, Recognizer
 from speech.recordings import RecordingSet
 
 Openings = Callable[[], Awaitable[Recognition | None]]
@@ -90,8 +90,7 @@ def _recorded(settings: RunSettings, knowledge: RobotKnowledge, console: Console
     vocab = knowledge.kb.vocabulary
     recordings = RecordingSet.load(settings.audio_dir, vocab)
     listener = RecordingListener(recordings, AudioFrontend(recognizer), console, rng)
-    requests = [tuple(r) if isinstance(r, tuple) else (r.item, r.room, r.person)
-                for r in knowledge.kb.requests()]
+    requests = [tuple(r) for r in knowledge.kb.requests()]
     prior = knowledge.kb.request_prior()
     if settings.truth is not None and settings.truth not in requests:
         raise BadInputError(f"--truth {','.join(settings.truth)}: not a request the knowledge "
@@ -99,8 +98,8 @@ def _recorded(settings: RunSettings, knowledge: RobotKnowledge, console: Console
                             f"{', '.join(vocab.rooms)}; persons {', '.join(vocab.persons)})")
     # A folder may hold a sample of the requests (speech-eval --make-recordings --requests):
     # the simulated person only wants requests it can say.
-    recorded = np.array([recordings.has_request(dict(zip(SLOTS, r, strict=True)))
-                         for r in requests])
+    have = recordings.recorded_requests()  # once: has_request per request scans every file
+    recorded = np.array([r in have for r in requests])
     if settings.truth is not None and not recorded[requests.index(settings.truth)]:
         raise BadInputError(f"--truth {','.join(settings.truth)}: {settings.audio_dir} has no "
                             "recording of that request")

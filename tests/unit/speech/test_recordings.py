@@ -85,3 +85,17 @@ def test_has_request_says_which_requests_a_sampled_folder_can_say(tmp_path) -> N
     recs = RecordingSet.load(tmp_path, v)
     assert recs.has_request({"item": "coke", "room": "room2", "person": "bob"})
     assert not recs.has_request({"item": "coke", "room": "room1", "person": "bob"})
+
+
+def test_recorded_requests_is_the_set_has_request_answers(tmp_path) -> None:
+    from speech.protocols import SLOTS, Vocabulary
+    from speech.recordings import RecordingSet
+
+    for name in ("a coke for bob to room two.wav", "coke.wav", "yes.wav", "oov_x.wav"):
+        (tmp_path / name).write_bytes(b"")
+    v = Vocabulary(items=("coke",), rooms=("room1", "room2"), persons=("bob",))
+    recs = RecordingSet.load(tmp_path, v)
+    assert recs.recorded_requests() == {("coke", "room2", "bob")}
+    for r in (("coke", "room1", "bob"), ("coke", "room2", "bob")):
+        assert (r in recs.recorded_requests()) == recs.has_request(
+            dict(zip(SLOTS, r, strict=True)))
