@@ -150,16 +150,18 @@ def synthesise_recordings(directory: Path | str, vocabulary: Vocabulary,
         for k, voice in enumerate(voices):
             suffix = "" if k == 0 else VARIANT_SEP + voice.replace("+", "-")
             for name, text in jobs:
-                if not snrs or rng is None:
+                if not snrs:
                     path = out_dir / f"{name}{suffix}.wav"
                     espeak_wav(text, path, voice, rate)
                     written.append(path)
                     continue
+                assert rng is not None  # raised above: noise needs an rng
                 raw = Path(tmp) / "x.wav"
                 espeak_wav(text, raw, voice, rate)
+                clean = read_wav(raw)  # once: mix_noise copies, each SNR draws its own noise
                 for snr, tag in zip(snrs, tags, strict=True):
                     path = out_dir / f"{name}{suffix}{tag}.wav"
-                    write_wav(path, mix_noise(read_wav(raw), snr, rng))
+                    write_wav(path, mix_noise(clean, snr, rng))
                     written.append(path)
     return written
 
