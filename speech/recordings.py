@@ -72,12 +72,17 @@ def mix_noise(audio: Audio, snr_db: float, rng: np.random.Generator) -> Audio:
     return Audio(y, audio.sample_rate)
 
 
+def _every_request(vocabulary: Vocabulary) -> list[tuple[str, str, str]]:
+    """Every (item, room, person), item-major then room then person."""
+    return [(i, r, p) for i in vocabulary.items for r in vocabulary.rooms
+            for p in vocabulary.persons]
+
+
 def recording_texts(vocabulary: Vocabulary,
                     requests: Iterable[tuple[str, str, str]] | None = None) -> list[str]:
     """The texts a full recordings folder holds (requests, every slot value, yes, no)."""
     if requests is None:
-        requests = [(i, r, p) for i in vocabulary.items for r in vocabulary.rooms
-                    for p in vocabulary.persons]
+        requests = _every_request(vocabulary)
     texts = [request_sentence(i, r, p) for i, r, p in requests]
     texts += [say(slot, v) for slot in SLOTS for v in vocabulary.values(slot)]
     texts += ["yes", "no"]
@@ -96,8 +101,7 @@ def sample_requests(vocabulary: Vocabulary, n: int, rng: np.random.Generator
     time one runs out), so with `n` at least the largest slot every item, room and person is in
     some request sentence.
     """
-    every = [(i, r, p) for i in vocabulary.items for r in vocabulary.rooms
-             for p in vocabulary.persons]
+    every = _every_request(vocabulary)
     if len(every) <= n:
         return every
     pools = [list(vocabulary.items), list(vocabulary.rooms), list(vocabulary.persons)]
