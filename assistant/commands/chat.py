@@ -6,8 +6,9 @@ import argparse
 import dataclasses
 import json
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import IO, Any
+from typing import IO, Any, TypeVar
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from assistant.dialog.belief import BeliefSummary
 from assistant.dialog.kb_model import delivery_success_matrix, model_from_kb
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.policy import compute_policy
-from assistant.dialog.pomdp import TYPED, ObservationParams
+from assistant.dialog.pomdp import TYPED, DialogModel, ObservationParams
 from assistant.dialog.protocols import Policy
 from assistant.seeds import Streams
 from assistant.settings import CommonSettings, DialogKind, add_common_options, add_dialog_option
@@ -30,6 +31,8 @@ SHOWN = 8
 
 BAR = 20
 """Glyphs of the bar of each slot's most likely value in ``--verbose`` beliefs."""
+
+_M = TypeVar("_M")
 
 
 def add_parser(sub: Any) -> None:
@@ -114,9 +117,19 @@ def _emit(out: IO[str], as_json: bool, event: dict[str, Any], text: str) -> None
     out.flush()
 
 
-def _assumed_note() -> str:
-    return (f"navigation success assumed {ASSUMED_NAV_SUCCESS} everywhere (nothing learned "
-            "yet; run `krr-assistant learn`)")
+def _learned_or_assumed(kb: Any, learned: Callable[[], _M], assumed: Callable[[], _M]
+                        ) -> tuple[_M, str]:
+    """`learned()` once the knowledge base has learned (else or on KnowledgeError `assumed()`).
+
+    Returns the model and the note saying how its navigation success (T^D) came.
+    """
+    if kb.version > 0:  # T^D from learned pr-atoms; before any learning it means nothing
+        try:
+            return learned(), f"navigation success learned (knowledge base v{kb.version})"
+        except KnowledgeError:
+            pass
+    return assumed(), (f"navigation success assumed {ASSUMED_NAV_SUCCESS} everywhere (nothing "
+                       "learned yet; run `krr-assistant learn`)")
 
 
 def _flat_policy(kb: Any, office: Any, params: ObservationParams, chat: ChatSettings
@@ -124,17 +137,12 @@ def _flat_policy(kb: Any, office: Any, params: ObservationParams, chat: ChatSett
     """The flat POMDP's policy (`run`'s model once something is learned) and how T^D came."""
     from assistant.runtime.wiring import dialog_model
 
-    note = f"navigation success learned (knowledge base v{kb.version})"
-    model = None
-    if kb.version > 0:  # T^D from learned pr-atoms; before any learning it means nothing
-        try:
-            model = dialog_model(kb, office, params)  # the same model `run` talks with
-        except KnowledgeError:
-            model = None
-    if model is None:
+    def assumed() -> DialogModel:
         td = delivery_success_matrix(kb.requests(), lambda s, g: ASSUMED_NAV_SUCCESS)
-        model = model_from_kb(kb, params, delivery_success=td)
-        note = _assumed_note()
+        return model_from_kb(kb, params, delivery_success=td)
+
+    # the same model `run` talks with
+    model, note = _learned_or_assumed(kb, lambda: dialog_model(kb, office, params), assumed)
     seed = Streams.from_seed(chat.common.seed).policy
     policy = compute_policy(model, np.random.default_rng(seed), n_points=chat.points,
                             refine_points=chat.points, probe_points=0, partial_openings=True)
@@ -147,16 +155,9 @@ def _scaled_policy(kb: Any, office: Any, params: ObservationParams, seed: int
     from assistant.dialog.scaled import solve
     from assistant.runtime.wiring import scaled_dialog_model
 
-    space = None
-    if kb.version > 0:
-        try:
-            space = scaled_dialog_model(kb, office, params)
-        except KnowledgeError:
-            space = None
-    note = f"navigation success learned (knowledge base v{kb.version})"
-    if space is None:
-        space = scaled_dialog_model(kb, office, params, ASSUMED_NAV_SUCCESS)
-        note = _assumed_note()
+    space, note = _learned_or_assumed(
+        kb, lambda: scaled_dialog_model(kb, office, params),
+        lambda: scaled_dialog_model(kb, office, params, ASSUMED_NAV_SUCCESS))
     rng = np.random.default_rng(Streams.from_seed(seed).policy)
     return solve(space, space, rng), note
 
