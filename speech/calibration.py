@@ -163,24 +163,31 @@ def measure(asr: str, vocabulary: Vocabulary,
     def empty() -> list[Counts]:
         return [dict.fromkeys(OUTCOMES, 0) for _ in BIN_EDGES[:-1]]
 
-    cells: dict[str, dict[str, Counts]] = {k: {} for k in KINDS}
+    def total(counts: Iterable[Counts]) -> Counts:
+        out = dict.fromkeys(OUTCOMES, 0)
+        for c in counts:
+            for got, n in c.items():
+                out[got] += n
+        return out
+
+    # Only the (kind, slot) x bin counts are kept: a cell is the sum of its bins and a
+    # top-level bin the sum of that bin over the cells. Slots stay in first-seen order.
     cell_bins: dict[tuple[str, str], list[Counts]] = {}
-    bins = empty()
     files = 0
     for kind, truth, rec in heard:
         files += 1
         b = confidence_bin(rec.observation.confidence)
         for slot, value in truth.items():
             got = outcome(kind, slot, value, rec)
-            cell = cells[kind.value].setdefault(slot, dict.fromkeys(OUTCOMES, 0))
-            cell[got] += 1
             cell_bins.setdefault((kind.value, slot), empty())[b][got] += 1
-            bins[b][got] += 1
+    cells = {k: {s: Cell(total(sb), tuple(sb)) for (sk, s), sb in cell_bins.items() if sk == k}
+             for k in KINDS}
     return Calibration(
         asr=asr, vocabulary={s: tuple(vocabulary.values(s)) for s in SLOTS}, files=files,
-        cells={k: {s: Cell(c, tuple(cell_bins[k, s])) for s, c in v.items()}
-               for k, v in cells.items() if v},
-        bins=tuple(Cell(b) for b in bins), made=made)
+        cells={k: v for k, v in cells.items() if v},
+        bins=tuple(Cell(total(sb[i] for sb in cell_bins.values()))
+                   for i in range(len(BIN_EDGES) - 1)),
+        made=made)
 
 
 def shipped(asr: str) -> Calibration | None:
