@@ -18,7 +18,7 @@ possible world raise `bus.errors.KnowledgeError` with one line naming the origin
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -262,17 +262,26 @@ def facts(program: str, predicates: Sequence[tuple[str, int]], origin: str = "<k
     return found
 
 
-def check_syntax(program: str, origin: str) -> None:
-    """Parse a P-log program without solving it.
+def _parse(program: str, origin: str, visit: Callable[[AST], None]) -> None:
+    """Parse a program, handing each statement to `visit`.
 
     Raises:
         KnowledgeError: the program does not parse (message names `origin`).
     """
     messages = _Messages(Path("<string>"), origin)
     try:
-        parse_string(program, lambda stm: None, logger=messages, message_limit=5)
+        parse_string(program, visit, logger=messages, message_limit=5)
     except RuntimeError as exc:
         raise _first_problem(messages, origin, exc) from None
+
+
+def check_syntax(program: str, origin: str) -> None:
+    """Parse a P-log program without solving it.
+
+    Raises:
+        KnowledgeError: the program does not parse (message names `origin`).
+    """
+    _parse(program, origin, lambda stm: None)
 
 
 def declared_facts(program: str, name: str, arity: int, origin: str
@@ -286,7 +295,6 @@ def declared_facts(program: str, name: str, arity: int, origin: str
     Raises:
         KnowledgeError: the program does not parse (message names `origin`).
     """
-    messages = _Messages(Path("<string>"), origin)
     out: list[tuple[tuple[str, ...], int]] = []
 
     def visit(stm: AST) -> None:
@@ -307,8 +315,5 @@ def declared_facts(program: str, name: str, arity: int, origin: str
             if all(a.ast_type == clingo.ast.ASTType.SymbolicTerm for a in args):
                 out.append((tuple(str(a.symbol) for a in args), int(rule.location.begin.line)))
 
-    try:
-        parse_string(program, visit, logger=messages, message_limit=5)
-    except RuntimeError as exc:
-        raise _first_problem(messages, origin, exc) from None
+    _parse(program, origin, visit)
     return out
