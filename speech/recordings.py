@@ -72,12 +72,17 @@ def mix_noise(audio: Audio, snr_db: float, rng: np.random.Generator) -> Audio:
     return Audio(y, audio.sample_rate)
 
 
+def _every_request(vocabulary: Vocabulary) -> list[tuple[str, str, str]]:
+    """Every (item, room, person), item-major then room then person."""
+    return [(i, r, p) for i in vocabulary.items for r in vocabulary.rooms
+            for p in vocabulary.persons]
+
+
 def recording_texts(vocabulary: Vocabulary,
                     requests: Iterable[tuple[str, str, str]] | None = None) -> list[str]:
     """The texts a full recordings folder holds (requests, every slot value, yes, no)."""
     if requests is None:
-        requests = [(i, r, p) for i in vocabulary.items for r in vocabulary.rooms
-                    for p in vocabulary.persons]
+        requests = _every_request(vocabulary)
     texts = [request_sentence(i, r, p) for i, r, p in requests]
     texts += [say(slot, v) for slot in SLOTS for v in vocabulary.values(slot)]
     texts += ["yes", "no"]
@@ -96,8 +101,7 @@ def sample_requests(vocabulary: Vocabulary, n: int, rng: np.random.Generator
     time one runs out), so with `n` at least the largest slot every item, room and person is in
     some request sentence.
     """
-    every = [(i, r, p) for i in vocabulary.items for r in vocabulary.rooms
-             for p in vocabulary.persons]
+    every = _every_request(vocabulary)
     if len(every) <= n:
         return every
     pools = [list(vocabulary.items), list(vocabulary.rooms), list(vocabulary.persons)]
@@ -150,16 +154,18 @@ def synthesise_recordings(directory: Path | str, vocabulary: Vocabulary,
         for k, voice in enumerate(voices):
             suffix = "" if k == 0 else VARIANT_SEP + voice.replace("+", "-")
             for name, text in jobs:
-                if not snrs or rng is None:
+                if not snrs:
                     path = out_dir / f"{name}{suffix}.wav"
                     espeak_wav(text, path, voice, rate)
                     written.append(path)
                     continue
+                assert rng is not None  # raised above: noise needs an rng
                 raw = Path(tmp) / "x.wav"
                 espeak_wav(text, raw, voice, rate)
+                clean = read_wav(raw)  # once: mix_noise copies, each SNR draws its own noise
                 for snr, tag in zip(snrs, tags, strict=True):
                     path = out_dir / f"{name}{suffix}{tag}.wav"
-                    write_wav(path, mix_noise(read_wav(raw), snr, rng))
+                    write_wav(path, mix_noise(clean, snr, rng))
                     written.append(path)
     return written
 
@@ -218,17 +224,30 @@ class RecordingSet:
             return found[0].path
         return found[int(rng.integers(len(found)))].path
 
+    def _requests_naming(self, truth: Mapping[str, str]
+                         ) -> tuple[dict[str, str], list[Recording]]:
+        """`truth`'s slot values (SLOTS order) and the request sentences naming exactly them."""
+        want = {s: truth[s] for s in SLOTS if s in truth}
+        return want, [r for r in self.recordings if not r.oov and dict(r.slots) == want]
+
     def request(self, truth: Mapping[str, str], rng: np.random.Generator | None = None) -> Path:
         """A request sentence naming all of `truth`'s slots (item, room, person)."""
-        want = {s: truth[s] for s in SLOTS if s in truth}
-        found = [r for r in self.recordings if not r.oov and dict(r.slots) == want]
+        want, found = self._requests_naming(truth)
         return self._pick(found, "the request " + ", ".join(f"{k}={v}" for k, v in want.items()),
                           rng)
 
     def has_request(self, truth: Mapping[str, str]) -> bool:
         """Whether the folder holds a request sentence naming exactly `truth`'s slots."""
-        want = {s: truth[s] for s in SLOTS if s in truth}
-        return any(not r.oov and dict(r.slots) == want for r in self.recordings)
+        return bool(self._requests_naming(truth)[1])
+
+    def recorded_requests(self) -> set[tuple[str, ...]]:
+        """The (item, room, person) of every request sentence naming exactly all SLOTS.
+
+        ``r in recorded_requests()`` is ``has_request(dict(zip(SLOTS, r)))`` for a full request,
+        built once for the folder instead of scanning every recording per request.
+        """
+        return {tuple(r.slots[s] for s in SLOTS) for r in self.recordings
+                if not r.oov and r.slots.keys() == set(SLOTS)}
 
     def value(self, slot: str, value: str, rng: np.random.Generator | None = None) -> Path:
         """A recording naming only this slot value ("coke.wav", "office two.wav")."""
