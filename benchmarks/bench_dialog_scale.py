@@ -241,12 +241,6 @@ def child(kind: str, items: int, rooms: int, persons: int, dialogs: int, seed: i
                       "turn_cpu_ms": turn_cpu * 1e3, **sim}))
 
 
-def _flat_gb(items: int, rooms: int, persons: int) -> float:
-    n = items * rooms * persons
-    actions = 3 + items + rooms + persons + n
-    return actions * (n + 2) ** 2 * 8 / 1e9
-
-
 def _run_child(kind: str, size: tuple[int, int, int], dialogs: int, seed: int
                ) -> dict[str, Any] | str:
     argv = [sys.executable, __file__, "--child", kind, *map(str, size), "--dialogs",
@@ -265,6 +259,8 @@ def _run_child(kind: str, size: tuple[int, int, int], dialogs: int, seed: int
 
 def growth(sizes: tuple[tuple[int, int, int], ...], dialogs: int, seed: int) -> None:
     """The growth table (module docstring)."""
+    from assistant.dialog.pomdp import flat_transition_bytes
+
     print(f"dialogs per size: {dialogs} (assumed speech channel), seed {seed}; load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print("| requests (IxRxP) | manager | load s | prior s | T^D s | model s | solve s | "
@@ -276,7 +272,7 @@ def growth(sizes: tuple[tuple[int, int, int], ...], dialogs: int, seed: int) -> 
         n = size[0] * size[1] * size[2]
         label = f"{n} ({size[0]}x{size[1]}x{size[2]})"
         for kind in ("flat", "scaled"):
-            gb = _flat_gb(*size)
+            gb = flat_transition_bytes(n, sum(size)) / 1e9
             if kind == "flat" and gb > FLAT_LIMIT_GB:
                 print(f"| {label} | flat | skipped: its [A, S, S] transition array alone is "
                       f"{gb:,.0f} GB | | | | | | | | | | | |")

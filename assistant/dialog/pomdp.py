@@ -43,6 +43,15 @@ FLAT_MEMORY_LIMIT = 8e9
 (7,500 requests would need 3.4 TB): the summary-space manager (`--dialog scaled`) has none."""
 
 
+def flat_transition_bytes(n_requests: int, n_values: int) -> float:
+    """Bytes of the flat POMDP's [A, S, S] transition array (`FLAT_MEMORY_LIMIT`).
+
+    A = 3 asks + `n_values` confirmations + `n_requests` serves; S = the requests + success
+    + failure.
+    """
+    return float((len(SLOTS) + n_values + n_requests) * (n_requests + 2) ** 2 * 8)
+
+
 @dataclass(frozen=True, slots=True)
 class ObservationParams:
     """Recogniser error rates the observation model is built from (simulated or calibrated).
@@ -390,10 +399,10 @@ def build_model(
     if len(set(reqs)) != n:
         raise BadInputError("dialog model: duplicate requests")
     if vocabulary is not None:
-        n_values = sum(len(vocabulary.values(s)) for s in SLOTS)
+        values = tuple(tuple(vocabulary.values(s)) for s in SLOTS)
     else:
-        n_values = sum(len({r[k] for r in reqs}) for k in range(len(SLOTS)))
-    need = (len(SLOTS) + n_values + n) * float(n + 2) ** 2 * 8
+        values = tuple(tuple(dict.fromkeys(r[k] for r in reqs)) for k in range(len(SLOTS)))
+    need = flat_transition_bytes(n, sum(len(v) for v in values))
     if need > FLAT_MEMORY_LIMIT:
         raise BadInputError(f"dialog model: the flat POMDP over {n} requests needs "
                             f"{need / 1e9:,.0f} GB; use --dialog scaled (or auto)")
@@ -411,10 +420,6 @@ def build_model(
     if extra.shape != (n, n) or not np.isfinite(extra).all():
         raise BadInputError(f"dialog model: serve_extra must be a finite {n}x{n} matrix")
     params = params or ObservationParams()
-    if vocabulary is not None:
-        values = tuple(tuple(vocabulary.values(s)) for s in SLOTS)
-    else:
-        values = tuple(tuple(dict.fromkeys(r[k] for r in reqs)) for k in range(len(SLOTS)))
     try:
         vidx = np.array([[values[k].index(r[k]) for k in range(3)] for r in reqs], dtype=np.int64)
     except ValueError as exc:
