@@ -190,7 +190,7 @@ def child(kind: str, items: int, rooms: int, persons: int, dialogs: int, seed: i
     steps["load"] = time.perf_counter() - t0
     if kind == "scaled":
         from assistant.dialog import scaled
-        from assistant.dialog.scaled_model import build_scaled
+        from assistant.dialog.scaled_model import build_scaled, request_grid
         from assistant.dialog.serve_model import from_knowledge_base, room_serve
 
         t = time.perf_counter()
@@ -199,7 +199,7 @@ def child(kind: str, items: int, rooms: int, persons: int, dialogs: int, seed: i
         t = time.perf_counter()
         nav = from_simulator(office, NAV_BR)
         v = kb.vocabulary
-        room_of = np.tile(np.repeat(np.arange(len(v.rooms)), len(v.persons)), len(v.items))
+        room_of = request_grid(v)[:, 1]
         serve = room_serve(room_of, list(v.rooms), nav.p, nav)
         steps["td"] = time.perf_counter() - t
         t = time.perf_counter()

@@ -152,6 +152,15 @@ def of_model(model: DialogModel) -> ScaledModel:
                        model.confirm_cost, model.max_turns)
 
 
+def request_grid(vocabulary: Vocabulary) -> IntArray:
+    """[n, 3] each request's (item, room, person) value indices (column 1: its room).
+
+    Item-major, then room, then person: the order of `KnowledgeBase.requests()`.
+    """
+    sizes = [len(vocabulary.values(s)) for s in SLOTS]
+    return np.indices(sizes).reshape(3, -1).T.astype(np.int64)
+
+
 def build_scaled(vocabulary: Vocabulary, prior: npt.ArrayLike, serve: RoomServe,
                  params: ObservationParams, *, ask_cost: float = 2.0,
                  confirm_cost: float = 1.5, max_turns: int = 20) -> ScaledModel:
@@ -163,7 +172,7 @@ def build_scaled(vocabulary: Vocabulary, prior: npt.ArrayLike, serve: RoomServe,
     values = tuple(tuple(vocabulary.values(s)) for s in SLOTS)
     sizes = [len(v) for v in values]
     n = int(np.prod(sizes))
-    grid = np.indices(sizes).reshape(3, -1).T.astype(np.int64)   # item-major, like requests()
+    grid = request_grid(vocabulary)
     reqs = tuple((values[0][i], values[1][r], values[2][p]) for i, r, p in grid)
     pr = np.asarray(prior, dtype=np.float64).reshape(-1)
     if pr.shape != (n,) or np.any(pr < 0) or not np.isfinite(pr).all() or pr.sum() <= 0:

@@ -18,7 +18,7 @@ from assistant.dialog.pomdp import TYPED, DialogModel, ObservationParams
 from assistant.dialog.protocols import Policy
 from assistant.dialog.scaled import ScaledPolicy
 from assistant.dialog.scaled import solve as solve_scaled
-from assistant.dialog.scaled_model import ScaledModel, build_scaled
+from assistant.dialog.scaled_model import ScaledModel, build_scaled, request_grid
 from assistant.dialog.serve_model import from_knowledge_base, room_serve
 from assistant.runtime.settings import InputMode, RunSettings
 from assistant.settings import DialogKind
@@ -58,8 +58,7 @@ def scaled_dialog_model(kb: KnowledgeSource, office: OfficeMap, params: Observat
     """
     v = kb.vocabulary
     rooms = list(v.rooms)
-    n_items, n_persons = len(v.items), len(v.persons)
-    room_of = np.tile(np.repeat(np.arange(len(rooms)), n_persons), n_items)
+    room_of = request_grid(v)[:, 1]
     if assumed_success is not None:
         serve = room_serve(room_of, rooms, lambda s, g: assumed_success)
     else:

@@ -15,7 +15,7 @@ import pytest
 from assistant.dialog import scaled
 from assistant.dialog.manager import DialogManager
 from assistant.dialog.pomdp import TYPED, ActionKind
-from assistant.dialog.scaled_model import ScaledModel, build_scaled
+from assistant.dialog.scaled_model import ScaledModel, build_scaled, request_grid
 from assistant.dialog.serve_model import room_serve
 from speech.protocols import Observation, ObservationKind, Vocabulary
 
@@ -33,8 +33,7 @@ def _space() -> ScaledModel:
     # of the time, elsewhere evenly
     prior = np.array([0.6 if OWNERS[p] == r else 0.4 / (len(ROOMS) - 1)
                       for _ in ITEMS for r in ROOMS for p in PERSONS])
-    room_of = np.tile(np.repeat(np.arange(len(ROOMS)), len(PERSONS)), len(ITEMS))
-    serve = room_serve(room_of, ROOMS, lambda s, g: PN[g if g in PN else s])
+    serve = room_serve(request_grid(vocab)[:, 1], ROOMS, lambda s, g: PN[g if g in PN else s])
     return build_scaled(vocab, prior, serve, TYPED)
 
 
