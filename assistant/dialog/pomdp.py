@@ -353,6 +353,16 @@ def _obs_labels(values: Sequence[Sequence[str]]) -> tuple[str, ...]:
     return (*labels, "yes", "no", "unknown")
 
 
+def action_specs(values: Sequence[Sequence[str]], n: int) -> tuple[ActionSpec, ...]:
+    """The flat model's action layout: asks, confirmations, serves (`protocols`)."""
+    return (
+        *(ActionSpec(ActionKind.ASK, slot=s) for s in SLOTS),
+        *(ActionSpec(ActionKind.CONFIRM, slot=s, value=v)
+          for s, vals in zip(SLOTS, values, strict=True) for v in vals),
+        *(ActionSpec(ActionKind.SERVE, request=j) for j in range(n)),
+    )
+
+
 def build_model(
     requests: Sequence[Any],
     prior: npt.ArrayLike,
@@ -425,12 +435,7 @@ def build_model(
     except ValueError as exc:
         raise BadInputError(f"dialog model: a request uses a value outside the vocabulary: {exc}"
                             ) from None
-    actions = (
-        *(ActionSpec(ActionKind.ASK, slot=s) for s in SLOTS),
-        *(ActionSpec(ActionKind.CONFIRM, slot=s, value=v)
-          for s, vals in zip(SLOTS, values, strict=True) for v in vals),
-        *(ActionSpec(ActionKind.SERVE, request=j) for j in range(n)),
-    )
+    actions = action_specs(values, n)
     labels = _obs_labels(values)
     n_obs, n_act = len(labels), len(actions)
     unknown, yes, no = n_obs - 1, n_obs - 3, n_obs - 2

@@ -17,7 +17,6 @@ would need gigabytes. Here nothing is quadratic in the requests:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,6 +28,7 @@ from assistant.dialog.pomdp import (
     ActionSpec,
     DialogModel,
     ObservationParams,
+    action_specs,
     heard_answer_likelihood,
     heard_value_likelihood,
 )
@@ -133,16 +133,6 @@ class ScaledModel:
     def serve_index(self, request: int) -> int:
         """The action index of serving request `request`."""
         return len(self.actions) - self.n + request
-
-
-def action_specs(values: Sequence[Sequence[str]], n: int) -> tuple[ActionSpec, ...]:
-    """The flat model's action layout: asks, confirmations, serves (`protocols`)."""
-    return (
-        *(ActionSpec(ActionKind.ASK, slot=s) for s in SLOTS),
-        *(ActionSpec(ActionKind.CONFIRM, slot=s, value=v)
-          for s, vals in zip(SLOTS, values, strict=True) for v in vals),
-        *(ActionSpec(ActionKind.SERVE, request=j) for j in range(n)),
-    )
 
 
 def of_model(model: DialogModel) -> ScaledModel:
