@@ -123,9 +123,15 @@ above: `benchmarks/bench_dialog.py --scale` (docs/benchmarks.md) measures the fl
 the 30-request office flat is ready in seconds and keeps the paper's policy."""
 
 
-def add_dialog_option(parser: argparse.ArgumentParser) -> None:
-    """Add ``--dialog flat|scaled|auto`` (validated by `DialogKind.from_arg`)."""
-    parser.add_argument("--dialog", default="auto", metavar="KIND",
-                        help="dialog manager: flat (the POMDP over every request), scaled "
-                        "(summary space, ready in seconds for thousands of requests) or auto "
-                        f"(flat up to {AUTO_FLAT_LIMIT} requests; default: %(default)s)")
+def add_dialog_option(parser: argparse.ArgumentParser, *, default: str = "auto",
+                      help: str | None = None) -> None:
+    """Add ``--dialog flat|scaled|auto`` (validated by `DialogKind.from_arg`).
+
+    `default`: the kind when the option is not given; `help`: the option's help text (default:
+    the runtime commands' text).
+    """
+    if help is None:
+        help = ("dialog manager: flat (the POMDP over every request), scaled "
+                "(summary space, ready in seconds for thousands of requests) or auto "
+                f"(flat up to {AUTO_FLAT_LIMIT} requests; default: %(default)s)")
+    parser.add_argument("--dialog", default=default, metavar="KIND", help=help)

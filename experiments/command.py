@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from assistant.settings import CommonSettings, DialogKind, add_common_options
+from assistant.settings import CommonSettings, DialogKind, add_common_options, add_dialog_option
 from bus.errors import BadInputError
 from experiments.common import BenchContext, write_outputs
 
@@ -87,8 +87,8 @@ def add_parser(sub: Any) -> None:
         help="table1 only: the static robot's dialog uses its br-0.3 model (outdated, the "
         "default) or ignores navigation (nav-blind: a plain +-80 dialog manager)",
     )
-    p.add_argument(
-        "--dialog", default="flat", metavar="KIND",
+    add_dialog_option(
+        p, default="flat",
         help="dialog experiments: the dialog manager, flat (the paper's POMDP; the default), "
         "scaled (the summary-space manager on the same model) or auto (by size)",
     )
@@ -150,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
             0.0 <= args.wrong_serve_penalty < float("inf")):
         raise BadInputError(f"--wrong-serve-penalty must be a finite number >= 0, not "
                             f"{args.wrong_serve_penalty:g}")
-    dialog = DialogKind.from_arg(getattr(args, "dialog", "flat"))
+    dialog = DialogKind.from_arg(args.dialog)
     if dialog is not DialogKind.FLAT and args.experiment not in TRAP_EXPERIMENTS:
         raise BadInputError(f"--dialog applies to {', '.join(TRAP_EXPERIMENTS)} only, not "
                             f"{args.experiment}")
