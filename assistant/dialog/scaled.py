@@ -64,9 +64,9 @@ MAX_PROFILES = 8
 """Serve profiles planned for; rooms beyond that are grouped by their right-serve reward."""
 
 
-def slot_grid(m: int, points: int = GRID) -> FloatArray:
-    """The grid of top-value probabilities of a slot with `m` values (denser near 1)."""
-    u = 1.0 - (1.0 - np.linspace(0.0, 1.0, points)) ** 2
+def slot_grid(m: int) -> FloatArray:
+    """The `GRID` top-value probabilities of a slot with `m` values (denser near 1)."""
+    u = 1.0 - (1.0 - np.linspace(0.0, 1.0, GRID)) ** 2
     return np.asarray(1.0 / m + (1.0 - 1.0 / m) * u)
 
 
@@ -122,6 +122,9 @@ def confirm_matrix(grid: FloatArray, m: int, accuracy: float, unknown: float) ->
 SAMPLED_DIALOGS = 2000
 """Single-slot dialogs simulated per slot to estimate the summary dynamics (`sampled_matrices`)."""
 
+SAMPLED_TURNS = 20
+"""Turns of each simulated single-slot dialog after its opening (`sampled_matrices`)."""
+
 PSEUDO_COUNT = 2.0
 """Weight of the analytic dynamics (`ask_matrix`, `confirm_matrix`) in each estimated row: a
 grid point the sampled dialogs rarely reach keeps the closed form."""
@@ -143,13 +146,12 @@ def _accumulate(counts: FloatArray, grid: FloatArray, before: FloatArray, after:
 
 def sampled_matrices(grid: FloatArray, prior: FloatArray, accuracy: float, unknown: float,
                      confirm_accuracy: float, confirm_unknown: float, rng: np.random.Generator,
-                     dialogs: int = SAMPLED_DIALOGS, depth: int = 20
-                     ) -> tuple[FloatArray, FloatArray]:
+                     dialogs: int = SAMPLED_DIALOGS) -> tuple[FloatArray, FloatArray]:
     """The summary dynamics of one slot (ask, confirm top), estimated as Williams and Young do.
 
     Simulates `dialogs` dialogs about this slot alone: the truth drawn from the slot's prior
     marginal `prior` ([m]), the opening heard through the general question's channel, then
-    `depth` turns of asks and confirmations of the top value in random order, with the exact
+    `SAMPLED_TURNS` turns of asks and confirmations of the top value in random order, with the exact
     Bayes update of the slot's belief. Every turn counts, for both actions from the same
     belief, the move of the top value's probability between grid points (linear-interpolation
     weights at both ends). Each row is then mixed with the closed form (`PSEUDO_COUNT`), which
@@ -184,7 +186,7 @@ def sampled_matrices(grid: FloatArray, prior: FloatArray, accuracy: float, unkno
     b = _slot_update(np.broadcast_to(prior, (dialogs, m)).copy(), hear(truth))
     counts = (np.zeros((grid.size, grid.size)), np.zeros((grid.size, grid.size)))
     rows = np.arange(dialogs)
-    for _ in range(depth):
+    for _ in range(SAMPLED_TURNS):
         top = np.argmax(b, axis=1)
         p = b[rows, top]
         after_ask = _slot_update(b, hear(truth))
@@ -278,21 +280,22 @@ class SummaryPlan:
     profiles: Profiles
 
 
-def solve_summary(space: ScaledModel, rng: np.random.Generator, grid_points: int = GRID,
-                  max_profiles: int = MAX_PROFILES) -> SummaryPlan:
+def solve_summary(space: ScaledModel, rng: np.random.Generator) -> SummaryPlan:
     """Finite-horizon value iteration in the summary space (module docstring).
 
     `rng` draws the single-slot dialogs of `sampled_matrices`.
     """
     p = space.params
     sizes = [len(v) for v in space.values]
-    grids = tuple(slot_grid(m, grid_points) for m in sizes)
-    sampled = [sampled_matrices(g, _marginal(space, k), p.accuracy_of(s), p.value_unknown,
+    grids = tuple(slot_grid(m) for m in sizes)
+    marginals = [sm.grouped(space.prior[None, :], space.value_index[:, k], m)[0]
+                 for k, m in enumerate(sizes)]
+    sampled = [sampled_matrices(g, marg, p.accuracy_of(s), p.value_unknown,
                                 p.confirm_accuracy, p.confirm_unknown, rng)
-               for k, (g, s) in enumerate(zip(grids, SLOTS, strict=True))]
+               for g, marg, s in zip(grids, marginals, SLOTS, strict=True)]
     mats = [a for a, _ in sampled] + [c for _, c in sampled]
     costs = [space.ask_cost] * 3 + [space.confirm_cost] * 3
-    prof = serve_profiles(space, max_profiles)
+    prof = serve_profiles(space)
     pi, pr, pp = np.meshgrid(*grids, indexing="ij")
     right, same, other = (prof.rewards[:, k] for k in range(3))
     correct = (pi * pr * pp)[..., None]
@@ -308,11 +311,6 @@ def solve_summary(space: ScaledModel, rng: np.random.Generator, grid_points: int
             q[t, a] = moved - costs[a]
         v = np.maximum(serve, q[t].max(axis=0))
     return SummaryPlan((grids[0], grids[1], grids[2]), q, prof)
-
-
-def _marginal(space: ScaledModel, k: int) -> FloatArray:
-    return np.bincount(space.value_index[:, k], weights=space.prior,
-                       minlength=len(space.values[k])).astype(np.float64)
 
 
 def summary_serve(profiles: Profiles, top: FloatArray, profile: IntArray) -> FloatArray:
@@ -408,12 +406,12 @@ class ScaledPolicy(Generic[M]):
         return acts.astype(np.int64), forced
 
 
-def solve(model: M, space: ScaledModel, rng: np.random.Generator | None = None,
-          grid_points: int = GRID) -> ScaledPolicy[M]:
+def solve(model: M, space: ScaledModel, rng: np.random.Generator | None = None
+          ) -> ScaledPolicy[M]:
     """Plan for `space` and act on `model` (the same requests and action layout).
 
     `rng`: the draws of the sampled summary dynamics (default: seed 0, so the same model gives
     the same policy).
     """
     rng = np.random.default_rng(0) if rng is None else rng
-    return ScaledPolicy(model, space, solve_summary(space, rng, grid_points))
+    return ScaledPolicy(model, space, solve_summary(space, rng))
