@@ -92,7 +92,7 @@ def partial_opening_beliefs(model: DialogModel) -> FloatArray:
         lik = np.ones((len(rows), model.n))
         for k, slot in enumerate(model.slots):
             for r in np.flatnonzero(rows[:, k] != model.unknown):
-                value = model.observations[int(rows[r, k])].split("=", 1)[1]
+                value = model.values[k][int(rows[r, k]) - model.slot_offset(slot)]
                 lik[r] *= model.slot_likelihood(slot, value, low)
         liks.append(lik)
     b = model.prior[None, :] * np.vstack(liks)
