@@ -26,7 +26,7 @@ from experiments.common import (
     save_figure,
 )
 from experiments.simulate import run_dialogs
-from experiments.spread import aggregate, ci95_factor, solver_rng
+from experiments.spread import aggregate, solver_rng, spread_note
 from experiments.table1 import (
     BLOCKING_RATES,
     STATIC_BR,
@@ -106,13 +106,11 @@ SPREAD_COLUMNS = ("model_br", "qa_cost", "qa_cost_sd", "qa_se", "identified", "i
 
 
 def _spread_note(n: int) -> str:
-    return (f"**Over {n} solver seeds** (0..{n - 1}; 0 is the default solve): each row is the "
-            "mean over the solver seeds, every solve on the same model, requests and draws; "
-            "`qa_cost_sd`, `identified_sd`: the sample standard deviation over the solver "
-            f"seeds (the 95 % interval of the mean is ± {ci95_factor(n):.2f} sd for {n} "
-            "seeds: `_ci95` in the JSON); `qa_se`, `identified_se`: the mean within one "
-            "solve's dialogs. **measured** below: the means; **holds**: with every solver "
-            "seed, and at how many of them.")
+    return spread_note(n, "each row is the mean over the solver seeds, every solve on the same "
+                       "model, requests and draws; `qa_cost_sd`, `identified_sd`: the sample "
+                       "standard deviation over the solver seeds", "; `qa_se`, `identified_se`: "
+                       "the mean within one solve's dialogs. **measured** below: the means; "
+                       "**holds**: with every solver seed, and at how many of them.")
 
 
 def _binomial_se(x: np.ndarray) -> float:

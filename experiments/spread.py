@@ -55,6 +55,17 @@ def ci95_factor(n: int) -> float:
     return float(stats.t.ppf(0.975, n - 1)) / math.sqrt(n)
 
 
+def spread_note(n: int, cells: str, rest: str) -> str:
+    """The note of a `--solver-seeds n` table: its seeds, what a cell is, the 95 % interval.
+
+    `cells`: what a cell and its sd are (up to the interval's parenthesis); `rest`: what
+    follows that parenthesis (the table's other columns).
+    """
+    return (f"**Over {n} solver seeds** (0..{n - 1}; 0 is the default solve): {cells} (the 95 % "
+            f"interval of the mean is ± {ci95_factor(n):.2f} sd for {n} seeds: `_ci95` in the "
+            f"JSON){rest}")
+
+
 def spread(values: Sequence[float]) -> Spread:
     """Mean, standard deviation and 95 % interval of `values` (one per solver seed)."""
     x = np.asarray(values, dtype=np.float64)

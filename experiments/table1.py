@@ -28,7 +28,7 @@ from experiments import dialog_world as dw
 from experiments.common import BenchContext, BenchResult, progress
 from experiments.delivery import DeliveryBatch, deliver_batch
 from experiments.simulate import ExperimentPolicy
-from experiments.spread import aggregate, ci95_factor, solver_rng, spread
+from experiments.spread import aggregate, solver_rng, spread, spread_note
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -277,13 +277,11 @@ def _krr_gain(rows: list[dict[str, Any]], br: float) -> tuple[float, float]:
 
 
 def _spread_note(n: int) -> str:
-    return (f"**Over {n} solver seeds** (0..{n - 1}; 0 is the default solve): every policy is "
-            "solved once per solver seed, with the learning, the true requests and the "
-            "deliveries' draws fixed by the experiment seed. Each cell is the mean over the "
-            "solver seeds; `_sd` is their sample standard deviation (the 95 % interval of the "
-            f"mean is ± {ci95_factor(n):.2f} sd for {n} seeds: `_ci95` in the JSON). **gain**: "
-            "KRR-RL's reward minus static's; **p_max**: the largest Welch p over the solver "
-            "seeds.")
+    return spread_note(n, "every policy is solved once per solver seed, with the learning, the "
+                       "true requests and the deliveries' draws fixed by the experiment seed. "
+                       "Each cell is the mean over the solver seeds; `_sd` is their sample "
+                       "standard deviation", ". **gain**: KRR-RL's reward minus static's; "
+                       "**p_max**: the largest Welch p over the solver seeds.")
 
 
 def _spread_claim_notes(claims: list[dict[str, bool]]) -> list[str]:
