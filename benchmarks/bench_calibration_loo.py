@@ -44,20 +44,41 @@ Estimate = Callable[[Calibration, str, float], float]
 """(calibration without the value, slot, confidence) -> the accuracy it gives the value."""
 
 
-def log_loss(cal: Calibration, estimate: Estimate) -> tuple[float, int]:
-    """(mean log-loss in nats, values scored) of `estimate`, each value left out in turn."""
-    total, n = 0.0, 0
+@dataclasses.dataclass(frozen=True, slots=True)
+class LeftOut:
+    """The `m` recognitions of one (kind, slot, bin, outcome), scored as one left out."""
+
+    cal: Calibration
+    """The calibration without one of them (`without_one`)."""
+    slot: str
+    confidence: float
+    """The bin's midpoint."""
+    right: bool
+    m: int
+
+
+def left_out(cal: Calibration) -> list[LeftOut]:
+    """Every value of `cal` left out in turn, built once for all the estimates."""
+    out = []
     for kind in VALUE_KINDS:
         for slot in cal.cells.get(kind, {}):
             for b, counts in enumerate(cal.cell(kind, slot).bins):
                 mid = (BIN_EDGES[b] + BIN_EDGES[b + 1]) / 2
                 for outcome in ("right", "other"):
                     m = counts.get(outcome, 0)
-                    if not m:
-                        continue
-                    acc = estimate(without_one(cal, kind, slot, b, outcome), slot, mid)
-                    total += -m * math.log(acc if outcome == "right" else 1.0 - acc)
-                    n += m
+                    if m:
+                        out.append(LeftOut(without_one(cal, kind, slot, b, outcome), slot, mid,
+                                           outcome == "right", m))
+    return out
+
+
+def log_loss(cases: list[LeftOut], estimate: Estimate) -> tuple[float, int]:
+    """(mean log-loss in nats, values scored) of `estimate` over the left-out `cases`."""
+    total, n = 0.0, 0
+    for case in cases:
+        acc = estimate(case.cal, case.slot, case.confidence)
+        total += -case.m * math.log(acc if case.right else 1.0 - acc)
+        n += case.m
     return total / n, n
 
 
@@ -88,11 +109,12 @@ def main() -> int:
                                         ("pooled bins", pooled_bins)]
     rows += [(f"slot bins, shrink {k}" + (" (shipped)" if k == SHRINK else ""), slot_bins(k))
              for k in (2, 5, 10, 20, 40)]
+    cases = left_out(cal)
     print(f"calibration: {cal.describe()}\n")
     print("| estimate | log-loss per value (nats) | values |")
     print("|---|---|---|")
     for name, estimate in rows:
-        loss, n = log_loss(cal, estimate)
+        loss, n = log_loss(cases, estimate)
         print(f"| {name} | {loss:.4f} | {n} |")
     return 0
 
