@@ -17,7 +17,6 @@ would need gigabytes. Here nothing is quadratic in the requests:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,6 +28,7 @@ from assistant.dialog.pomdp import (
     ActionSpec,
     DialogModel,
     ObservationParams,
+    action_specs,
     heard_answer_likelihood,
     heard_value_likelihood,
 )
@@ -135,21 +135,20 @@ class ScaledModel:
         return len(self.actions) - self.n + request
 
 
-def action_specs(values: Sequence[Sequence[str]], n: int) -> tuple[ActionSpec, ...]:
-    """The flat model's action layout: asks, confirmations, serves (`protocols`)."""
-    return (
-        *(ActionSpec(ActionKind.ASK, slot=s) for s in SLOTS),
-        *(ActionSpec(ActionKind.CONFIRM, slot=s, value=v)
-          for s, vals in zip(SLOTS, values, strict=True) for v in vals),
-        *(ActionSpec(ActionKind.SERVE, request=j) for j in range(n)),
-    )
-
-
 def of_model(model: DialogModel) -> ScaledModel:
     """The scaled view of a flat model (the same requests, prior, channel and rewards)."""
     return ScaledModel(model.requests, model.values, model.value_index, model.prior,
                        model.params, model.actions, RoomServe.of_model(model), model.ask_cost,
                        model.confirm_cost, model.max_turns)
+
+
+def request_grid(vocabulary: Vocabulary) -> IntArray:
+    """[n, 3] each request's (item, room, person) value indices (column 1: its room).
+
+    Item-major, then room, then person: the order of `KnowledgeBase.requests()`.
+    """
+    sizes = [len(vocabulary.values(s)) for s in SLOTS]
+    return np.indices(sizes).reshape(3, -1).T.astype(np.int64)
 
 
 def build_scaled(vocabulary: Vocabulary, prior: npt.ArrayLike, serve: RoomServe,
@@ -163,7 +162,7 @@ def build_scaled(vocabulary: Vocabulary, prior: npt.ArrayLike, serve: RoomServe,
     values = tuple(tuple(vocabulary.values(s)) for s in SLOTS)
     sizes = [len(v) for v in values]
     n = int(np.prod(sizes))
-    grid = np.indices(sizes).reshape(3, -1).T.astype(np.int64)   # item-major, like requests()
+    grid = request_grid(vocabulary)
     reqs = tuple((values[0][i], values[1][r], values[2][p]) for i, r, p in grid)
     pr = np.asarray(prior, dtype=np.float64).reshape(-1)
     if pr.shape != (n,) or np.any(pr < 0) or not np.isfinite(pr).all() or pr.sum() <= 0:
