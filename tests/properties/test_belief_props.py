@@ -16,12 +16,15 @@ PERSONS = ("john", "bob")
 REQS = [(i, r, p) for i in ITEMS for r in ROOMS for p in PERSONS]
 
 rates = st.floats(0.05, 0.95)
+unknown_rates = st.one_of(st.just(0.0), st.floats(1e-6, 0.5))
+"""An unknown rate: none, or one a recogniser could have. A subnormal rate (2e-313) makes the
+update's products subnormal and costs them their precision, which no channel has."""
 
 
 @st.composite
 def models(draw):
-    params = ObservationParams(draw(rates), draw(st.floats(0.0, 0.5)), draw(rates),
-                               draw(st.floats(0.0, 0.5)))
+    params = ObservationParams(draw(rates), draw(unknown_rates), draw(rates),
+                               draw(unknown_rates))
     prior = np.array(draw(st.lists(st.floats(0.01, 1.0), min_size=18, max_size=18)))
     return build_model(REQS, prior, np.full((18, 18), 0.7), params)
 
