@@ -194,9 +194,14 @@ def main() -> None:
                     help="skip timing the runtime's re-solve on the default knowledge base")
     ap.add_argument("--runtime-only", action="store_true",
                     help="only the runtime's re-solves (cold, then warm vs cold after an update)")
+    ap.add_argument("--update", action="append", type=_update, metavar="BR:EPISODES",
+                    help="a knowledge update re-solved warm and cold: every blocking area's "
+                         "rate becomes BR and one learning session of EPISODES meets it "
+                         "(repeatable; default 0.5:60 and 0.7:200)")
     args = ap.parse_args()
+    updates = tuple(args.update or DEFAULT_UPDATES)
     if args.runtime_only:
-        runtime_resolve(args.seed)
+        runtime_resolve(args.seed, updates)
         return
     random.seed(args.seed)
     model = the_model()
@@ -297,11 +302,33 @@ def main() -> None:
     print(f"paired reward difference ours - POUCT on the same {len(diff)} dialogs: "
           f"{diff.mean():.2f} ± {diff.std() / np.sqrt(len(diff)):.2f}")
     if not args.no_runtime:
-        runtime_resolve(args.seed)
+        runtime_resolve(args.seed, updates)
 
 
-def runtime_resolve(seed: int, practice: int = 300) -> None:
-    """Time the runtime's dialog re-solve after its first practice (module docstring)."""
+DEFAULT_UPDATES = ((0.5, 60), (0.7, 200))
+"""The knowledge updates the warm re-solve is checked on: a small one (T^D moves by about
+0.05 with seed 0; with seeds 1-4 it moves nothing, and warm equals cold) and a larger one
+(about 0.2)."""
+
+
+def _update(text: str) -> tuple[float, int]:
+    """`--update BR:EPISODES`."""
+    try:
+        br, episodes = text.split(":")
+        value = (float(br), int(episodes))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not BR:EPISODES (such as 0.7:200)") from None
+    if not 0.0 <= value[0] <= 1.0 or value[1] < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: BR is in [0, 1], EPISODES at least 1")
+    return value
+
+
+def runtime_resolve(seed: int, updates: tuple[tuple[float, int], ...] = DEFAULT_UPDATES,
+                    practice: int = 300) -> None:
+    """Time the runtime's dialog re-solve after its first practice (module docstring), then
+    each knowledge update in `updates` from a copy of that practised state."""
+    import shutil
     import tempfile
     from pathlib import Path
 
@@ -312,7 +339,8 @@ def runtime_resolve(seed: int, practice: int = 300) -> None:
 
     office = load_map(None)
     with tempfile.TemporaryDirectory(prefix="krr-bench-dialog-") as tmp:
-        kb = KnowledgeBase.load(office, [], Path(tmp))
+        practised = Path(tmp) / "practised"
+        kb = KnowledgeBase.load(office, [], practised)
         IdleLearner(kb, np.random.default_rng(seed), LearnConfig(episodes=practice)).run(None)
         print()
         print(f"runtime re-solve (default office, knowledge base v{kb.version} after {practice} "
@@ -323,7 +351,10 @@ def runtime_resolve(seed: int, practice: int = 300) -> None:
             cpu, wall = time.process_time() - t0, time.perf_counter() - w0
             print(f"  {name:<6} channel: {wall:.2f} s wall, {cpu:.2f} s CPU, "
                   f"{pol.result.n_points} beliefs (target < 2 s on 2 cores)")
-        warm_resolve(kb, office, seed)
+        for i, (br, more) in enumerate(updates):
+            copy = Path(tmp) / f"update-{i}"
+            shutil.copytree(practised, copy)
+            warm_resolve(KnowledgeBase.load(office, [], copy), office, seed, more, br)
 
 
 def warm_resolve(kb: KnowledgeBase, office: object, seed: int, more: int = 60,

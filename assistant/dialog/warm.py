@@ -15,8 +15,12 @@ up every point:
 2. point-based backups at `WARM_BACKUP_POINTS` beliefs, half of them the first start beliefs
    (the prior, then the partial and sampled openings), half spread over the previous belief
    points, add vectors where the new rewards make another action better;
-3. vectors that are best at no previous belief point are pruned (dominated on B), and the
-   plans of the survivors are kept for the next warm re-solve.
+3. going back down, a stage keeps the vectors best at some previous belief point and every
+   vector a kept plan of the stage above continues with. Pruning a child instead would cut
+   that plan short: it would have to continue with a worse vector, and such losses,
+   compounded over 20 stages, widen the gap to a cold solve from 0.4 % of the value range to
+   2.3 % (`bench_dialog.py --runtime-only`). The plans of the survivors are kept for the next
+   re-solve.
 
 `benchmarks/bench_dialog.py` prints the warm time, the cold time and the value gap between the
 two on a fixed probe set. The experiments never use this module: their cold solves are
@@ -95,40 +99,26 @@ def pbvi_horizon_recorded(pomdp: Pomdp, beliefs: FloatArray, horizon: int,
         tuple(children), beliefs, beliefs[:1] if starts is None else starts)
 
 
-def _select(alphas: FloatArray, beliefs: FloatArray) -> tuple[IntArray, IntArray]:
-    """The rows `_keep` keeps, in its order, and per row the kept row standing for it.
-
-    A row stands for itself if kept; a duplicate for its kept twin; any other row for the kept
-    vector that falls least below it anywhere.
-    """
+def _twins(alphas: FloatArray) -> tuple[IntArray, IntArray]:
+    """The first row of each distinct vector (in row order), and per row its first twin's rank."""
     _, idx, inverse = np.unique(np.round(alphas, 9), axis=0, return_index=True,
                                 return_inverse=True)
     order = np.argsort(idx)
-    idx = idx[order]
-    used = np.unique(np.argmax(beliefs @ alphas[idx].T, axis=1))
-    kept = np.asarray(idx[used], dtype=np.int64)
-    # unique row u (np.unique's order) -> position among `idx` -> position among `kept`
     rank = np.empty_like(order)
     rank[order] = np.arange(order.size)
-    position = np.full(idx.size, -1, dtype=np.int64)
-    position[used] = np.arange(used.size)
-    out = position[rank[inverse.reshape(-1)]]
-    lost = np.flatnonzero(out < 0)
-    if lost.size:
-        distinct, back = np.unique(inverse.reshape(-1)[lost], return_inverse=True)
-        rows = idx[rank[distinct]]
-        gap = np.min(alphas[kept][None, :, :] - alphas[rows][:, None, :], axis=2)
-        out[lost] = np.argmax(gap, axis=1)[back.reshape(-1)]
-    return kept, out
+    return np.asarray(idx[order], dtype=np.int64), rank[inverse.reshape(-1)]
 
 
 def warm_horizon(pomdp: Pomdp, previous: HorizonPolicy, plans: Plans,
                  backup_points: int = WARM_BACKUP_POINTS) -> tuple[HorizonPolicy, Plans]:
     """Re-solve a POMDP whose rewards changed, from the previous solution (module docstring).
 
-    A previous plan whose child was pruned continues with the kept vector that falls least
-    below that child anywhere (`_select`); its vector is then re-valued with that child,
-    so every vector stays the exact value of a plan the robot can follow.
+    Two passes. Up the stages, every previous plan is re-valued against the new stage below
+    (its children are kept, so nothing is lost) and the backups are added; exact twins are
+    merged. Down the stages, a stage keeps the vectors best at some belief and every child the
+    kept vectors of the stage above continue with (on their action's observations): pruning
+    then never cuts a plan short, so every kept vector is the exact value of a plan the robot
+    can follow, and the previous plans' values stay reachable.
 
     Args:
         pomdp: The new POMDP: the same states, actions and observations as the previous one.
@@ -154,24 +144,37 @@ def warm_horizon(pomdp: Pomdp, previous: HorizonPolicy, plans: Plans,
     pair_loop = np.repeat(np.arange(prep.looping.size),
                           np.diff(np.append(prep.pair_start, n_pairs)))
     alphas0, acts0 = _unique(prep.reward[prep.ending].copy(), prep.ending.copy())
-    stages = [AlphaPolicy(alphas0, acts0)]
-    children: list[IntArray] = [np.zeros((len(alphas0), n_pairs), dtype=np.int64)]
+    alphas, acts = [alphas0], [acts0]
+    kids: list[IntArray] = [np.zeros((len(alphas0), n_pairs), dtype=np.int64)]
     # stage 0 is rebuilt from the same ending actions: old index i is new index i
     moved = np.arange(len(previous.stages[0].alphas), dtype=np.int64)
     for t in range(1, len(previous.stages)):
-        cur = stages[-1]
-        gam = np.matmul(prep.pair_matrix, cur.alphas.T).transpose(0, 2, 1)  # [P, K, n]
+        gam = np.matmul(prep.pair_matrix, alphas[-1].T).transpose(0, 2, 1)  # [P, K, n]
         old_acts = previous.stages[t].actions
-        old_kids = moved[np.minimum(plans.children[t], moved.size - 1)]
+        old_kids = moved[plans.children[t]]
         mask = (pair_loop[None, :] == loop_of[old_acts][:, None]).astype(np.float64)
         picked = gam[np.arange(n_pairs)[None, :], old_kids]              # [K_old, P, n]
         revalued = prep.reward[old_acts] + prep.gamma * np.einsum("kp,kpn->kn", mask, picked)
-        new_a, new_u, new_c = _backup_children(subset, gam, prep, cur.alphas)
+        new_a, new_u, new_c = _backup_children(subset, gam, prep, alphas[-1])
         cand = np.vstack([revalued, new_a])
-        acts = np.concatenate([old_acts, new_u])
-        kids = np.vstack([old_kids, new_c])
-        kept, standing = _select(cand, beliefs)
-        moved = standing[:len(old_acts)]
-        stages.append(AlphaPolicy(cand[kept], acts[kept]))
-        children.append(kids[kept])
+        first, twin = _twins(cand)
+        moved = twin[:len(old_acts)]
+        alphas.append(cand[first])
+        acts.append(np.concatenate([old_acts, new_u])[first])
+        kids.append(np.vstack([old_kids, new_c])[first])
+    keep = [np.arange(len(alphas0), dtype=np.int64)] * len(alphas)
+    needed = np.zeros(len(alphas[-1]), dtype=bool)
+    for t in range(len(alphas) - 1, 0, -1):
+        needed[np.argmax(beliefs @ alphas[t].T, axis=1)] = True
+        keep[t] = np.flatnonzero(needed)
+        own = pair_loop[None, :] == loop_of[acts[t][keep[t]]][:, None]
+        needed = np.zeros(len(alphas[t - 1]), dtype=bool)
+        needed[kids[t][keep[t]][own]] = True
+    stages = [AlphaPolicy(alphas0, acts0)]
+    children = [kids[0]]
+    for t in range(1, len(alphas)):
+        below = np.zeros(len(alphas[t - 1]), dtype=np.int64)
+        below[keep[t - 1]] = np.arange(keep[t - 1].size)
+        stages.append(AlphaPolicy(alphas[t][keep[t]], acts[t][keep[t]]))
+        children.append(below[kids[t][keep[t]]])
     return HorizonPolicy(tuple(stages)), Plans(tuple(children), plans.points, plans.starts)

@@ -53,3 +53,41 @@ def test_a_warm_re_solve_is_close_to_a_cold_one_and_can_be_chained() -> None:
 def test_a_policy_without_plans_cannot_be_warmed() -> None:
     with pytest.raises(BadInputError, match="kept no plans"):
         warm_policy(_model(0.7), _solve(_model(0.9), False))
+
+
+def _plan_values(pomdp, policy):  # type: ignore[no-untyped-def]
+    """Each stage's vectors evaluated from scratch along the recorded plans, stage 0 up."""
+    from assistant.dialog.solver import _prepare
+
+    prep = _prepare(pomdp)
+    pair_action = prep.pair_action
+    values = [prep.reward[policy.plan.stages[0].actions]]
+    for t in range(1, len(policy.plan.stages)):
+        acts = policy.plan.stages[t].actions
+        kids = policy.plans.children[t]
+        rows = []
+        for k, a in enumerate(acts):
+            v = prep.reward[a].copy()
+            for p in np.flatnonzero(pair_action == a):
+                v += prep.gamma * prep.pair_matrix[p] @ values[-1][kids[k, p]]
+            rows.append(v)
+        values.append(np.array(rows).reshape(len(acts), -1))
+    return values
+
+
+def test_every_warm_vector_is_the_exact_value_of_its_recorded_plan() -> None:
+    after = _model(0.8)
+    warm = warm_policy(after, warm_policy(_model(0.85), _solve(_model(0.9), True)))
+    for stage, exact in zip(warm.plan.stages, _plan_values(after.pomdp, warm), strict=True):
+        assert np.allclose(stage.alphas, exact, atol=1e-9)
+
+
+def test_a_warm_re_solve_of_an_unchanged_model_loses_no_value_anywhere() -> None:
+    """No plan is cut short by pruning, so the previous plans' values all stay reachable."""
+    model = _model(0.9)
+    cold = _solve(model, True)
+    warm = warm_policy(model, cold)
+    points = cold.plans.points  # type: ignore[union-attr]
+    for old, new in zip(cold.plan.stages, warm.plan.stages, strict=True):
+        assert np.all(np.max(points @ new.alphas.T, axis=1)
+                      >= np.max(points @ old.alphas.T, axis=1) - 1e-9)
