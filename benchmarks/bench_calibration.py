@@ -14,8 +14,8 @@ synthesised here:
 Each run serves N requests drawn from the prior (same seed, so the same requests for both
 channels), every one named in full by the person's opening sentence; the knowledge is one
 state learned by 300 practice episodes. Prints questions per delivery and the share served
-right, side by side (targets: <= 2 questions on clean recordings; no fall in correct
-deliveries on the noisy set).
+right, side by side, and the most questions one delivery took (targets: <= 2 questions on
+clean recordings; no fall in correct deliveries on the noisy set).
 
     .venv/bin/python benchmarks/bench_calibration.py [--deliveries 20] [--snr 10]
 """
@@ -40,12 +40,13 @@ def cli(*argv: str) -> str:
     return ran.stdout
 
 
-def deliveries(rec: Path, state: Path, n: int, calibration: list[str]) -> tuple[float, float, int]:
-    """(questions per delivery, share served right, deliveries) of one run."""
+def deliveries(rec: Path, state: Path, n: int, calibration: list[str]
+               ) -> tuple[float, int, float, int]:
+    """(questions per delivery, most in one, share served right, deliveries) of one run."""
     out = cli("run", "--audio", str(rec), "--deliveries", str(n), "--sim", "grid", "--no-learn",
               "--json", "--tts", "none", "--asr", "pocketsphinx", "--state-dir", str(state),
               "--bus-port", str(free_port()), "--seed", "0", *calibration)
-    truth, asked, right, done = None, 0, 0, 0
+    truth, asked, most, right, done = None, 0, 0, 0, 0
     for raw in out.splitlines():
         try:
             doc = json.loads(raw)
@@ -56,8 +57,9 @@ def deliveries(rec: Path, state: Path, n: int, calibration: list[str]) -> tuple[
         elif doc.get("event") == "outcome":  # a delivery's end, redelivery included
             done += 1
             asked += int(doc["questions"])
+            most = max(most, int(doc["questions"]))
             right += doc["served"] == truth
-    return asked / done, right / done, done
+    return asked / done, most, right / done, done
 
 
 def main() -> int:
@@ -73,13 +75,14 @@ def main() -> int:
         cli("speech-eval", str(sets["clean"]), "--make-recordings")
         cli("speech-eval", str(root / "noisy"), "--make-recordings", "--voices", HELD_OUT_VOICES,
             "--noise-snr", str(args.snr), "--seed", "1")
-        print("| recordings | channel | deliveries | questions per delivery | served right |")
-        print("|---|---|---|---|---|")
+        print("| recordings | channel | deliveries | questions per delivery | most in one "
+              "| served right |")
+        print("|---|---|---|---|---|---|")
         for name, rec in sets.items():
             for channel, extra in (("default calibration", []),
                                    ("assumed 70/85", ["--calibration", "assumed"])):
-                q, right, n = deliveries(rec, state, args.deliveries, extra)
-                print(f"| {name} | {channel} | {n} | {q:.2f} | {100 * right:.0f} % |",
+                q, most, right, n = deliveries(rec, state, args.deliveries, extra)
+                print(f"| {name} | {channel} | {n} | {q:.2f} | {most} | {100 * right:.0f} % |",
                       flush=True)
     return 0
 

@@ -7,7 +7,7 @@ value under that slot's ASK_SLOT, yes/no under a CONFIRM, and ``oov_*`` files un
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,6 +46,8 @@ class FileScore:
     decode_s: float
     latency_s: float
     error: str | None
+    snr_db: float | None = None
+    """The audio's level over its noise floor, where the back end measured it."""
 
 
 @dataclass(slots=True)
@@ -148,9 +150,25 @@ def evaluate(recordings: RecordingSet, vocabulary: Vocabulary, asr: str,
             correct_text=(not rec.oov) and heard == rec.text,
             correct_slots=(not rec.oov) and _slots_right(rec, r, expect),
             oov=rec.oov, confidence=r.observation.confidence, audio_s=r.audio_s,
-            decode_s=r.decode_s, latency_s=r.latency_s, error=r.error,
+            decode_s=r.decode_s, latency_s=r.latency_s, error=r.error, snr_db=r.snr_db,
         ))
     return summarise(rows, asr)
+
+
+def truths(heard: Iterable[tuple[Expectation, Recording, Recognition]]
+           ) -> Iterator[tuple[PromptKind, dict[str, str | bool], Recognition]]:
+    """What `speech.calibration.measure` counts, per in-grammar file decoded.
+
+    From (expectation, recording, recognition): the prompt kind, the truth per slot and the
+    recognition; a confirmation's truth is True for yes.
+    """
+    for expect, rec, result in heard:
+        if rec.oov:
+            continue
+        if expect.kind is PromptKind.CONFIRM:
+            yield expect.kind, {str(expect.slot): bool(rec.answer)}, result
+        else:
+            yield expect.kind, dict(rec.slots), result
 
 
 def summarise(rows: list[FileScore], asr: str) -> EvalReport:

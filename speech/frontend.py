@@ -100,10 +100,11 @@ class AudioFrontend:
             return Recognition(rec.observation, rec.text, self.name,
                                audio_s=len(segment) / audio.sample_rate,
                                decode_s=busy + rec.latency_s,
-                               latency_s=hangover_s + rec.latency_s, error=rec.error)
+                               latency_s=hangover_s + rec.latency_s, error=rec.error,
+                               snr_db=rec.snr_db)
         t0 = time.perf_counter()
         rec = self.recognizer.recognize(Audio(segment, audio.sample_rate), expect)
         after = time.perf_counter() - t0
         return Recognition(rec.observation, rec.text, self.name,
                            audio_s=len(segment) / audio.sample_rate, decode_s=rec.decode_s,
-                           latency_s=hangover_s + after, error=rec.error)
+                           latency_s=hangover_s + after, error=rec.error, snr_db=rec.snr_db)

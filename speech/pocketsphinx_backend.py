@@ -8,14 +8,20 @@ Out-of-grammar rejection and confidence. A grammar path that does not reach a fi
 rejected. Otherwise the statistic is the grammar path's score per frame, ``r = score / frames``
 (pocketsphinx's log base 1.0001; its acoustic scores are normalised to the best senone of each
 frame, so ``r`` says how far the best grammar path falls below the frame-wise best), and
-``r < score_threshold`` gives UNKNOWN. ``confidence = sigmoid((r - threshold) / confidence_scale)``.
+``r < score_threshold`` gives UNKNOWN. The confidence is ``sigmoid((r - threshold) /
+confidence_scale - noise_weight * max(0, clear_snr_db - snr))``, where ``snr`` is the
+utterance's level over its noise floor: the grammar score does not see noise, but a noisy
+recording is misheard more often at the same score.
 
 The first utterance is decoded twice. pocketsphinx normalises the cepstra by a running mean it
 updates after each utterance, and the first starts from the model's default mean, far from a
 given microphone's or voice's: a clean "a coke for bob to room two" (espeak-ng en-us+f3)
-scores 0.73 decoded first and 0.91-0.92 decoded again, the middling confidence at which a
-noisy recording's room is usually wrong. The first pass only updates the mean; every later
+scores 0.86 decoded first and 0.95 decoded again (0.73 and 0.91 without the dither below),
+a middling confidence against a clear one. The first pass only updates the mean; every later
 utterance starts from the mean the earlier ones left.
+
+The audio is dithered (`PocketsphinxSettings.noise_floor`) before either decoder sees it, and
+the confidence falls with the utterance's noise (`noise_weight`).
 
 With ``phone_loop=True`` the utterance is also decoded in step by a free context-independent
 phone loop, and the statistic becomes ``(score_grammar - score_phone_loop) / frames`` against
@@ -34,6 +40,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pocketsphinx
 
 from bus.errors import BackendUnavailableError, ConfigError, KrrError
@@ -50,15 +57,26 @@ from speech.protocols import (
     Recognition,
     Vocabulary,
 )
-from speech.vad import find_utterance
+from speech.vad import find_utterance, level_snr_db
 
 _LOG_BASE = 1.0001
 #: Default threshold on the grammar path's score per frame. Calibrated on the espeak-ng set of
 #: benchmarks/bench_speech.py (clean and 20 dB noise, 3 voices): the lowest in-grammar file
-#: scored -39.3 and 96 % of out-of-grammar sentences scored below -39.8; -40 leaves a margin.
+#: scored -39.3 and 96 % of out-of-grammar sentences scored below -39.8; -40 leaves a margin
+#: (measured before the dither of `PocketsphinxSettings.noise_floor`, which lifts clean scores:
+#: the clean set now rejects 92 % of its out-of-grammar files, docs/benchmarks.md).
 DEFAULT_SCORE_THRESHOLD = -40.0
 #: Default threshold on the grammar-vs-phone-loop ratio per frame (with ``phone_loop=True``).
 DEFAULT_REJECT_THRESHOLD = -5.0
+NOISE_WEIGHT = 0.1
+"""The default `PocketsphinxSettings.noise_weight`. The grammar score alone does not tell a
+noisy recording from a clean one (the calibration's 10 dB requests score a median 0.975, the
+clean ones 0.977), yet at 10 dB one person in nine is misheard and in clean audio none is.
+Chosen by the leave-one-out log-loss of the heard values over the calibration set
+(`benchmarks/bench_noise_weight.py`)."""
+DITHER_SEED = 0
+"""Seed of each utterance's dither (`PocketsphinxSettings.noise_floor`): the same for every
+utterance, so decoding is a function of the audio and the decoders' state alone."""
 
 
 def _raw_score(hyp: object) -> float:
@@ -85,8 +103,24 @@ class PocketsphinxSettings:
     """Spread of the sigmoid that maps the statistic to a confidence, in score units per frame.
     4 spreads the calibration set's accepted recognitions (scripts/calibrate.sh: 20, 10 and
     5 dB) over the confidence bins of `speech.calibration.BIN_EDGES`, whose accuracy differs
-    (99 % in the top bin, 93 % and 53 % below it); at 2 nearly all of them fell in the top bin,
-    so the confidence said nothing to the dialog."""
+    (99 % in the top bin, 97 %, 86 % and 38 % below it, with `noise_weight`); at 2 nearly all
+    of them fell in the top bin, so the confidence said nothing to the dialog."""
+    noise_floor: float = 16.0
+    """Standard deviation, in int16 units, of the white noise added to the audio before it is
+    decoded (16: -66 dBFS, about a quiet microphone's own noise; 0: none). Dither, as ASR
+    front ends use it: the acoustic model was trained on real recordings, which never go
+    digitally silent, and in the digital silence of synthesised speech the grammar path
+    scores poorly. The project's clean espeak-ng requests scored a median confidence of 0.87
+    (one rejected) without it and 0.98 with it, like the same requests at 20 dB SNR (0.99);
+    under real microphone noise it changes nothing. The noise is seeded per utterance, so a
+    clip decodes the same however it is cut into chunks."""
+    noise_weight: float = NOISE_WEIGHT
+    """How much a noisy utterance's confidence falls: the sigmoid's argument drops by this much
+    per dB that its level over the noise floor (`speech.vad.level_snr_db`) is below
+    `clear_snr_db` (0: the confidence is the grammar score's alone)."""
+    clear_snr_db: float = 25.0
+    """The level over the noise floor above which noise no longer lowers the confidence: the
+    calibration set's 20 dB files read 25-27 and are all heard right."""
     phone_beam: float = 1e-20
     """Beam of the phone-loop decoder (narrow: it only needs a reference score)."""
     phone_loop: bool = False
@@ -113,6 +147,11 @@ class PocketsphinxStream:
         self._busy = 0.0
         self._first: list[bytes] | None = None
         """The audio fed so far, kept only for the recogniser's first utterance."""
+        self._dither = np.random.default_rng(DITHER_SEED)
+        self._odd = b""
+        """A chunk's last byte when its length was odd (half a sample, the next chunk ends it)."""
+        self._fed: list[bytes] = []
+        """The dithered audio fed so far, for its level over the noise floor."""
         owner._lock.acquire()
         try:
             owner._grammar_decoder.activate_search(owner._ensure_search(expect))
@@ -131,13 +170,29 @@ class PocketsphinxStream:
         if not self._open or not samples:
             return
         t0 = time.perf_counter()
+        samples = self._dithered(samples)
+        if not samples:
+            return
         self._owner._grammar_decoder.process_raw(samples, False, whole)
         if self._owner._phone_decoder is not None:
             self._owner._phone_decoder.process_raw(samples, False, whole)
         if self._first is not None:
             self._first.append(samples)
+        self._fed.append(samples)
         self._samples += len(samples) // 2
         self._busy += time.perf_counter() - t0
+
+    def _dithered(self, samples: bytes) -> bytes:
+        """The chunk with the noise floor added (`PocketsphinxSettings.noise_floor`)."""
+        sd = self._owner.settings.noise_floor
+        if sd <= 0:
+            return samples
+        data = self._odd + samples
+        cut = len(data) - len(data) % 2
+        self._odd = data[cut:]
+        pcm = np.frombuffer(data[:cut], dtype="<i2").astype(np.float64)
+        pcm += self._dither.normal(0.0, sd, pcm.size)
+        return np.clip(np.rint(pcm), -32768, 32767).astype("<i2").tobytes()
 
     def finish(self) -> Recognition:
         """End the utterance and return its recognition (UNKNOWN when rejected)."""
@@ -178,7 +233,10 @@ class PocketsphinxStream:
         finally:
             self._open = False
             owner._lock.release()
+        fed = b"".join(self._fed)
+        snr = level_snr_db(np.frombuffer(fed[:len(fed) // 2 * 2], dtype="<i2"), TARGET_RATE)
         z = (ratio - threshold) / s.confidence_scale
+        z -= s.noise_weight * max(0.0, s.clear_snr_db - snr)
         z = max(-50.0, min(50.0, z))
         confidence = 0.0 if ratio == -math.inf else 1.0 / (1.0 + math.exp(-z))
         if accepted and ratio >= threshold:
@@ -192,6 +250,7 @@ class PocketsphinxStream:
             audio_s=self._samples / TARGET_RATE,
             decode_s=self._busy,
             latency_s=end - t0,
+            snr_db=snr,
         )
 
 
@@ -318,7 +377,8 @@ class PocketsphinxRecognizer:
         rec = stream.finish()
         return Recognition(rec.observation, rec.text, rec.backend,
                            audio_s=duration_s(Audio(samples, TARGET_RATE)),
-                           decode_s=rec.decode_s, latency_s=rec.latency_s, error=rec.error)
+                           decode_s=rec.decode_s, latency_s=rec.latency_s, error=rec.error,
+                           snr_db=rec.snr_db)
 
 
 def _shapes(vocabulary: Vocabulary) -> list[Expectation]:

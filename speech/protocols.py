@@ -104,6 +104,9 @@ class Recognition:
     """From the end of speech to this result, in seconds (VAD hangover included)."""
     error: str | None = None
     """One-line reason when the turn's input was unusable (bad audio); observation is UNKNOWN."""
+    snr_db: float | None = None
+    """The decoded audio's speech level over its noise floor (`speech.vad.level_snr_db`), where
+    the back end measured it."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -69,6 +69,19 @@ def frame_energy_db(samples: npt.NDArray[np.int16], rate: int) -> npt.NDArray[np
     return out
 
 
+def level_snr_db(samples: npt.NDArray[np.int16], rate: int) -> float:
+    """An utterance's speech level over its noise floor, in dB (0 for no frames).
+
+    The 95th percentile of its 10 ms frame energies less the 10th (the pauses and the VAD's
+    pre-roll). White noise mixed in at 20, 10 and 5 dB SNR over espeak-ng speech reads 25-27,
+    16-17 and 11-13.
+    """
+    energy = frame_energy_db(samples, rate)
+    if energy.size == 0:
+        return 0.0
+    return float(np.percentile(energy, 95) - np.percentile(energy, 10))
+
+
 class EnergyVad:
     """Streaming detector: feed frame energies, learn when an utterance starts and ends."""
 

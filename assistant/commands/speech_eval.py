@@ -69,19 +69,10 @@ def _write_calibration(path: Path, asr: str, vocabulary: Any, folder: Path,
                        heard: list[tuple[Any, Any, Any]]) -> None:
     """The channel measured on the folder's in-grammar files (`speech.calibration`)."""
     from speech.calibration import measure
-    from speech.protocols import PromptKind
-
-    def truths() -> Any:
-        for expect, rec, result in heard:
-            if rec.oov:
-                continue
-            if expect.kind is PromptKind.CONFIRM:
-                yield expect.kind, {expect.slot: bool(rec.answer)}, result
-            else:
-                yield expect.kind, dict(rec.slots), result
+    from speech.evaluation import truths
 
     made = f"speech-eval {folder.name} --asr {asr}"
-    calibration = measure(asr, vocabulary, truths(), made=made)
+    calibration = measure(asr, vocabulary, truths(heard), made=made)
     try:
         calibration.write(path)
     except OSError as exc:

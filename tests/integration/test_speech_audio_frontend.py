@@ -70,7 +70,7 @@ def test_a_simulated_person_answers_every_question(frontend: AudioFrontend,
 def test_the_first_utterance_scores_as_one_decoded_later(recordings: RecordingSet) -> None:
     """The recogniser's first utterance starts from the model's default cepstral mean; it is
     decoded again from the mean it updated, so a clean request is not scored as a doubtful
-    one (the f3 voice's: 0.73 decoded once, 0.81-0.95 decoded after another clip)."""
+    one (the f3 voice's "a coke for bob to room two": 0.86 decoded once, 0.95 decoded again)."""
     from speech.pocketsphinx_backend import PocketsphinxRecognizer
 
     before = [r.path for r in recordings.recordings if not r.oov][:3]
@@ -174,3 +174,42 @@ def test_ten_minutes_of_noise_is_bounded(frontend: AudioFrontend, tmp_path: Path
     r = frontend.recognize(Audio(burst, 16000), REQUEST)
     assert r.audio_s <= 21.0
     assert r.error is None
+
+
+def test_a_clip_decodes_the_same_fed_whole_or_in_odd_chunks(recordings: RecordingSet) -> None:
+    """The dither is seeded per utterance and carries half samples over, so the chunking of
+    the audio (a file, a microphone's blocks) changes nothing."""
+    from speech.pocketsphinx_backend import PocketsphinxRecognizer
+
+    clip = next(r.path for r in recordings.recordings if dict(r.slots) == TRUTH)
+    pcm = read_wav(clip).samples.tobytes()
+    results = []
+    for size in (len(pcm), 3201, 1001):
+        recognizer = PocketsphinxRecognizer(VOCAB)
+        for _ in range(2):  # the second decode starts from the mean the first left
+            stream = recognizer.stream(REQUEST)
+            for i in range(0, len(pcm), size):
+                stream.feed(pcm[i:i + size])
+            rec = stream.finish()
+        results.append((rec.text, rec.observation.confidence, rec.snr_db))
+    assert results[0][0] and results[1:] == results[:1] * 2
+
+
+def test_noise_lowers_the_confidence_and_clean_speech_keeps_it(recordings: RecordingSet
+                                                               ) -> None:
+    """The grammar score hardly sees white noise; the level over the noise floor does."""
+    from speech.pocketsphinx_backend import PocketsphinxRecognizer, PocketsphinxSettings
+    from speech.recordings import mix_noise
+
+    clip = read_wav(next(r.path for r in recordings.recordings if dict(r.slots) == TRUTH))
+    noisy_clip = mix_noise(clip, 10.0, np.random.default_rng(0))
+    got = {}
+    for weight in (0.0, 0.1):
+        fe = AudioFrontend(PocketsphinxRecognizer(VOCAB, PocketsphinxSettings(
+            noise_weight=weight)))
+        got[weight] = [fe.recognize(a, REQUEST) for a in (clip, noisy_clip, clip, noisy_clip)]
+    clean, noisy_rec = got[0.1][2], got[0.1][3]
+    assert clean.snr_db is not None and clean.snr_db > 40  # the dither's floor, -66 dBFS
+    assert noisy_rec.snr_db is not None and 12 < noisy_rec.snr_db < 20
+    assert clean.observation.confidence == got[0.0][2].observation.confidence
+    assert noisy_rec.observation.confidence < got[0.0][3].observation.confidence - 0.05

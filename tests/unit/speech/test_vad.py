@@ -1,6 +1,6 @@
 import numpy as np
 
-from speech.vad import EnergyVad, VadSettings, find_utterance, frame_energy_db
+from speech.vad import EnergyVad, VadSettings, find_utterance, frame_energy_db, level_snr_db
 
 RATE = 16000
 
@@ -66,3 +66,15 @@ def test_streaming_detector_tracks_the_floor() -> None:
     assert [e for _, e in events] == ["start", "end"]
     assert abs(events[0][0] * 0.01 - 0.5) < 0.1
     assert abs(events[1][0] * 0.01 - (1.1 + VadSettings().hangover_s)) < 0.05
+
+
+def test_level_over_the_noise_floor_reads_the_snr_of_speech_with_pauses() -> None:
+    rng = np.random.default_rng(0)
+    rate = 16000
+    t = np.arange(rate) / rate
+    burst = np.where((t % 0.5) < 0.3, 8000 * np.sin(2 * np.pi * 220 * t), 0.0)  # 30 % pauses
+    for noise_rms, expect in ((8000 / np.sqrt(2) / 10 ** (20 / 20), 20),
+                              (8000 / np.sqrt(2) / 10 ** (10 / 20), 10)):
+        pcm = np.clip(burst + rng.normal(0, noise_rms, t.size), -32768, 32767).astype(np.int16)
+        assert abs(level_snr_db(pcm, rate) - expect) < 2.5
+    assert level_snr_db(np.zeros(0, dtype=np.int16), rate) == 0.0
