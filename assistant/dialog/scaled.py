@@ -20,10 +20,10 @@ Summary actions: ask slot k, confirm the top value of slot k, serve the top requ
 summary dynamics assume the slots independent and a slot's other values equally likely: a
 general question about slot k hears the top value with ``p r + (1 - p) w`` (r, w: the right
 and wrong rates of the channel), moving ``p_k`` to ``p r / (p r + (1 - p) w)``; another value
-with the rest, where the heard value or the old top is the new top; nothing with
-``value_unknown``. A confirmation moves ``p_k`` through ``confirm_accuracy`` likewise. Next
-values are spread onto the grid by linear interpolation, and finite-horizon value iteration on
-``(p_1, p_2, p_3, c, turns left)`` with the summary serve reward
+with the rest, where the heard value or the old top is the new top; nothing with the slot's
+own unknown rate (``unknown_of``). A confirmation moves ``p_k`` through ``confirm_accuracy``
+likewise. Next values are spread onto the grid by linear interpolation, and finite-horizon
+value iteration on ``(p_1, p_2, p_3, c, turns left)`` with the summary serve reward
 ``p_1 p_2 p_3 right + p_room (1 - p_item p_person) same + (1 - p_room) other`` gives one
 Q-table per question action and stage.
 
@@ -290,7 +290,7 @@ def solve_summary(space: ScaledModel, rng: np.random.Generator) -> SummaryPlan:
     grids = tuple(slot_grid(m) for m in sizes)
     marginals = [sm.grouped(space.prior[None, :], space.value_index[:, k], m)[0]
                  for k, m in enumerate(sizes)]
-    sampled = [sampled_matrices(g, marg, p.accuracy_of(s), p.value_unknown,
+    sampled = [sampled_matrices(g, marg, p.accuracy_of(s), p.unknown_of(s),
                                 p.confirm_accuracy, p.confirm_unknown, rng)
                for g, marg, s in zip(grids, marginals, SLOTS, strict=True)]
     mats = [a for a, _ in sampled] + [c for _, c in sampled]

@@ -5,8 +5,8 @@ would need gigabytes. Here nothing is quadratic in the requests:
 
 * the observation model is the flat one's, in closed form from each request's slot values
   (`likelihood`): a general question about a slot with m values hears the true value with
-  ``(1 - value_unknown) * accuracy``, each other value with
-  ``(1 - value_unknown) * (1 - accuracy) / (m - 1)`` and ``unknown`` with ``value_unknown``;
+  ``(1 - u) * accuracy``, each other value with ``(1 - u) * (1 - accuracy) / (m - 1)`` and
+  ``unknown`` with ``u``, the slot's unknown rate (``unknown_of``);
   a confirmation hears yes/no through ``confirm_accuracy`` and ``unknown`` with
   ``confirm_unknown``. So a Bayes update costs O(n) and gives the flat model's belief.
 * the serve reward ``R(i, serve j)`` depends on whether i is j and otherwise on the rooms of i
@@ -207,7 +207,7 @@ def likelihood(model: ScaledModel, action: int, obs: Observation) -> FloatArray:
 def _unknown(model: ScaledModel, action: int) -> FloatArray:
     spec = model.actions[action]
     rate = (model.params.confirm_unknown if spec.kind is ActionKind.CONFIRM
-            else model.params.value_unknown)
+            else model.params.unknown_of(spec.slot or ""))
     return np.full(model.n, rate)
 
 

@@ -48,6 +48,20 @@ def test_known_answer_a_perfect_channel_asks_the_room_once_then_serves() -> None
     assert action == space.serve_index(1)
 
 
+def test_known_answer_a_slot_that_is_rarely_heard_is_confirmed_not_asked() -> None:
+    """The plan uses each slot's own unknown rate, as the belief update and the flat model do:
+    a general question that hears the room one time in twenty costs about 20 to answer, so
+    the plan confirms the room instead (1.5). On the pooled rate (0) it would ask."""
+    import dataclasses
+
+    space = _two_rooms()
+    deaf = dataclasses.replace(space, params=dataclasses.replace(
+        PERFECT, slot_unknown=(("room", 0.95),)))
+    for model, kind in ((space, ActionKind.ASK), (deaf, ActionKind.CONFIRM)):
+        action, _ = scaled.solve(model, model).act(model.prior, 0)
+        assert model.actions[action].kind is kind and model.actions[action].slot == "room"
+
+
 def test_known_answer_questions_dearer_than_a_wrong_serve_serve_at_once() -> None:
     space = _two_rooms(right=10.0, wrong=0.0, ask_cost=20.0, confirm_cost=20.0)
     policy = scaled.solve(space, space)
