@@ -150,7 +150,7 @@ def per_turn(policy: Any, space: Any, dialogs: int, seed: int) -> tuple[float, f
     total, cpu, turns = 0.0, 0.0, 0
     for _ in range(dialogs):
         t = space.requests[int(rng.choice(space.n, p=space.prior))]
-        dm = DialogManager(policy)
+        dm = DialogManager(policy, name_likelier=False)
         action = dm.start()
         obs = Observation(ObservationKind.VALUES, dict(zip(space.slots, t, strict=True)))
         while True:

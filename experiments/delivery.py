@@ -142,7 +142,7 @@ def deliver(policy: ExperimentPolicy, person: SimulatedPerson, runner: LegRunner
         The delivery's outcome.
     """
     model = policy.model
-    dm = DialogManager(policy)
+    dm = DialogManager(policy, name_likelier=False)
     action = dm.start()
     transcript: list[tuple[str, str]] = []
     while not action.is_serve:

@@ -36,7 +36,7 @@ def run(ctx: BenchContext) -> BenchResult:
                       TRIAL_PARAMS)
     model = robot.policy.model
     person = SimulatedPerson(REQUEST, model, np.random.default_rng([seed, 70]))
-    dm = DialogManager(robot.policy)
+    dm = DialogManager(robot.policy, name_likelier=False)
     action = dm.start()
     beliefs = [marginals(dm.belief, model)]
     rows: list[dict[str, Any]] = []

@@ -10,8 +10,9 @@ import numpy.typing as npt
 from assistant.dialog import actions as act
 from assistant.dialog.actions import DialogAction
 from assistant.dialog.belief import OPENING, BeliefSummary, summary
+from assistant.dialog.pomdp import ActionKind
 from assistant.dialog.protocols import Policy
-from speech.protocols import Observation
+from speech.protocols import SLOTS, Observation
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -33,16 +34,23 @@ class DialogManager:
     `max_turns`) questions the manager serves the most likely request (``a.truncated``).
     """
 
-    def __init__(self, policy: Policy, top_k: int = 3) -> None:
+    def __init__(self, policy: Policy, top_k: int = 3, name_likelier: bool = True) -> None:
         """Create a manager.
 
         Args:
             policy: The solved dialog policy (recompute it when the knowledge base changes).
             top_k: How many top requests summaries list.
+            name_likelier: Confirm a slot of two values by naming the likelier one
+                (`_likelier_confirmation`). The experiments turn it off: their simulated
+                people do not hear the wording, and their published figures come from the
+                policy's own choice draw for draw.
         """
         self.policy = policy
         self.model = policy.model
         self.top_k = top_k
+        self.name_likelier = name_likelier
+        self._confirms = {(s.slot, s.value): i for i, s in enumerate(self.model.actions)
+                          if s.kind is ActionKind.CONFIRM}
         self.belief: FloatArray = self.model.prior.copy()
         self.questions = 0
         self.qa_cost = 0.0
@@ -88,9 +96,30 @@ class DialogManager:
         self.history.append(Turn(pending, observation, self.summary()))
         return self._next()
 
+    def _likelier_confirmation(self, index: int) -> int:
+        """The confirmation to ask instead of `index`: of the likelier value, for two values.
+
+        In a slot of two values, "Is this delivery for Bob?" and "Is this delivery for John?"
+        tell the same (a yes to one is a no to the other, through the same channel at the same
+        cost), so which one the policy returns is the solver's tie. Naming the value the person
+        did not say sounds as if the robot misheard; the likelier one is named instead.
+        """
+        spec = self.model.actions[index]
+        if not self.name_likelier or spec.kind is not ActionKind.CONFIRM or spec.slot is None:
+            return index
+        k = SLOTS.index(spec.slot)
+        values = self.model.values[k]
+        if len(values) != 2 or spec.value not in values:
+            return index
+        mine = values.index(spec.value)
+        mass = np.bincount(self.model.value_index[:, k], weights=self.belief, minlength=2)
+        if mass[1 - mine] <= mass[mine]:
+            return index
+        return self._confirms.get((spec.slot, values[1 - mine]), index)
+
     def _next(self) -> DialogAction:
         index, truncated = self.policy.act(self.belief, self.questions)
-        nxt = act.from_index(self.model, index, truncated)
+        nxt = act.from_index(self.model, self._likelier_confirmation(index), truncated)
         if nxt.is_serve:
             self.served = nxt
             self.pending = None
