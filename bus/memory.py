@@ -139,10 +139,13 @@ class MemoryTransport:
                       batch_s: float | None = None) -> RawQueueSubscription:
         """Subscribe to payloads as sent (see `bus.protocols`).
 
-        In one process every put is delivered on the loop at once: ``batch_s`` changes nothing.
+        In one process every put is delivered on the loop at once: ``batch_s`` changes nothing,
+        but is checked as the zenoh transport checks it.
         """
         self._check_open()
         check_expr(key_expr)
+        if batch_s is not None and batch_s <= 0:
+            raise ValueError(f"batch_s must be positive, not {batch_s}")
 
         def forget() -> None:
             self.subscriptions.discard(sub)

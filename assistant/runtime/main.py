@@ -40,11 +40,14 @@ Openings = Callable[[], Awaitable[Recognition | None]]
 
 
 def bus_config(settings: RunSettings) -> ZenohConfig:
-    """The runtime's zenoh settings: the user's file, ``--connect`` endpoints or the 7447 hub."""
-    if settings.zenoh_config is not None:
-        return ZenohConfig.from_file(settings.zenoh_config, settings.connect)
-    if settings.connect:
-        return ZenohConfig.from_options(None, settings.connect, client=settings.client)
+    """The runtime's zenoh settings: the user's file, ``--connect`` endpoints or the 7447 hub.
+
+    Raises:
+        ConfigError: ``--client`` without ``--connect`` (`ZenohConfig.from_options`).
+    """
+    if settings.zenoh_config is not None or settings.connect or settings.client:
+        zenoh_config = None if settings.zenoh_config is None else str(settings.zenoh_config)
+        return ZenohConfig.from_options(zenoh_config, settings.connect, client=settings.client)
     return ZenohConfig.loopback(settings.bus_port)
 
 
@@ -91,7 +94,7 @@ def _recorded(settings: RunSettings, knowledge: RobotKnowledge, console: Console
     recordings = RecordingSet.load(settings.audio_dir, vocab)
     listener = RecordingListener(recordings, AudioFrontend(recognizer), console, rng)
     requests = [tuple(r) for r in knowledge.kb.requests()]
-    prior = knowledge.kb.request_prior()
+    prior = knowledge.kb.request_prior_factored()  # the joint one enumerates every request
     if settings.truth is not None and settings.truth not in requests:
         raise BadInputError(f"--truth {','.join(settings.truth)}: not a request the knowledge "
                             f"base knows (items {', '.join(vocab.items)}; rooms "

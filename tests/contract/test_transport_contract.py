@@ -410,3 +410,13 @@ def test_liveliness_sees_a_killed_process() -> None:
                 child.wait()
 
     run(scenario(), timeout=60)
+
+
+def test_a_batch_period_that_is_not_positive_is_refused(bus: Bus) -> None:
+    async def scenario() -> None:
+        async with transports(bus, 1) as (a,):
+            for bad in (0.0, -0.05):
+                with pytest.raises(ValueError, match="batch_s must be positive"):
+                    a.subscribe_raw(KEYS.pose, batch_s=bad)
+
+    run(scenario())

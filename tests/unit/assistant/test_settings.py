@@ -121,3 +121,18 @@ def test_bench_dialog_applies_to_the_dialog_experiments_only(capsys) -> None:
     assert "--dialog applies to" in capsys.readouterr().err
     assert main(["bench", "table1", "--dialog", "huge", "--trials", "1"]) == 2
     assert "--dialog must be flat, scaled or auto" in capsys.readouterr().err
+
+
+def test_the_runtime_bus_follows_the_same_rules_as_every_other_command() -> None:
+    from assistant.runtime.main import bus_config
+    from bus.errors import ConfigError
+
+    hub = bus_config(RunSettings.from_args(_args("run", "--bus-port", "17500")))
+    assert hub.hub == "tcp/127.0.0.1:17500" and hub.mode == "peer"
+    joined = bus_config(RunSettings.from_args(_args("run", "--connect", "tcp/127.0.0.1:9")))
+    assert joined.connect == ("tcp/127.0.0.1:9",) and joined.mode == "peer"
+    client = bus_config(RunSettings.from_args(_args("run", "--client", "--connect",
+                                                    "tcp/127.0.0.1:9")))
+    assert client.mode == "client" and client.listen == ()
+    with pytest.raises(ConfigError, match="--client needs --connect"):
+        bus_config(RunSettings.from_args(_args("run", "--client")))
