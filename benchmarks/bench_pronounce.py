@@ -12,20 +12,29 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import tempfile
+from pathlib import Path
 
 import jiwer
 import pocketsphinx
 
 from speech.pronounce import pronunciations
 
-WORDS: tuple[str, ...] = (
-    "john", "bob", "alice", "amir", "anna", "ben", "carla", "chen", "david", "dana", "elena",
-    "emma", "fatima", "george", "grace", "hana", "hugo", "ines", "ivan", "jack", "julia", "kai",
-    "kenji", "laura", "leo", "lucia", "maya", "mei", "mohammed", "nadia", "noah", "olga", "omar",
-    "paul", "quinn", "rosa", "ravi", "sara", "sofia", "tariq", "tom", "uma", "victor", "wei",
-    "zoe", "coffee", "water", "tea", "soda", "coke", "room", "office", "twenty", "thirty",
-    "please",
-)
+ROOT = Path(__file__).resolve().parent.parent
+CARRIER_WORDS = ("room", "office", "twenty", "thirty", "please")
+"""Words of the request sentences besides the knowledge base's symbols."""
+
+
+def building_words() -> list[str]:
+    """The building's people and items (`examples/building-people.lp`), then `CARRIER_WORDS`."""
+    from reasoning.kb import KnowledgeBase
+    from sim_world.office_map import load_map
+
+    office = load_map(ROOT / "sim_world" / "maps" / "building.toml")
+    with tempfile.TemporaryDirectory(prefix="krr-bench-pronounce-") as tmp:
+        kb = KnowledgeBase.load(office, [ROOT / "examples" / "building-people.lp"], Path(tmp))
+        vocabulary = kb.vocabulary
+    return [*vocabulary.persons, *vocabulary.items, *CARRIER_WORDS]
 
 
 def cmudict() -> dict[str, str]:
@@ -44,7 +53,7 @@ def main() -> None:
     ap.add_argument("words", nargs="*", help="words to compare (default: the building's)")
     args = ap.parse_args()
     cmu = cmudict()
-    words = [w for w in (args.words or WORDS) if w in cmu]
+    words = [w for w in (args.words or building_words()) if w in cmu]
     ours = pronunciations(words)
     refs, hyps = [cmu[w] for w in words], [ours[w] for w in words]
     same = sum(r == h for r, h in zip(refs, hyps, strict=True))

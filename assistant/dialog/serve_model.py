@@ -75,14 +75,23 @@ class NavKnowledge:
         """
         rooms = [r[1] if isinstance(r, tuple | list) else r.room for r in requests]
         td = self.delivery_success(requests)
+        out_steps, wrong = self.serve_moves(rooms)
+        moves = np.where(np.eye(len(rooms), dtype=bool), out_steps[None, :], wrong)
+        return np.asarray(self.rmax * (2 * td - 1) - self.step_cost * moves)
+
+    def serve_moves(self, rooms: Sequence[str]) -> tuple[FloatArray, FloatArray]:
+        """Expected moves of a serve to room j: (right [m], wrong [m, m]).
+
+        Right: shop->room_j. Wrong, the true room being i ([i, j]): shop->room_j, then, if it
+        arrived, room_j->shop, and if it got back, shop->room_i.
+        """
         out_steps = np.array([self.steps[(SHOP, g)] for g in rooms])
         back_steps = np.array([self.steps[(g, SHOP)] for g in rooms])
         p_out = np.array([self.p(SHOP, g) for g in rooms])
         p_back = np.array([self.p(g, SHOP) for g in rooms])
         wrong = (out_steps[None, :] + p_out[None, :] * back_steps[None, :]
                  + (p_out * p_back)[None, :] * out_steps[:, None])
-        moves = np.where(np.eye(len(rooms), dtype=bool), out_steps[None, :], wrong)
-        return np.asarray(self.rmax * (2 * td - 1) - self.step_cost * moves)
+        return out_steps, wrong
 
     def serve_extra(self, requests: Sequence[Any],
                     wrong_penalty: float = WRONG_SERVE_PENALTY) -> FloatArray:
@@ -122,12 +131,7 @@ def room_serve(room_of: npt.NDArray[np.int64], rooms: Sequence[str],
     right = (success_reward + failure_penalty) * td_right - failure_penalty
     wrong = (success_reward + failure_penalty) * td_wrong - failure_penalty
     if nav is not None:
-        out_s = np.array([nav.steps[(SHOP, r)] for r in rooms])
-        back_s = np.array([nav.steps[(r, SHOP)] for r in rooms])
-        p_out = np.array([nav.p(SHOP, r) for r in rooms])
-        p_back = np.array([nav.p(r, SHOP) for r in rooms])
-        moves = (out_s[None, :] + (p_out * back_s)[None, :]
-                 + (p_out * p_back)[None, :] * out_s[:, None])
+        out_s, moves = nav.serve_moves(rooms)
         right = right + nav.rmax * (2 * td_right - 1) - nav.step_cost * out_s
         wrong = wrong + nav.rmax * (2 * td_wrong - 1) - nav.step_cost * moves - wrong_penalty
     return RoomServe(np.asarray(room_of, dtype=np.int64), right[room_of], wrong)
