@@ -17,7 +17,10 @@ after all N (target: growth under 10 %).
 named typed requests, each sent a random 0-2 s after a learning session started (so some meet
 the session running, some the re-solve that follows it), the time from writing the request to
 the robot's first line, median and max (target: max < 0.3 s); beside it the same N requests to
-a runtime with ``--no-learn``.
+a runtime with ``--no-learn``. Sessions are of `FIRST_REPLY_CHUNK` episodes: at the runtime's
+default of 20 a quiet machine runs a session and its re-solve in about 0.6 s, and idle
+learning converges (every task practised, no session starts again) after 15 sessions, before
+20 requests have met one.
 
 The legs are driven in the grid simulator (``--sim grid``): a thousand pybullet deliveries
 would take hours and measure the physics, not the runtime.
@@ -45,6 +48,9 @@ from reasoning.kb import KnowledgeBase
 from sim_world.office_map import load_map
 from speech.phrases import PhraseIndex, request_sentence
 
+FIRST_REPLY_CHUNK = 5
+"""Episodes per idle-learning session in the first-reply row (`run --learn-chunk`)."""
+
 
 def rss_mib(pid: int) -> float:
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
@@ -71,7 +77,8 @@ def first_replies(state: Path, n: int, learn: bool, seed: int = 0) -> list[float
     rng = np.random.default_rng(seed)
     argv = [sys.executable, "-m", "assistant.cli", "run", "--json", "--sim", "grid", "--tts",
             "none", "--state-dir", str(state), "--bus-port", str(free_port())]
-    proc = subprocess.Popen([*argv, *([] if learn else ["--no-learn"])], stdin=subprocess.PIPE,
+    learning = ["--learn-chunk", str(FIRST_REPLY_CHUNK)] if learn else ["--no-learn"]
+    proc = subprocess.Popen([*argv, *learning], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     assert proc.stdout is not None and proc.stdin is not None
     out: queue.Queue[dict[str, object] | None] = queue.Queue()
@@ -92,6 +99,10 @@ def first_replies(state: Path, n: int, learn: bool, seed: int = 0) -> list[float
                 raise RuntimeError("the runtime ended early")
             if pred(doc):
                 return doc
+            if learn and doc.get("finished"):
+                proc.kill()
+                raise RuntimeError(f"idle learning ended ({doc['ended']}) after {len(replies)} "
+                                   f"of {n} requests: no session left for the rest to meet")
 
     def send(line: str) -> None:
         assert proc.stdin is not None

@@ -307,7 +307,7 @@ class Runtime:
                    f"({ended.episodes} in all); knowledge base v{kb.version}"
                    + ("; dialog policy re-solved" if changed else ""))
         self.console.info(message, ended=ended.end.value, episodes=ended.episodes,
-                          kb_version=kb.version, resolved=changed)
+                          kb_version=kb.version, resolved=changed, finished=ended.finished)
         await self.publisher.knowledge(kb.version, learned_rates(kb.learned()), ended.episodes,
                                        ended.steps, message)
 
