@@ -168,6 +168,7 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
     """Run `krr-assistant run` to its end and return the exit code."""
     console = Console(settings.common.json)
     check_devices(settings)
+    zenoh = bus_config(settings)  # a bad option is said before the knowledge base loads
     streams = Streams.from_seed(settings.common.seed)
     console.info("loading the knowledge base and solving the dialog policy")
     knowledge, learning, first = await asyncio.to_thread(load_knowledge, settings, streams)
@@ -214,7 +215,7 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
                  f"{calibration}; voice: {voice.description}", kb_version=kb.version,
                  asr=asr, calibration=calibration, channel=dataclasses.asdict(knowledge.params))
     try:
-        async with await ZenohTransport.open(bus_config(settings)) as bus:
+        async with await ZenohTransport.open(zenoh) as bus:
             runtime = Runtime(settings, bus, knowledge, streams, console, lines, listener,
                               say=say, openings=openings, learning=learning,
                               first_practice=first)
