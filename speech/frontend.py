@@ -11,6 +11,7 @@ Bad audio never raises: it is UNKNOWN with a one-line ``error``. Silence is UNKN
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import Protocol
@@ -97,14 +98,13 @@ class AudioFrontend:
             rec = stream.finish()  # always, so the recogniser is free for the next turn
             if failure is not None:
                 return self._failed(failure, start)
-            return Recognition(rec.observation, rec.text, self.name,
-                               audio_s=len(segment) / audio.sample_rate,
-                               decode_s=busy + rec.latency_s,
-                               latency_s=hangover_s + rec.latency_s, error=rec.error,
-                               snr_db=rec.snr_db)
+            return dataclasses.replace(rec, backend=self.name,
+                                       audio_s=len(segment) / audio.sample_rate,
+                                       decode_s=busy + rec.latency_s,
+                                       latency_s=hangover_s + rec.latency_s)
         t0 = time.perf_counter()
         rec = self.recognizer.recognize(Audio(segment, audio.sample_rate), expect)
         after = time.perf_counter() - t0
-        return Recognition(rec.observation, rec.text, self.name,
-                           audio_s=len(segment) / audio.sample_rate, decode_s=rec.decode_s,
-                           latency_s=hangover_s + after, error=rec.error, snr_db=rec.snr_db)
+        return dataclasses.replace(rec, backend=self.name,
+                                   audio_s=len(segment) / audio.sample_rate,
+                                   latency_s=hangover_s + after)

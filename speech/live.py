@@ -12,6 +12,7 @@ UNKNOWN. `speech.sounddevice_backend.MicrophoneSource` is such an iterable over 
 from __future__ import annotations
 
 import collections
+import dataclasses
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -100,6 +101,5 @@ def _finish(recognizer: Recognizer, expect: Expectation, stream: Any,
     else:
         rec = recognizer.recognize(Audio(np.concatenate(heard), TARGET_RATE), expect)
     after = time.perf_counter() - t0
-    return Recognition(rec.observation, rec.text, rec.backend,
-                       audio_s=len(heard) * FRAME_S, decode_s=rec.decode_s,
-                       latency_s=s.hangover_s + after, error=rec.error)
+    return dataclasses.replace(rec, audio_s=len(heard) * FRAME_S,
+                               latency_s=s.hangover_s + after)

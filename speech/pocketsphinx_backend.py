@@ -33,6 +33,7 @@ default. `benchmarks/bench_speech.py` prints both.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -79,6 +80,16 @@ DITHER_SEED = 0
 utterance, so decoding is a function of the audio and the decoders' state alone."""
 
 
+def noise_lowered(z: float, snr_db: float, settings: PocketsphinxSettings) -> float:
+    """The confidence of an utterance heard at `snr_db` over its noise floor.
+
+    `z` is the grammar statistic's sigmoid argument, ``(r - threshold) / confidence_scale``.
+    """
+    z -= settings.noise_weight * max(0.0, settings.clear_snr_db - snr_db)
+    z = max(-50.0, min(50.0, z))
+    return 1.0 / (1.0 + math.exp(-z))
+
+
 def _raw_score(hyp: object) -> float:
     # The binding returns logmath.exp(score); take it back to log base 1.0001.
     score = float(getattr(hyp, "score", 0.0))
@@ -103,7 +114,7 @@ class PocketsphinxSettings:
     """Spread of the sigmoid that maps the statistic to a confidence, in score units per frame.
     4 spreads the calibration set's accepted recognitions (scripts/calibrate.sh: 20, 10 and
     5 dB) over the confidence bins of `speech.calibration.BIN_EDGES`, whose accuracy differs
-    (99 % in the top bin, 97 %, 86 % and 38 % below it, with `noise_weight`); at 2 nearly all
+    (100 % in the top bin, 97 %, 86 % and 38 % below it, with `noise_weight`); at 2 nearly all
     of them fell in the top bin, so the confidence said nothing to the dialog."""
     noise_floor: float = 16.0
     """Standard deviation, in int16 units, of the white noise added to the audio before it is
@@ -145,13 +156,12 @@ class PocketsphinxStream:
         self._samples = 0
         self._started = time.perf_counter()
         self._busy = 0.0
-        self._first: list[bytes] | None = None
-        """The audio fed so far, kept only for the recogniser's first utterance."""
         self._dither = np.random.default_rng(DITHER_SEED)
         self._odd = b""
         """A chunk's last byte when its length was odd (half a sample, the next chunk ends it)."""
         self._fed: list[bytes] = []
-        """The dithered audio fed so far, for its level over the noise floor."""
+        """The dithered audio fed so far: its level over the noise floor, and the second decode
+        of the recogniser's first utterance."""
         owner._lock.acquire()
         try:
             owner._grammar_decoder.activate_search(owner._ensure_search(expect))
@@ -161,8 +171,8 @@ class PocketsphinxStream:
         except BaseException:
             owner._lock.release()
             raise
-        if not owner._mean_adapted:
-            self._first = []
+        self._first = not owner._mean_adapted
+        """Whether this is the recogniser's first utterance (decoded twice)."""
         self._open = True
 
     def feed(self, samples: bytes, whole: bool = False) -> None:
@@ -176,8 +186,6 @@ class PocketsphinxStream:
         self._owner._grammar_decoder.process_raw(samples, False, whole)
         if self._owner._phone_decoder is not None:
             self._owner._phone_decoder.process_raw(samples, False, whole)
-        if self._first is not None:
-            self._first.append(samples)
         self._fed.append(samples)
         self._samples += len(samples) // 2
         self._busy += time.perf_counter() - t0
@@ -187,7 +195,7 @@ class PocketsphinxStream:
         sd = self._owner.settings.noise_floor
         if sd <= 0:
             return samples
-        data = self._odd + samples
+        data = self._odd + samples if self._odd else samples
         cut = len(data) - len(data) % 2
         self._odd = data[cut:]
         pcm = np.frombuffer(data[:cut], dtype="<i2").astype(np.float64)
@@ -205,14 +213,14 @@ class PocketsphinxStream:
             g.end_utt()
             if p is not None:
                 p.end_utt()
-            if self._first:  # the first utterance: decode again from the updated mean
-                audio = b"".join(self._first)
+            fed = b"".join(self._fed)
+            if self._first and fed:  # the first utterance: decode again from the updated mean
                 for d in (g, p):
                     if d is not None:
                         d.start_utt()
-                        d.process_raw(audio, False, True)
+                        d.process_raw(fed, False, True)
                         d.end_utt()
-            owner._mean_adapted = owner._mean_adapted or bool(self._first)
+                owner._mean_adapted = True
             frames = max(1, int(g.n_frames()))
             hyp = g.hyp()
             text = hyp.hypstr if hyp is not None else ""
@@ -233,12 +241,9 @@ class PocketsphinxStream:
         finally:
             self._open = False
             owner._lock.release()
-        fed = b"".join(self._fed)
         snr = level_snr_db(np.frombuffer(fed[:len(fed) // 2 * 2], dtype="<i2"), TARGET_RATE)
-        z = (ratio - threshold) / s.confidence_scale
-        z -= s.noise_weight * max(0.0, s.clear_snr_db - snr)
-        z = max(-50.0, min(50.0, z))
-        confidence = 0.0 if ratio == -math.inf else 1.0 / (1.0 + math.exp(-z))
+        confidence = (0.0 if ratio == -math.inf
+                      else noise_lowered((ratio - threshold) / s.confidence_scale, snr, s))
         if accepted and ratio >= threshold:
             observation = interpret(text, self._expect, owner.index, confidence)
         else:
@@ -375,10 +380,7 @@ class PocketsphinxRecognizer:
                                decode_s=time.perf_counter() - start,
                                error=f"decoder failed: {_one_line(exc)}")
         rec = stream.finish()
-        return Recognition(rec.observation, rec.text, rec.backend,
-                           audio_s=duration_s(Audio(samples, TARGET_RATE)),
-                           decode_s=rec.decode_s, latency_s=rec.latency_s, error=rec.error,
-                           snr_db=rec.snr_db)
+        return dataclasses.replace(rec, audio_s=duration_s(Audio(samples, TARGET_RATE)))
 
 
 def _shapes(vocabulary: Vocabulary) -> list[Expectation]:
