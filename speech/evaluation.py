@@ -124,7 +124,9 @@ def _slots_right(rec: Recording, r: Recognition, expect: Expectation) -> bool:
 
 
 def evaluate(recordings: RecordingSet, vocabulary: Vocabulary, asr: str,
-             recognise: Callable[[Path, Expectation, Recording], Recognition]) -> EvalReport:
+             recognise: Callable[[Path, Expectation, Recording], Recognition],
+             keep: list[tuple[Expectation, Recording, Recognition]] | None = None
+             ) -> EvalReport:
     """Decode every recording and score it.
 
     Args:
@@ -132,6 +134,8 @@ def evaluate(recordings: RecordingSet, vocabulary: Vocabulary, asr: str,
         vocabulary: Symbols the grammars are built from.
         asr: Back-end name for the report.
         recognise: (path, expectation, recording) -> Recognition (e.g. an AudioFrontend).
+        keep: If given, each file's (expectation, recording, recognition) is appended to it
+            (what `truths` counts into a calibration).
 
     Raises:
         BadInputError: The folder has no recording.
@@ -142,6 +146,8 @@ def evaluate(recordings: RecordingSet, vocabulary: Vocabulary, asr: str,
     for rec in recordings.recordings:
         expect = expectation_for(rec, vocabulary)
         r = recognise(rec.path, expect, rec)
+        if keep is not None:
+            keep.append((expect, rec, r))
         heard = normalise(r.text)
         rows.append(FileScore(
             file=rec.path.name, expected=rec.text, heard=heard,

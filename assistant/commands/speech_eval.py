@@ -136,13 +136,7 @@ def run(args: argparse.Namespace) -> int:
             return frontend.recognize(path, expect)
 
     heard: list[tuple[Any, Any, Any]] = []
-
-    def recognise_and_keep(path: Path, expect: Any, rec: Any) -> Any:
-        result = recognise(path, expect, rec)
-        heard.append((expect, rec, result))
-        return result
-
-    report = evaluate(recordings, vocabulary, recognizer.name, recognise_and_keep)
+    report = evaluate(recordings, vocabulary, recognizer.name, recognise, keep=heard)
     if args.calibrate:
         _write_calibration(Path(args.calibrate), recognizer.name, vocabulary, folder, heard)
     data = report.to_json()
