@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import tempfile
 from pathlib import Path
 
 import jiwer
@@ -22,7 +21,8 @@ from speech.pronounce import pronunciations
 
 ROOT = Path(__file__).resolve().parent.parent
 CARRIER_WORDS = ("room", "office", "twenty", "thirty", "please")
-"""Words of the request sentences besides the knowledge base's symbols."""
+"""Words of the request sentences this benchmark also compares (a sample: the grammar has
+more, `speech.grammar.all_words`)."""
 
 
 def building_words() -> list[str]:
@@ -31,9 +31,7 @@ def building_words() -> list[str]:
     from sim_world.office_map import load_map
 
     office = load_map(ROOT / "sim_world" / "maps" / "building.toml")
-    with tempfile.TemporaryDirectory(prefix="krr-bench-pronounce-") as tmp:
-        kb = KnowledgeBase.load(office, [ROOT / "examples" / "building-people.lp"], Path(tmp))
-        vocabulary = kb.vocabulary
+    vocabulary = KnowledgeBase.load(office, [ROOT / "examples" / "building-people.lp"]).vocabulary
     return [*vocabulary.persons, *vocabulary.items, *CARRIER_WORDS]
 
 

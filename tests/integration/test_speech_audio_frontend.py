@@ -199,10 +199,9 @@ def test_noise_lowers_the_confidence_and_clean_speech_keeps_it(recordings: Recor
                                                                ) -> None:
     """The grammar score hardly sees white noise; the level over the noise floor does."""
     from speech.pocketsphinx_backend import PocketsphinxRecognizer, PocketsphinxSettings
-    from speech.recordings import mix_noise
 
     clip = read_wav(next(r.path for r in recordings.recordings if dict(r.slots) == TRUTH))
-    noisy_clip = mix_noise(clip, 10.0, np.random.default_rng(0))
+    noisy_clip = noisy(clip, 10.0, np.random.default_rng(0))
     got = {}
     for weight in (0.0, 0.1):
         fe = AudioFrontend(PocketsphinxRecognizer(VOCAB, PocketsphinxSettings(
