@@ -34,6 +34,7 @@ import pomdp_py
 
 from assistant.dialog.belief import update
 from assistant.dialog.policy import (
+    DialogPolicy,
     compute_policy,
     opening_likelihood,
     opening_observations,
@@ -197,7 +198,8 @@ def main() -> None:
     ap.add_argument("--update", action="append", type=_update, metavar="BR:EPISODES",
                     help="a knowledge update re-solved warm and cold: every blocking area's "
                          "rate becomes BR and one learning session of EPISODES meets it "
-                         "(repeatable; default 0.5:60 and 0.7:200)")
+                         "(repeatable; default "
+                         + " and ".join(f"{b:g}:{e}" for b, e in DEFAULT_UPDATES) + ")")
     args = ap.parse_args()
     updates = tuple(args.update or DEFAULT_UPDATES)
     if args.runtime_only:
@@ -345,21 +347,26 @@ def runtime_resolve(seed: int, updates: tuple[tuple[float, int], ...] = DEFAULT_
         print()
         print(f"runtime re-solve (default office, knowledge base v{kb.version} after {practice} "
               "practice episodes, partial openings):")
+        solved = {}
         for name, params in (("speech", ObservationParams()), ("typed", TYPED)):
             t0, w0 = time.process_time(), time.perf_counter()
-            pol = runtime_policy(kb, office, params, seed)
+            solved[name] = pol = runtime_policy(kb, office, params, seed)
             cpu, wall = time.process_time() - t0, time.perf_counter() - w0
             print(f"  {name:<6} channel: {wall:.2f} s wall, {cpu:.2f} s CPU, "
                   f"{pol.result.n_points} beliefs (target < 2 s on 2 cores)")
         for i, (br, more) in enumerate(updates):
             copy = Path(tmp) / f"update-{i}"
             shutil.copytree(practised, copy)
-            warm_resolve(KnowledgeBase.load(office, [], copy), office, seed, more, br)
+            warm_resolve(KnowledgeBase.load(office, [], copy), office, seed, more, br,
+                         solved["speech"])  # type: ignore[arg-type]
 
 
-def warm_resolve(kb: KnowledgeBase, office: object, seed: int, more: int = 60,
-                 br: float = 0.5) -> None:
+def warm_resolve(kb: KnowledgeBase, office: object, seed: int, more: int, br: float,
+                 before: DialogPolicy) -> None:
     """A knowledge update, re-solved warm and cold, on the speech channel.
+
+    `before` is the runtime's speech-channel policy of `kb` before the update (a cold solve
+    that kept its plans, `wiring.runtime_policy`).
 
     The update is what re-solves the runtime's policy once its knowledge has converged: the
     world changed (every blocking area's rate from the map's 0.3 to `br`) and one idle-learning
@@ -385,8 +392,6 @@ def warm_resolve(kb: KnowledgeBase, office: object, seed: int, more: int = 60,
     from sim_world.grid_sim import GridSimulator
 
     params = ObservationParams()
-    before = compute_policy(dialog_model(kb, office, params), np.random.default_rng(seed),  # type: ignore[arg-type]
-                            partial_openings=True, record_plans=True)
     config = LearnConfig(episodes=more)
     world = office.with_blocking_rate(br)  # type: ignore[attr-defined]
 

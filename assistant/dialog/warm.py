@@ -65,11 +65,20 @@ class Plans:
     """[k, n]: the start beliefs, the prior first (a warm re-solve backs up the first ones)."""
 
 
+def _twins(alphas: FloatArray) -> tuple[IntArray, IntArray]:
+    """The first row of each distinct vector (in row order), and per row its first twin's rank."""
+    _, idx, inverse = np.unique(np.round(alphas, 9), axis=0, return_index=True,
+                                return_inverse=True)
+    order = np.argsort(idx)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return np.asarray(idx[order], dtype=np.int64), rank[inverse.reshape(-1)]
+
+
 def _keep(alphas: FloatArray, acts: IntArray, children: IntArray, beliefs: FloatArray
           ) -> tuple[FloatArray, IntArray, IntArray]:
     """`solver._unique`, then only the vectors best somewhere on `beliefs` (as pbvi_horizon)."""
-    _, idx = np.unique(np.round(alphas, 9), axis=0, return_index=True)
-    idx = np.sort(idx)
+    idx, _ = _twins(alphas)
     alphas, acts, children = alphas[idx], acts[idx], children[idx]
     used = np.unique(np.argmax(beliefs @ alphas.T, axis=1))
     return alphas[used], acts[used], children[used]
@@ -97,16 +106,6 @@ def pbvi_horizon_recorded(pomdp: Pomdp, beliefs: FloatArray, horizon: int,
         children.append(kids)
     return HorizonPolicy(tuple(stages)), Plans(
         tuple(children), beliefs, beliefs[:1] if starts is None else starts)
-
-
-def _twins(alphas: FloatArray) -> tuple[IntArray, IntArray]:
-    """The first row of each distinct vector (in row order), and per row its first twin's rank."""
-    _, idx, inverse = np.unique(np.round(alphas, 9), axis=0, return_index=True,
-                                return_inverse=True)
-    order = np.argsort(idx)
-    rank = np.empty_like(order)
-    rank[order] = np.arange(order.size)
-    return np.asarray(idx[order], dtype=np.int64), rank[inverse.reshape(-1)]
 
 
 def warm_horizon(pomdp: Pomdp, previous: HorizonPolicy, plans: Plans,
@@ -139,10 +138,6 @@ def warm_horizon(pomdp: Pomdp, previous: HorizonPolicy, plans: Plans,
     stride = max(1, -(-len(beliefs) // max(1, backup_points - len(firsts))))
     subset = np.vstack([firsts, beliefs[::stride]])[:backup_points]
     beliefs = np.vstack([beliefs, subset])  # a vector new at a start belief is kept
-    loop_of = np.full(prep.reward.shape[0], -1, dtype=np.int64)
-    loop_of[prep.looping] = np.arange(prep.looping.size)
-    pair_loop = np.repeat(np.arange(prep.looping.size),
-                          np.diff(np.append(prep.pair_start, n_pairs)))
     alphas0, acts0 = _unique(prep.reward[prep.ending].copy(), prep.ending.copy())
     alphas, acts = [alphas0], [acts0]
     kids: list[IntArray] = [np.zeros((len(alphas0), n_pairs), dtype=np.int64)]
@@ -152,7 +147,7 @@ def warm_horizon(pomdp: Pomdp, previous: HorizonPolicy, plans: Plans,
         gam = np.matmul(prep.pair_matrix, alphas[-1].T).transpose(0, 2, 1)  # [P, K, n]
         old_acts = previous.stages[t].actions
         old_kids = moved[plans.children[t]]
-        mask = (pair_loop[None, :] == loop_of[old_acts][:, None]).astype(np.float64)
+        mask = (prep.pair_action[None, :] == old_acts[:, None]).astype(np.float64)
         picked = gam[np.arange(n_pairs)[None, :], old_kids]              # [K_old, P, n]
         revalued = prep.reward[old_acts] + prep.gamma * np.einsum("kp,kpn->kn", mask, picked)
         new_a, new_u, new_c = _backup_children(subset, gam, prep, alphas[-1])
@@ -167,7 +162,7 @@ def warm_horizon(pomdp: Pomdp, previous: HorizonPolicy, plans: Plans,
     for t in range(len(alphas) - 1, 0, -1):
         needed[np.argmax(beliefs @ alphas[t].T, axis=1)] = True
         keep[t] = np.flatnonzero(needed)
-        own = pair_loop[None, :] == loop_of[acts[t][keep[t]]][:, None]
+        own = prep.pair_action[None, :] == acts[t][keep[t]][:, None]
         needed = np.zeros(len(alphas[t - 1]), dtype=bool)
         needed[kids[t][keep[t]][own]] = True
     stages = [AlphaPolicy(alphas0, acts0)]
