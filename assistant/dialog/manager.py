@@ -49,8 +49,6 @@ class DialogManager:
         self.model = policy.model
         self.top_k = top_k
         self.name_likelier = name_likelier
-        self._confirms = {(s.slot, s.value): i for i, s in enumerate(self.model.actions)
-                          if s.kind is ActionKind.CONFIRM}
         self.belief: FloatArray = self.model.prior.copy()
         self.questions = 0
         self.qa_cost = 0.0
@@ -102,20 +100,19 @@ class DialogManager:
         In a slot of two values, "Is this delivery for Bob?" and "Is this delivery for John?"
         tell the same (a yes to one is a no to the other, through the same channel at the same
         cost), so which one the policy returns is the solver's tie. Naming the value the person
-        did not say sounds as if the robot misheard; the likelier one is named instead.
+        did not say sounds as if the robot misheard; the likelier one is named instead. A
+        slot's confirmations are adjacent, in value order (`pomdp.action_specs`).
         """
         spec = self.model.actions[index]
         if not self.name_likelier or spec.kind is not ActionKind.CONFIRM or spec.slot is None:
             return index
         k = SLOTS.index(spec.slot)
         values = self.model.values[k]
-        if len(values) != 2 or spec.value not in values:
+        if len(values) != 2:
             return index
-        mine = values.index(spec.value)
+        mine = values.index(str(spec.value))
         mass = np.bincount(self.model.value_index[:, k], weights=self.belief, minlength=2)
-        if mass[1 - mine] <= mass[mine]:
-            return index
-        return self._confirms.get((spec.slot, values[1 - mine]), index)
+        return index if mass[1 - mine] <= mass[mine] else index + 1 - 2 * mine
 
     def _next(self) -> DialogAction:
         index, truncated = self.policy.act(self.belief, self.questions)
