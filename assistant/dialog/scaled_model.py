@@ -197,10 +197,9 @@ def likelihood(model: ScaledModel, action: int, obs: Observation) -> FloatArray:
         return np.ones(model.n)
     spec = model.actions[action]
     if spec.kind is ActionKind.CONFIRM and obs.kind in (ObservationKind.YES, ObservationKind.NO):
-        acc = (p.confirm_accuracy if obs.confidence is None or not p.confirm_bins
-               else p.confirm_accuracy_at(obs.confidence))
         return heard_answer_likelihood(p, model.values, model.value_index, spec,
-                                       obs.kind is ObservationKind.YES, acc)
+                                       obs.kind is ObservationKind.YES,
+                                       p.confirm_accuracy_at(obs.confidence))
     return _unknown(model, action)
 
 
