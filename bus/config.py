@@ -116,11 +116,12 @@ class ZenohConfig:
         return cls(connect=tuple(connect), file=p, file_text=text)
 
     @classmethod
-    def from_options(cls, zenoh_config: str | None, connect: Sequence[str] = (), *,
-                     client: bool = False) -> ZenohConfig:
-        """Settings from ``--zenoh-config FILE``, ``--connect ENDPOINT`` and ``--client``.
+    def from_options(cls, zenoh_config: str | Path | None, connect: Sequence[str] = (), *,
+                     client: bool = False, port: int | None = None) -> ZenohConfig:
+        """Settings from ``--zenoh-config FILE``, ``--connect``, ``--client``, ``--bus-port``.
 
         ``--client`` joins as a zenoh client of the ``--connect`` endpoints (e.g. a router).
+        `port`, with neither a file nor endpoints, is the loopback hub's port (`loopback`).
 
         Raises:
             ConfigError: ``--client`` without an endpoint to connect to.
@@ -134,7 +135,7 @@ class ZenohConfig:
         if connect:
             # Joining a given endpoint: do not compete for the local hub port.
             return cls(connect=tuple(connect), listen=(EPHEMERAL,))
-        return cls()
+        return cls() if port is None else cls.loopback(port)
 
     @classmethod
     def router(cls, listen: Sequence[str], zenoh_config: str | None = None) -> ZenohConfig:

@@ -24,6 +24,13 @@ def check_key(key: str) -> str:
     return key
 
 
+def check_batch_s(batch_s: float) -> float:
+    """Return ``batch_s`` if it is a usable batch period (seconds, positive), else ValueError."""
+    if batch_s <= 0:
+        raise ValueError(f"batch_s must be positive, not {batch_s}")
+    return batch_s
+
+
 def check_expr(expr: str) -> str:
     """Return ``expr`` if it is a valid key expression, else raise BadInputError."""
     if not expr or _FORBIDDEN.search(expr):

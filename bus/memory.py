@@ -19,7 +19,7 @@ import itertools
 from types import TracebackType
 
 from bus import codec
-from bus.keyexpr import check_expr, check_key, matches
+from bus.keyexpr import check_batch_s, check_expr, check_key, matches
 from bus.messages import Message
 from bus.protocols import LivelinessEvent
 from bus.streams import QueueLivelinessWatch, QueueSubscription, RawQueueSubscription
@@ -144,8 +144,8 @@ class MemoryTransport:
         """
         self._check_open()
         check_expr(key_expr)
-        if batch_s is not None and batch_s <= 0:
-            raise ValueError(f"batch_s must be positive, not {batch_s}")
+        if batch_s is not None:
+            check_batch_s(batch_s)
 
         def forget() -> None:
             self.subscriptions.discard(sub)

@@ -28,7 +28,7 @@ import zenoh
 from bus import codec
 from bus.config import OpenAttempt, ZenohConfig
 from bus.errors import ConfigError
-from bus.keyexpr import check_expr, check_key
+from bus.keyexpr import check_batch_s, check_expr, check_key
 from bus.messages import Message
 from bus.protocols import LivelinessEvent
 from bus.streams import QueueLivelinessWatch, QueueSubscription, RawQueueSubscription
@@ -268,8 +268,7 @@ class ZenohTransport:
             self._declare_subscriber(key_expr, sub,
                                      functools.partial(self._handoff, sub.deliver))
             return sub
-        if batch_s <= 0:
-            raise ValueError(f"batch_s must be positive, not {batch_s}")
+        check_batch_s(batch_s)
         sub = RawQueueSubscription(key_expr, maxsize, lambda: self._forget(sub),
                                    pull=lambda: batch.pull())
         batch = _Batch(self._loop, batch_s, sub.deliver)

@@ -190,9 +190,7 @@ def run(args: argparse.Namespace) -> int:
         # Before zenoh's and the live server's threads start, so they inherit it.
         os.nice(settings.nice)
     config = ZenohConfig.from_options(settings.zenoh_config, settings.connect,
-                                      client=settings.client)
-    if args.bus_port is not None and not (settings.zenoh_config or settings.connect):
-        config = ZenohConfig.loopback(args.bus_port)
+                                      client=settings.client, port=args.bus_port)
     if settings.viewing:
         return run_view(settings, config)
     monitor = Monitor(out=sys.stdout, as_json=settings.common.json, throttle=settings.throttle,

@@ -45,10 +45,8 @@ def bus_config(settings: RunSettings) -> ZenohConfig:
     Raises:
         ConfigError: ``--client`` without ``--connect`` (`ZenohConfig.from_options`).
     """
-    if settings.zenoh_config is not None or settings.connect or settings.client:
-        zenoh_config = None if settings.zenoh_config is None else str(settings.zenoh_config)
-        return ZenohConfig.from_options(zenoh_config, settings.connect, client=settings.client)
-    return ZenohConfig.loopback(settings.bus_port)
+    return ZenohConfig.from_options(settings.zenoh_config, settings.connect,
+                                    client=settings.client, port=settings.bus_port)
 
 
 def load_knowledge(settings: RunSettings, streams: Streams
