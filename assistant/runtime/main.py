@@ -91,8 +91,9 @@ def _recorded(settings: RunSettings, knowledge: RobotKnowledge, console: Console
     vocab = knowledge.kb.vocabulary
     recordings = RecordingSet.load(settings.audio_dir, vocab)
     listener = RecordingListener(recordings, AudioFrontend(recognizer), console, rng)
-    requests = [tuple(r) for r in knowledge.kb.requests()]
-    prior = knowledge.kb.request_prior_factored()  # the joint one enumerates every request
+    model = knowledge.policy.model  # the requests and prior the dialog was just solved on
+    requests = [tuple(r) for r in model.requests]
+    prior = np.asarray(model.prior, dtype=np.float64)
     if settings.truth is not None and settings.truth not in requests:
         raise BadInputError(f"--truth {','.join(settings.truth)}: not a request the knowledge "
                             f"base knows (items {', '.join(vocab.items)}; rooms "
