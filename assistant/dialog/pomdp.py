@@ -446,25 +446,18 @@ def build_model(
     p = params
     for a, spec in enumerate(actions):
         if spec.kind is ActionKind.ASK:
-            k = SLOTS.index(spec.slot or "")
-            m = len(values[k])
-            acc, unk = p.accuracy_of(spec.slot or ""), p.unknown_of(spec.slot or "")
-            right = (1 - unk) * (acc if m > 1 else 1.0)
-            wrong = (1 - unk) * (1 - acc) / max(m - 1, 1)
-            block = np.full((n, m), wrong if m > 1 else 0.0)
-            block[np.arange(n), vidx[:, k]] = right
-            obs[a, :, offsets[k]:offsets[k + 1]] = block
-            obs[a, :, unknown] = unk
+            slot = spec.slot or ""
+            k = SLOTS.index(slot)
+            for j, v in enumerate(values[k]):
+                obs[a, :, offsets[k] + j] = heard_value_likelihood(p, values, vidx, slot, v)
+            obs[a, :, unknown] = p.unknown_of(slot)
             mask[a, offsets[k]:offsets[k + 1]] = True
             mask[a, unknown] = True
             reward[a] = -ask_cost
         elif spec.kind is ActionKind.CONFIRM:
-            k = SLOTS.index(spec.slot or "")
-            match = vidx[:, k] == values[k].index(spec.value or "")
-            heard = 1 - p.confirm_unknown
-            obs[a, :, yes] = np.where(match, heard * p.confirm_accuracy,
-                                      heard * (1 - p.confirm_accuracy))
-            obs[a, :, no] = heard - obs[a, :, yes]
+            obs[a, :, yes] = heard_answer_likelihood(p, values, vidx, spec, True,
+                                                     p.confirm_accuracy)
+            obs[a, :, no] = (1 - p.confirm_unknown) - obs[a, :, yes]
             obs[a, :, unknown] = p.confirm_unknown
             mask[a, [yes, no, unknown]] = True
             reward[a] = -confirm_cost
