@@ -59,7 +59,8 @@ def _perimeter_loop(cells: frozenset[Cell], cell_size: float) -> FloatArray:
     # A one-cell-wide area is walked up and down its length.
     flat = x0 == x1 or y0 == y1
     pts = [(x0, y0), (x1, y1)] if flat else [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
-    return (np.array(pts, dtype=float) + 0.5) * cell_size
+    centres: FloatArray = np.array(pts, dtype=np.float64) + 0.5
+    return centres * cell_size
 
 
 LOOP_STEP = 0.01
