@@ -1,6 +1,6 @@
 # The two commands a newcomer needs: `make run` (the main job on embedded defaults) and
 # `make test` (the whole default test suite). Both bootstrap .venv themselves.
-.PHONY: run test test-all lint bench clean bootstrap browser-deps
+.PHONY: run test test-all test-latest lock lint bench clean bootstrap browser-deps
 
 VENV := .venv/bin
 
@@ -18,6 +18,15 @@ test: bootstrap
 test-all: bootstrap browser-deps
 	@bash scripts/test.sh -m "slow or not slow"
 
+# Re-resolve requirements.lock from pyproject.toml at the lock's own registry snapshot (an
+# unchanged pyproject.toml gives the same file); `make lock SNAPSHOT=now` upgrades everything.
+lock: bootstrap
+	@SNAPSHOT=$(SNAPSHOT) bash scripts/lock.sh
+
+# The default suite in a throwaway environment of the newest versions the registries serve.
+test-latest: bootstrap
+	@bash scripts/test_latest.sh
+
 browser-deps: bootstrap
 	-@bash scripts/install_browser_test.sh
 
@@ -27,4 +36,4 @@ lint: bootstrap
 	$(VENV)/mypy
 
 clean:
-	rm -rf .venv build *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf .venv .venv-latest build *.egg-info .pytest_cache .mypy_cache .ruff_cache

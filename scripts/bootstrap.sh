@@ -7,8 +7,23 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
-EXTRAS=${KRR_EXTRAS:-dev,vosk-test,bench,mic}
-STAMP=.venv/.krr-installed
+# The environment and the lock it is installed from; make test-latest points both elsewhere.
+VENV=${KRR_VENV:-.venv}
+LOCK=${KRR_LOCK:-requirements.lock}
+STAMP=$VENV/.krr-installed
+
+# The lock was resolved for one Python minor version: refuse any other before building anything.
+lock_py=$(sed -n 's/^# python: //p' "$LOCK")
+py_of() { "$1" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null || echo "none"; }
+for candidate in "$PY" "$VENV/bin/python"; do
+  [ "$candidate" = "$VENV/bin/python" ] && [ ! -x "$candidate" ] && continue
+  have=$(py_of "$candidate")
+  if [ "$have" != "$lock_py" ]; then
+    echo "bootstrap: $LOCK was made for Python $lock_py, but $candidate is Python $have;" \
+         "set PYTHON=python$lock_py (and remove $VENV), or re-lock with make lock" >&2
+    exit 2
+  fi
+done
 
 if ! command -v espeak-ng >/dev/null 2>&1; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
@@ -40,18 +55,30 @@ if [ -n "$missing" ]; then
   fi
 fi
 
-if [ ! -x .venv/bin/python ]; then
-  echo "bootstrap: creating .venv with $($PY --version)" >&2
-  "$PY" -m venv .venv
+if [ ! -x "$VENV/bin/python" ]; then
+  echo "bootstrap: creating $VENV with $($PY --version)" >&2
+  "$PY" -m venv "$VENV"
 fi
-want="$EXTRAS $(sha256sum pyproject.toml | cut -c1-16)"
+# Everything comes from the lock, hash-checked and without resolving anything: first pip itself
+# and setuptools, then every other package, then the project as an editable install built with
+# the locked setuptools (no build isolation, so no build backend is fetched unpinned).
+lock_id="$LOCK sha256:$(sha256sum "$LOCK" | cut -c1-12) (Python $lock_py, registry as of $(sed -n 's/^# snapshot: //p' "$LOCK"))"
+want="$lock_id $(sha256sum pyproject.toml | cut -c1-16)"
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$want" ]; then
-  echo "bootstrap: installing krr-assistant[$EXTRAS] into .venv" >&2
-  log=.venv/pip-install.log
-  if ! { .venv/bin/python -m pip install --upgrade pip && .venv/bin/python -m pip install -e ".[$EXTRAS]"; } >"$log" 2>&1; then
+  echo "bootstrap: installing from $lock_id into $VENV" >&2
+  log=$VENV/pip-install.log
+  pip=("$VENV/bin/python" -m pip install --disable-pip-version-check --no-input)
+  tools=$(mktemp)
+  trap 'rm -f "$tools"' EXIT
+  awk '/^(pip|setuptools)==/{keep=1} /^[a-z0-9]/ && !/^(pip|setuptools)==/{keep=0} keep' "$LOCK" > "$tools"
+  if ! { "${pip[@]}" --require-hashes --no-deps -r "$tools" \
+         && "${pip[@]}" --require-hashes --no-deps -r "$LOCK" \
+         && "${pip[@]}" --no-deps --no-build-isolation -e . \
+         && "$VENV/bin/python" -m pip check; } >"$log" 2>&1; then
     tail -n 30 "$log" >&2
     echo "bootstrap: pip install failed (full log: $log)" >&2
     exit 1
   fi
   echo "$want" > "$STAMP"
 fi
+echo "bootstrap: $VENV holds $lock_id" >&2

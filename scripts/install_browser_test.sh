@@ -2,7 +2,7 @@
 # What the browser test (tests/browser/test_studio_live.py) needs, from the package registries
 # only, idempotent (a second run only checks):
 #   - Debian's chromium (apt, as root): the browser; nothing downloads one of its own;
-#   - playwright into .venv (the `browser` extra): its driver only, told executable_path;
+#   - playwright in .venv (the `browser` extra, from requirements.lock): its driver only;
 #   - the npm packages of tests/browser/host (package-lock.json): @foxglove/studio-base 1.48.0,
 #     the last open-source Foxglove Studio, with react and react-dom 17.0.2, into the ignored
 #     tests/browser/host/node_modules. The host page (index.html, host.js) loads their UMD
@@ -23,13 +23,9 @@ if ! command -v chromium >/dev/null 2>&1; then
   fi
 fi
 
-[ -x .venv/bin/python ] || bash scripts/bootstrap.sh
-if ! .venv/bin/python -c "import playwright" 2>/dev/null; then
-  echo "install_browser_test: installing playwright (the driver only) into .venv" >&2
-  # No `playwright install`: the test drives Debian's chromium.
-  .venv/bin/python -m pip install -q -e ".[browser]"
-fi
-
+# playwright (the driver only; no `playwright install`: the test drives Debian's chromium) is
+# in requirements.lock, which the bootstrap installs.
+bash scripts/bootstrap.sh
 if ! command -v npm >/dev/null 2>&1; then
   echo "install_browser_test: npm is missing; install Node.js 20 and npm" >&2
   exit 1

@@ -3,14 +3,15 @@
 # pytest's exit 5 ("no tests collected") is a failure here, never a silent pass.
 set -uo pipefail
 cd "$(dirname "$0")/.."
+VENV=${KRR_VENV:-.venv}
 export PYTHONHASHSEED=0 PYTHONDONTWRITEBYTECODE=1 MPLBACKEND=Agg OPENBLAS_NUM_THREADS=1
-out=$(.venv/bin/lint-imports --no-cache 2>&1) || { echo "$out" >&2; exit 1; }
+out=$("$VENV"/bin/lint-imports --no-cache 2>&1) || { echo "$out" >&2; exit 1; }
 echo "import contracts kept: $(echo "$out" | grep -c KEPT)"
-.venv/bin/ruff check --quiet . || exit 1
-.venv/bin/mypy --no-error-summary || exit 1
+"$VENV"/bin/ruff check --quiet . || exit 1
+"$VENV"/bin/mypy --no-error-summary || exit 1
 echo "ruff and mypy clean"
-.venv/bin/python scripts/check_links.py || exit 1
-.venv/bin/python -m pytest -q -m "not slow" -p no:cacheprovider "$@"
+"$VENV"/bin/python scripts/check_links.py || exit 1
+"$VENV"/bin/python -m pytest -q -m "not slow" -p no:cacheprovider "$@"
 rc=$?
 if [ "$rc" = 5 ]; then echo "test.sh: pytest collected no tests: failing" >&2; exit 1; fi
 exit "$rc"
