@@ -9,6 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bus.errors import BadInputError
+from bus.ros2.node import domain_from_env
+from bus.ros2.wire import KeyStyle
 
 
 def default_state_dir() -> Path:
@@ -135,3 +137,35 @@ def add_dialog_option(parser: argparse.ArgumentParser, *, default: str = "auto",
                 "(summary space, ready in seconds for thousands of requests) or auto "
                 f"(flat up to {AUTO_FLAT_LIMIT} requests; default: %(default)s)")
     parser.add_argument("--dialog", default=default, metavar="KIND", help=help)
+
+
+@dataclass(frozen=True, slots=True)
+class Ros2Settings:
+    """Whether and how a command speaks ROS 2 (rmw_zenoh's wire format, `bus.ros2`)."""
+
+    enabled: bool
+    """``--ros2``: publish and subscribe ROS 2 topics beside our own keys."""
+    domain: int
+    """The ROS domain: ``--ros-domain`` if given, else ``ROS_DOMAIN_ID``, else 0."""
+    keys: KeyStyle
+    """``--ros2-keys``: rmw_zenoh's keys, or zenoh-bridge-ros2dds's bare topic names."""
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> Ros2Settings:
+        """Build from parsed arguments (BadInputError for a bad domain)."""
+        enabled = bool(getattr(args, "ros2", False))
+        domain = domain_from_env(getattr(args, "ros_domain", None)) if enabled else 0
+        return cls(enabled=enabled, domain=domain,
+                   keys=KeyStyle(getattr(args, "ros2_keys", KeyStyle.RMW_ZENOH.value)))
+
+
+def add_ros2_options(parser: argparse.ArgumentParser, *, what: str) -> None:
+    """Add ``--ros2``, ``--ros-domain`` and ``--ros2-keys`` (docs/ros2.md)."""
+    g = parser.add_argument_group("ROS 2 (rmw_zenoh's wire format; docs/ros2.md)")
+    g.add_argument("--ros2", action="store_true", help=what)
+    g.add_argument("--ros-domain", type=int, metavar="N",
+                   help="ROS domain id, 0-232 (default: $ROS_DOMAIN_ID, else 0)")
+    g.add_argument("--ros2-keys", choices=[k.value for k in KeyStyle],
+                   default=KeyStyle.RMW_ZENOH.value,
+                   help="rmw_zenoh: ROS 2's zenoh middleware (default); bridge: "
+                        "zenoh-bridge-ros2dds's bare topic names, for a DDS-only robot")

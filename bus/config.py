@@ -164,6 +164,7 @@ class ZenohConfig:
             return (OpenAttempt(inserts=(
                 ("mode", '"router"'), ("scouting/multicast/enabled", "false"),
                 ("transport/link/tx/lease", str(self.lease_ms)),
+                ("timestamping/enabled", "true"),
                 ("listen/endpoints", json.dumps(list(self.listen or ()))), *extra),
                 role="router"),)
         common = (
@@ -171,6 +172,9 @@ class ZenohConfig:
             ("scouting/multicast/enabled", "false"),
             ("scouting/gossip/enabled", "true"),
             ("transport/link/tx/lease", str(self.lease_ms)),
+            # Samples carry a timestamp: the advanced publishers behind ROS 2's transient-local
+            # topics (bus.ros2) need it, and it costs one clock read per sample.
+            ("timestamping/enabled", "true"),
             # Re-join a restarted hub within about a second (zenoh's default backs off further).
             ("connect/retry", json.dumps(RETRY)),
         )

@@ -35,7 +35,7 @@ from __future__ import annotations
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Protocol, runtime_checkable
+from typing import Protocol, TypeVar, runtime_checkable
 
 from bus.messages import Message
 
@@ -134,6 +134,41 @@ class RawSubscription(Protocol):
         ...
 
 
+T = TypeVar("T")
+
+
+@runtime_checkable
+class ItemSubscription(Protocol[T]):
+    """A bounded drop-oldest stream of plain items (wire samples, queries)."""
+
+    key_expr: str
+
+    @property
+    def dropped(self) -> int:
+        """Items lost to the bounded queue so far."""
+        ...
+
+    def __aiter__(self) -> AsyncIterator[T]:
+        """Iterate until the stream or its transport is closed."""
+        ...
+
+    async def __anext__(self) -> T:
+        """The next item; raises StopAsyncIteration once closed and drained."""
+        ...
+
+    def take_ready(self) -> list[T]:
+        """Every item queued now, oldest first, without waiting (maybe none)."""
+        ...
+
+    async def recv(self, timeout: float | None = None) -> T:
+        """The next item within ``timeout`` seconds (TimeoutError); EOFError once closed."""
+        ...
+
+    async def close(self) -> None:
+        """Stop receiving (idempotent)."""
+        ...
+
+
 @runtime_checkable
 class LivelinessWatch(Protocol):
     """A stream of liveliness appear/disappear events."""
@@ -191,6 +226,45 @@ class BusReader(Protocol):
         self, key_expr: str, *, history: bool = True, maxsize: int = 1024
     ) -> LivelinessWatch:
         """Watch tokens matching ``key_expr``."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class WireSample:
+    """One sample exactly as zenoh carried it, with its attachment (the ROS 2 wire needs both)."""
+
+    key: str
+    """The concrete key it arrived on."""
+    payload: bytes
+    """The payload bytes as sent."""
+    attachment: bytes | None
+    """The sample's attachment bytes, None when it carried none."""
+
+
+class WireQuery(Protocol):
+    """A query received by a queryable (a ROS 2 service request): answer it once with `reply`."""
+
+    key: str
+    payload: bytes
+    attachment: bytes | None
+
+    def reply(self, payload: bytes, attachment: bytes | None = None) -> None:
+        """Send the one reply, on the query's own key (any thread; later calls do nothing)."""
+        ...
+
+
+@runtime_checkable
+class WirePublisher(Protocol):
+    """A declared publisher of raw samples with attachments (`WireBus.declare_wire_publisher`)."""
+
+    key: str
+
+    def put(self, payload: bytes, attachment: bytes | None = None) -> None:
+        """Send one sample (does not block the loop: zenoh queues it)."""
+        ...
+
+    def undeclare(self) -> None:
+        """Withdraw the publisher (idempotent)."""
         ...
 
 
@@ -252,4 +326,38 @@ class Transport(Protocol):
         tb: TracebackType | None,
     ) -> None:
         """Close the transport."""
+        ...
+
+
+@runtime_checkable
+class WireBus(Transport, Protocol):
+    """The zenoh features beyond `Transport` that a foreign wire format needs (bus.ros2).
+
+    Attachments on every sample, a publisher that keeps its last samples for subscribers that
+    join late (zenoh's advanced publisher: ROS 2's transient-local durability), queryables and
+    queries (ROS 2 services). Only `bus.zenoh_transport.ZenohTransport` implements it; the
+    in-memory transport does not pretend to.
+    """
+
+    @property
+    def zid(self) -> str:
+        """This session's zenoh id, as hex (what ROS 2 liveliness tokens carry)."""
+        ...
+
+    def declare_wire_publisher(self, key: str, *, cache: int = 0) -> WirePublisher:
+        """A publisher on a concrete key; ``cache`` > 0 keeps that many samples for late joiners."""
+        ...
+
+    def subscribe_wire(self, key_expr: str, *, history: bool = False,
+                       maxsize: int = 256) -> ItemSubscription[WireSample]:
+        """Every sample on ``key_expr`` with its attachment; ``history`` asks cached ones first."""
+        ...
+
+    def declare_queryable(self, key: str, *, maxsize: int = 64) -> ItemSubscription[WireQuery]:
+        """Queries arriving on ``key`` (concrete), for the loop to answer."""
+        ...
+
+    async def query(self, key: str, payload: bytes, attachment: bytes | None = None,
+                    timeout: float = 5.0) -> list[WireSample]:
+        """Send one query and gather its replies within ``timeout`` seconds (maybe none)."""
         ...

@@ -233,3 +233,22 @@ class QueueLivelinessWatch(_StreamBase[LivelinessEvent]):
     async def recv(self, timeout: float | None = None) -> LivelinessEvent:
         """The next event within ``timeout`` seconds (TimeoutError); EOFError once closed."""
         return await self._recv_item(timeout)
+
+
+class ItemStream(_StreamBase[T]):
+    """A bounded drop-oldest stream of plain items (ROS 2 wire samples and queries)."""
+
+    def deliver(self, item: T) -> None:
+        """Queue one item (event-loop thread only)."""
+        self._stream.push(item)
+
+    async def __anext__(self) -> T:
+        return await self._next_item()
+
+    def take_ready(self) -> list[T]:
+        """Every item queued now, oldest first, without waiting or yielding (maybe none)."""
+        return self._take_items()
+
+    async def recv(self, timeout: float | None = None) -> T:
+        """The next item within ``timeout`` seconds (TimeoutError); EOFError once closed."""
+        return await self._recv_item(timeout)

@@ -24,14 +24,15 @@ from types import TracebackType
 from typing import Any
 
 import zenoh
+import zenoh.ext
 
 from bus import codec
 from bus.config import OpenAttempt, ZenohConfig
 from bus.errors import ConfigError
 from bus.keyexpr import check_batch_s, check_expr, check_key
 from bus.messages import Message
-from bus.protocols import LivelinessEvent
-from bus.streams import QueueLivelinessWatch, QueueSubscription, RawQueueSubscription
+from bus.protocols import LivelinessEvent, WireSample
+from bus.streams import ItemStream, QueueLivelinessWatch, QueueSubscription, RawQueueSubscription
 
 MAX_PUBLISHERS = 256
 """Declared publishers kept per transport (one per key published on)."""
@@ -134,6 +135,58 @@ class _Batch:
             timer.cancel()
 
 
+class ZenohWirePublisher:
+    """A `bus.protocols.WirePublisher`: a zenoh publisher (advanced, with a cache, when asked)."""
+
+    def __init__(self, key: str, publisher: Any) -> None:
+        self.key = key
+        self._pub: Any = publisher
+
+    def put(self, payload: bytes, attachment: bytes | None = None) -> None:
+        """Send one sample with its attachment."""
+        pub = self._pub
+        if pub is None:
+            raise RuntimeError(f"publisher on {self.key} is undeclared")
+        pub.put(payload, attachment=attachment)
+
+    def undeclare(self) -> None:
+        """Withdraw the publisher (idempotent)."""
+        pub, self._pub = self._pub, None
+        if pub is not None:
+            with contextlib.suppress(zenoh.ZError):
+                pub.undeclare()
+
+
+class ZenohWireQuery:
+    """A `bus.protocols.WireQuery` over a zenoh query, answered once (then released)."""
+
+    __slots__ = ("_query", "attachment", "key", "payload")
+
+    def __init__(self, query: Any) -> None:
+        self._query: Any = query
+        self.key = str(query.key_expr)
+        self.payload = query.payload.to_bytes() if query.payload is not None else b""
+        att = query.attachment
+        self.attachment = att.to_bytes() if att is not None else None
+
+    def reply(self, payload: bytes, attachment: bytes | None = None) -> None:
+        """Send the reply on the query's key and finish the query (later calls do nothing)."""
+        query, self._query = self._query, None
+        if query is None:
+            return
+        with contextlib.suppress(zenoh.ZError):
+            query.reply(query.key_expr, payload, attachment=attachment)
+        # Dropping the query tells the querier that no more replies come.
+        with contextlib.suppress(zenoh.ZError, AttributeError):
+            query.drop()
+
+
+def _wire_sample(sample: zenoh.Sample) -> WireSample:
+    att = sample.attachment
+    return WireSample(key=str(sample.key_expr), payload=sample.payload.to_bytes(),
+                      attachment=att.to_bytes() if att is not None else None)
+
+
 class ZenohTransport:
     """A `bus.protocols.Transport` over one zenoh session (open it with `ZenohTransport.open`)."""
 
@@ -157,6 +210,8 @@ class ZenohTransport:
         self._pending: list[tuple[Callable[..., None], tuple[Any, ...]]] = []
         self._pending_lock = threading.Lock()
         self._batches: dict[RawQueueSubscription, _Batch] = {}
+        self._wire: dict[ItemStream[Any], Any] = {}
+        self._wire_publishers: set[ZenohWirePublisher] = set()
 
     @classmethod
     async def open(cls, config: ZenohConfig | None = None) -> ZenohTransport:
@@ -354,6 +409,95 @@ class ZenohTransport:
         )
         return watch
 
+    # --- WireBus: attachments, caches, queryables (bus.ros2) ---------------------------------
+
+    @property
+    def zid(self) -> str:
+        """This session's zenoh id, as hex."""
+        return str(self.session.info.zid())
+
+    def declare_wire_publisher(self, key: str, *, cache: int = 0) -> ZenohWirePublisher:
+        """A publisher of samples with attachments; ``cache`` > 0: an advanced publisher.
+
+        The advanced publisher keeps the last ``cache`` samples and announces itself
+        (publisher detection), so an advanced subscriber with history that joins later gets
+        them: ROS 2's transient-local durability as rmw_zenoh maps it.
+        """
+        self._check_open()
+        check_key(key)
+        pub: Any
+        if cache > 0:
+            pub = zenoh.ext.declare_advanced_publisher(
+                self.session, key, cache=zenoh.ext.CacheConfig(cache),
+                publisher_detection=True, congestion_control=zenoh.CongestionControl.BLOCK)
+        else:
+            pub = self.session.declare_publisher(
+                key, express=True, congestion_control=zenoh.CongestionControl.BLOCK)
+        wire = ZenohWirePublisher(key, pub)
+        self._wire_publishers.add(wire)
+        return wire
+
+    def subscribe_wire(self, key_expr: str, *, history: bool = False,
+                       maxsize: int = 256) -> ItemStream[WireSample]:
+        """Every put on ``key_expr`` as a `WireSample`; ``history``: an advanced subscriber.
+
+        With history the subscriber also asks the caches of advanced publishers, those alive
+        now and those that appear later, for the samples they keep.
+        """
+        self._check_open()
+        check_expr(key_expr)
+        stream: ItemStream[WireSample] = ItemStream(key_expr, maxsize,
+                                                    lambda: self._forget_wire(stream))
+        deliver = stream.deliver
+        put = zenoh.SampleKind.PUT
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind == put:
+                self._handoff(deliver, _wire_sample(sample))
+
+        zsub: Any
+        if history:
+            zsub = zenoh.ext.declare_advanced_subscriber(
+                self.session, key_expr, on_sample,
+                history=zenoh.ext.HistoryConfig(detect_late_publishers=True))
+        else:
+            zsub = self.session.declare_subscriber(key_expr, on_sample)
+        self._wire[stream] = zsub
+        return stream
+
+    def declare_queryable(self, key: str, *, maxsize: int = 64) -> ItemStream[ZenohWireQuery]:
+        """Queries on ``key`` as `ZenohWireQuery` items for the loop to answer."""
+        self._check_open()
+        check_key(key)
+        stream: ItemStream[ZenohWireQuery] = ItemStream(key, maxsize,
+                                                        lambda: self._forget_wire(stream))
+        deliver = stream.deliver
+
+        def on_query(query: zenoh.Query) -> None:
+            self._handoff(deliver, ZenohWireQuery(query))
+
+        self._wire[stream] = self.session.declare_queryable(key, on_query, complete=True)
+        return stream
+
+    async def query(self, key: str, payload: bytes, attachment: bytes | None = None,
+                    timeout: float = 5.0) -> list[WireSample]:
+        """One query on ``key``; its good replies within ``timeout`` seconds (off the loop)."""
+        self._check_open()
+        check_key(key)
+
+        def ask() -> list[WireSample]:
+            replies = self.session.get(key, payload=payload, attachment=attachment,
+                                       timeout=timeout)
+            return [_wire_sample(r.ok) for r in replies if r.ok is not None]
+
+        return await asyncio.to_thread(ask)
+
+    def _forget_wire(self, stream: ItemStream[Any]) -> None:
+        entity = self._wire.pop(stream, None)
+        if entity is not None:
+            with contextlib.suppress(zenoh.ZError):
+                entity.undeclare()
+
     async def close(self) -> None:
         """Withdraw tokens, end subscriptions and watches, close the session (idempotent)."""
         if self._closed:
@@ -369,6 +513,12 @@ class ZenohTransport:
             sub._finish()
         for watch in self.watches:
             watch._finish()
+        for stream in self._wire:
+            stream._finish()
+        for wire in tuple(self._wire_publishers):
+            wire.undeclare()
+        self._wire.clear()
+        self._wire_publishers.clear()
         self.subscriptions.clear()
         self.watches.clear()
         self._publishers.clear()

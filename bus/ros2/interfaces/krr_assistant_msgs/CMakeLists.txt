@@ -1,0 +1,18 @@
+cmake_minimum_required(VERSION 3.8)
+project(krr_assistant_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/Request.msg"
+  "msg/RequestProbability.msg"
+  "msg/SlotValue.msg"
+  "msg/Belief.msg"
+  "msg/DialogTurn.msg"
+  "msg/TaskEvent.msg"
+  DEPENDENCIES builtin_interfaces
+)
+
+ament_package()
