@@ -32,7 +32,7 @@ before publishing something that must not be missed by a subscriber that is star
 
 from __future__ import annotations
 
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Protocol, TypeVar, runtime_checkable
@@ -134,11 +134,11 @@ class RawSubscription(Protocol):
         ...
 
 
-T = TypeVar("T")
+T_co = TypeVar("T_co", covariant=True)
 
 
 @runtime_checkable
-class ItemSubscription(Protocol[T]):
+class ItemSubscription(Protocol[T_co]):
     """A bounded drop-oldest stream of plain items (wire samples, queries)."""
 
     key_expr: str
@@ -148,19 +148,19 @@ class ItemSubscription(Protocol[T]):
         """Items lost to the bounded queue so far."""
         ...
 
-    def __aiter__(self) -> AsyncIterator[T]:
+    def __aiter__(self) -> AsyncIterator[T_co]:
         """Iterate until the stream or its transport is closed."""
         ...
 
-    async def __anext__(self) -> T:
+    async def __anext__(self) -> T_co:
         """The next item; raises StopAsyncIteration once closed and drained."""
         ...
 
-    def take_ready(self) -> list[T]:
+    def take_ready(self) -> Sequence[T_co]:
         """Every item queued now, oldest first, without waiting (maybe none)."""
         ...
 
-    async def recv(self, timeout: float | None = None) -> T:
+    async def recv(self, timeout: float | None = None) -> T_co:
         """The next item within ``timeout`` seconds (TimeoutError); EOFError once closed."""
         ...
 

@@ -2,7 +2,10 @@
 
 Publishes ``sim/scan`` (10 Hz), ``sim/odom`` (every control period, 20 Hz), ``sim/truth`` and
 ``sim/clock`` (10 Hz) and ``sim/walkers`` (2 Hz); drives with ``cmd_vel`` (see Pipelining);
-holds the liveliness token ``alive/sim``. Works over any `bus.protocols.Transport`.
+holds the liveliness token ``alive/sim``. Works over any `bus.protocols.Transport`. Given a
+`sim_world.ros2_robot.Ros2Robot`, it is also a ROS 2 robot: each period goes out on ROS 2
+topics too, and a ROS 2 Twist drives like a ``cmd_vel``; whichever command was taken last
+drives, each only until its own watchdog runs out.
 
 Pacing. With `realtime` the world keeps to the wall clock. Otherwise it steps as fast as it can,
 and *lock-steps* with its controller: once some controller has answered an odometry message
@@ -25,15 +28,20 @@ from __future__ import annotations
 
 import asyncio
 import gc
+import math
 import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from bus.keys import Keys
 from bus.messages import COMMAND_LAG_PERIODS, CmdVel
 from bus.protocols import Subscription, Transport
 from sim_world.world import OfficeWorld
+
+if TYPE_CHECKING:
+    from sim_world.ros2_robot import Ros2Robot
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,6 +83,7 @@ class SimStats:
     sim_time: float = 0.0
     wall_time: float = 0.0
     commands: int = 0
+    ros2_commands: int = 0
     answer_timeouts: int = 0
 
     @property
@@ -90,15 +99,19 @@ class _Commands:
     so an answer costs no extra task switch between the transport and the stepping loop.
     """
 
-    def __init__(self, sub: Subscription) -> None:
+    def __init__(self, sub: Subscription, now: Callable[[], float]) -> None:
         self.sub = sub
+        self.now = now
         self.latest: CmdVel | None = None
+        self.taken_at = -math.inf
+        """Simulated time the latest command was taken at."""
         self.by_stamp: dict[float, CmdVel] = {}
         self.count = 0
         self.closed = False
 
     def take(self, msg: CmdVel) -> None:
         self.latest = msg
+        self.taken_at = self.now()
         self.by_stamp[msg.stamp] = msg
         if len(self.by_stamp) > 32:  # keep the recent answers only
             for old in sorted(self.by_stamp)[:-16]:
@@ -142,15 +155,19 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
                        settings: SimNodeSettings | None = None,
                        stop: asyncio.Event | None = None,
                        wall_clock: Callable[[], float] = time.monotonic,
-                       on_start: Callable[[], None] | None = None) -> SimStats:
-    """Run the simulator on the bus until `stop` is set (or `max_sim_time` is reached)."""
+                       on_start: Callable[[], None] | None = None,
+                       ros: Ros2Robot | None = None) -> SimStats:
+    """Run the simulator on the bus until `stop` is set (or `max_sim_time` is reached).
+
+    ``ros``: also be this ROS 2 robot (opened and closed by the caller).
+    """
     st = settings or SimNodeSettings()
     if st.lag < 0:
         raise ValueError(f"lag must be at least 0 periods, not {st.lag}")
     stop = stop or asyncio.Event()
     stats = SimStats()
     sub = transport.subscribe(keys.cmd_vel, expected=CmdVel, maxsize=8 + st.lag)
-    commands = _Commands(sub)
+    commands = _Commands(sub, lambda: world.time)
     token = await transport.declare_token(keys.alive("sim"))
     if st.freeze_gc:
         gc.collect()
@@ -159,6 +176,8 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
     seen_at_timeout = 0
     stamps: deque[float] = deque(maxlen=st.lag + 1)
     start_wall, start_sim = wall_clock(), world.time
+    if ros is not None:
+        ros.begin(world.time)
     if on_start is not None:
         on_start()
     try:
@@ -176,6 +195,8 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
                 await transport.publish(keys.clock, frame.clock)
             if frame.walkers is not None:
                 await transport.publish(keys.walkers, frame.walkers)
+            if ros is not None:
+                ros.publish(frame.odom, frame.scan)
             stamps.append(frame.odom.stamp)
             wanted = stamps[0] if len(stamps) == stamps.maxlen else None
             if st.lockstep and not st.realtime and (answered or
@@ -192,16 +213,31 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
             else:
                 await asyncio.sleep(0)  # let the bus and other tasks run between periods
                 commands.poll()
-            latest = commands.by_stamp.get(wanted) if wanted is not None else None
-            latest = latest or commands.latest
-            if latest is not None and world.time - latest.stamp <= st.command_timeout:
-                world.command(latest.v, latest.omega)
-            else:
-                world.command(0.0, 0.0)
+            world.command(*_drive(world.time, commands, wanted, ros, st.command_timeout))
     finally:
         stats.sim_time = world.time - start_sim
         stats.wall_time = wall_clock() - start_wall
         stats.commands = commands.count
+        stats.ros2_commands = ros.commands if ros is not None else 0
         await sub.close()
         await token.undeclare()
     return stats
+
+
+def _drive(now: float, commands: _Commands, wanted: float | None, ros: Ros2Robot | None,
+           timeout: float) -> tuple[float, float]:
+    """The speeds of the next period: the newest command still within its watchdog, else stop.
+
+    Our own command is the answer to the odometry stamped `wanted` (lock-step), else the
+    latest; a ROS 2 Twist taken after it drives instead.
+    """
+    own = commands.by_stamp.get(wanted) if wanted is not None else None
+    own = own or commands.latest
+    if own is not None and now - own.stamp > timeout:
+        own = None
+    if ros is not None:
+        ros.take_commands(now)
+        theirs = ros.command(now)
+        if theirs is not None and (own is None or theirs.stamp >= commands.taken_at):
+            return theirs.v, theirs.omega
+    return (own.v, own.omega) if own is not None else (0.0, 0.0)

@@ -3,9 +3,12 @@
 Builds the world from the map (``--map``, default office; ``--br`` sets every blocking area's
 rate), joins the zenoh bus (loopback hub scheme by default, ``--zenoh-config``/``--connect`` to
 change it) and runs `sim_world.sim_node.run_sim_node` until Ctrl-C, which stops it within a
-control period and closes the session. ``--demo`` also runs the navigation stack in this
-process and drives a tour (the shop, then each room and back, over and over), so ``sim --demo``
-plus ``monitor`` show a robot moving through the office on a machine without a display.
+control period and closes the session. ``--ros2`` makes the robot a ROS 2 robot too
+(`sim_world.ros2_robot`: ``/scan``, ``/odom``, ``/tf``, ``/tf_static``, ``/map``, ``/clock``
+unless ``--realtime``; it obeys ``/cmd_vel``), beside the bus keys, which stay. ``--demo``
+also runs the navigation stack in this process and drives a tour (the shop, then each room
+and back, over and over), so ``sim --demo`` plus ``monitor`` show a robot moving through the
+office on a machine without a display.
 """
 
 from __future__ import annotations
@@ -22,19 +25,27 @@ from typing import TYPE_CHECKING, Any
 
 from assistant.commands import stop_on_signals
 from assistant.seeds import Streams
-from assistant.settings import CommonSettings, add_bus_options, add_common_options
+from assistant.settings import (
+    CommonSettings,
+    Ros2Settings,
+    add_bus_options,
+    add_common_options,
+    add_ros2_options,
+)
 from assistant.watch.recorder import RecorderProcess
 from bus.config import ZenohConfig
 from bus.errors import BadInputError
 from bus.keys import Keys
 from bus.messages import NavGoal, NavResult
 from bus.protocols import Transport
+from bus.ros2.wire import KeyStyle
 from bus.zenoh_transport import ZenohTransport
 from nav.navigator import NavStack, run_nav_node
 from sim_world.map_model import SHOP
 from sim_world.office_map import OfficeMap, load_map
 
 if TYPE_CHECKING:  # the world imports pybullet: only when the command runs, not for --help
+    from sim_world.ros2_robot import Ros2Robot
     from sim_world.sim_node import SimNodeSettings, SimStats
     from sim_world.world import OfficeWorld
 
@@ -56,6 +67,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--br", type=float, metavar="P", help="blocking rate of every blocking area")
     p.add_argument("--robot", metavar="ID", default="robot1", help="robot id (default: robot1)")
     add_bus_options(p)
+    add_ros2_options(p, what="also be a ROS 2 robot: publish /scan, /odom, /tf, /tf_static, "
+                             "/map and (unless --realtime) /clock, obey /cmd_vel")
     p.add_argument("--demo", action="store_true",
                    help="also run navigation here and drive a tour: shop -> each room -> shop")
     p.add_argument("--record", metavar="FILE.mcap",
@@ -64,6 +77,9 @@ def add_parser(sub: Any) -> None:
                    help="stop after S simulated seconds (default: run until Ctrl-C)")
     add_common_options(p)
     p.set_defaults(func=run)
+
+
+_NO_ROS2 = Ros2Settings(enabled=False, domain=0, keys=KeyStyle.RMW_ZENOH)
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,6 +106,8 @@ class SimSettings:
     """Stop after this many simulated seconds, positive (None: run until Ctrl-C)."""
     client: bool = False
     """Join as a zenoh client of the `connect` endpoints (``--client``)."""
+    ros2: Ros2Settings = _NO_ROS2
+    """Whether to be a ROS 2 robot too, on which domain and keys (``--ros2``)."""
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> SimSettings:
@@ -108,7 +126,7 @@ class SimSettings:
         return cls(common=common, gui=bool(args.gui), realtime=bool(args.realtime), br=args.br,
                    robot=args.robot, zenoh_config=args.zenoh_config,
                    connect=tuple(args.connect), demo=bool(args.demo), sim_time=args.sim_time,
-                   client=bool(args.client))
+                   client=bool(args.client), ros2=Ros2Settings.from_args(args))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -147,7 +165,10 @@ def run(args: argparse.Namespace) -> int:
 
 async def _main(world: OfficeWorld, office: OfficeMap, keys: Keys, config: ZenohConfig,
                 node: SimNodeSettings, settings: SimSettings) -> SimStats:
-    demo, as_json = settings.demo, settings.common.json
+    demo, as_json, ros2 = settings.demo, settings.common.json, settings.ros2
+    ros_note = (f"; ROS 2 robot on domain {ros2.domain}"
+                + ("" if ros2.keys is KeyStyle.RMW_ZENOH else f" ({ros2.keys.value} keys)")
+                if ros2.enabled else "")
     stop = stop_on_signals()
 
     def started() -> None:
@@ -156,28 +177,42 @@ async def _main(world: OfficeWorld, office: OfficeMap, keys: Keys, config: Zenoh
         if as_json:
             print(json.dumps({"event": "started", "map": office.name, "robot": keys.robot,
                               "bus": config.describe(), "demo": demo, "gui": settings.gui,
-                              "realtime": node.realtime}), flush=True)
+                              "realtime": node.realtime,
+                              "ros2": ros2.domain if ros2.enabled else None}), flush=True)
         else:
             print(f"sim: map {office.name} ({office.width}x{office.height}, "
                   f"{office.cell_size:g} m cells) as {keys.robot} on {config.describe()}; "
-                  f"{mode}{'; demo tour' if demo else ''} (Ctrl-C stops)", flush=True)
+                  f"{mode}{'; demo tour' if demo else ''}{ros_note} (Ctrl-C stops)", flush=True)
 
     from sim_world.sim_node import run_sim_node
 
     async with await ZenohTransport.open(config) as bus:
         tasks: list[asyncio.Task[Any]] = []
+        ros = await _open_ros2(bus, office, settings.ros2, node.realtime)
         if demo:
             tasks += _start_demo(bus, office, keys, stop)
         try:
-            stats = await run_sim_node(bus, keys, world, node, stop, on_start=started)
+            stats = await run_sim_node(bus, keys, world, node, stop, on_start=started, ros=ros)
         finally:
             stop.set()
+            if ros is not None:
+                await ros.close()
             for task in tasks:
                 task.cancel()
             for task in tasks:
                 with contextlib.suppress(asyncio.CancelledError):
                     await task
     return stats
+
+
+async def _open_ros2(bus: ZenohTransport, office: OfficeMap, ros2: Ros2Settings,
+                     realtime: bool) -> Ros2Robot | None:
+    if not ros2.enabled:
+        return None
+    from sim_world.ros2_robot import Ros2Robot, Ros2RobotSettings
+
+    return await Ros2Robot.open(bus, office.free, office.cell_size, Ros2RobotSettings(
+        domain=ros2.domain, keys=ros2.keys, realtime=realtime))
 
 
 def _start_demo(bus: Transport, office: OfficeMap, keys: Keys, stop: asyncio.Event
