@@ -427,9 +427,17 @@ class ZenohTransport:
         check_key(key)
         pub: Any
         if cache > 0:
-            pub = zenoh.ext.declare_advanced_publisher(
-                self.session, key, cache=zenoh.ext.CacheConfig(cache),
-                publisher_detection=True, congestion_control=zenoh.CongestionControl.BLOCK)
+            try:
+                pub = zenoh.ext.declare_advanced_publisher(
+                    self.session, key, cache=zenoh.ext.CacheConfig(cache),
+                    publisher_detection=True, congestion_control=zenoh.CongestionControl.BLOCK)
+            except zenoh.ZError as exc:
+                if "timestamping" not in str(exc):
+                    raise
+                raise ConfigError(
+                    f"{self.config.describe()}: a publisher that keeps samples for late "
+                    "joiners (ROS 2's transient local) needs timestamping: add "
+                    '"timestamping": {"enabled": true} to the zenoh config') from None
         else:
             pub = self.session.declare_publisher(
                 key, express=True, congestion_control=zenoh.CongestionControl.BLOCK)
