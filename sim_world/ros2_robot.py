@@ -26,12 +26,16 @@ does not leave the robot driving). A sample that is not a Twist (another type on
 no attachment, bad CDR) is dropped by the node with one log line and the robot keeps going.
 
 Cost. The simulator publishes through this module on its own loop, so everything here is
-paid out of its real-time factor: the map, the static transform and the constant parts of
-each message are built once, and a scan's ranges go to the encoder as one float32 array.
+paid out of its real-time factor: the map and the static transform are built once, and the
+messages of every period (clock, scan, odometry, transform) are each kept in a
+`bus.ros2.cdr.MessageBuffer` whose changing values are set in place before each encode,
+instead of being built anew from dicts (`PeriodMessages`; tests hold its bytes equal to
+`bus.ros2.convert`'s).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -42,6 +46,7 @@ import numpy as np
 from bus.messages import CmdVel, Odom, Scan
 from bus.protocols import WireBus
 from bus.ros2 import convert
+from bus.ros2.cdr import Interfaces, MessageBuffer
 from bus.ros2.node import Log, Ros2Node, Ros2Publisher, Ros2Subscription
 from bus.ros2.wire import DEFAULT_QOS, LATCHED_QOS, KeyStyle
 
@@ -74,6 +79,125 @@ class _Publishers:
     clock: Ros2Publisher | None
 
 
+_COVARIANCE_INDEX = np.array([0, 1, 5, 6, 7, 11, 30, 31, 35])
+"""Where our (x, y, yaw) 3x3 covariance goes in ROS's 6x6 (x, y, z, roll, pitch, yaw)."""
+
+
+def _time_setters(buf: MessageBuffer, *path: str | int
+                  ) -> tuple[Callable[[int], None], Callable[[int], None]]:
+    return buf.setter(*path, "sec"), buf.setter(*path, "nanosec")
+
+
+class PeriodMessages:
+    """The messages of every period, kept built: the values that change are set, then encoded.
+
+    Each ``*_cdr`` method gives the bytes `bus.ros2.convert` would give for the same input
+    (tests/unit/sim_world/test_ros2_robot.py holds them equal). The stamp's split into
+    seconds and nanoseconds, and the heading's quaternion, are worked out once for all the
+    messages of a period.
+    """
+
+    def __init__(self, types: Interfaces) -> None:
+        self.clock = types.buffer(convert.CLOCK)
+        self._clock_sec, self._clock_ns = _time_setters(self.clock, "clock")
+        self.scan = types.buffer(convert.LASER_SCAN,
+                                 {"header": {"frame_id": convert.LASER_FRAME}})
+        s = self.scan.setter
+        self._scan_sec, self._scan_ns = _time_setters(self.scan, "header", "stamp")
+        self._scan_geometry = (s("angle_min"), s("angle_max"), s("angle_increment"),
+                               s("range_min"), s("range_max"))
+        self._scan_ranges = s("ranges")
+        self.odom = types.buffer(convert.ODOMETRY, {
+            "header": {"frame_id": convert.ODOM_FRAME}, "child_frame_id": convert.BASE_FRAME})
+        o = self.odom.setter
+        self._odom_sec, self._odom_ns = _time_setters(self.odom, "header", "stamp")
+        self._odom_x, self._odom_y = (o("pose", "pose", "position", "x"),
+                                      o("pose", "pose", "position", "y"))
+        self._odom_qz, self._odom_qw = (o("pose", "pose", "orientation", "z"),
+                                        o("pose", "pose", "orientation", "w"))
+        self._odom_covariance = o("pose", "covariance")
+        self._odom_vx, self._odom_vy, self._odom_wz = (
+            o("twist", "twist", "linear", "x"), o("twist", "twist", "linear", "y"),
+            o("twist", "twist", "angular", "z"))
+        self._covariance = np.zeros(36)
+        self.tf = types.buffer(convert.TF, convert.OdomIntegrator().transform(0.0))
+        t = self.tf.setter
+        self._tf_sec, self._tf_ns = _time_setters(self.tf, "transforms", 0, "header", "stamp")
+        self._tf_x, self._tf_y = (t("transforms", 0, "transform", "translation", "x"),
+                                  t("transforms", 0, "transform", "translation", "y"))
+        self._tf_qz, self._tf_qw = (t("transforms", 0, "transform", "rotation", "z"),
+                                    t("transforms", 0, "transform", "rotation", "w"))
+        self._stamp = (math.nan, 0, 0)
+        self._heading = (math.nan, 0.0, 1.0)
+
+    def _time(self, stamp: float) -> tuple[int, int]:
+        if stamp != self._stamp[0]:
+            t = convert.time_msg(stamp)
+            self._stamp = (stamp, t["sec"], t["nanosec"])
+        return self._stamp[1], self._stamp[2]
+
+    def _quaternion(self, theta: float) -> tuple[float, float]:
+        if theta != self._heading[0]:
+            self._heading = (theta, math.sin(theta / 2), math.cos(theta / 2))
+        return self._heading[1], self._heading[2]
+
+    def clock_cdr(self, stamp: float) -> bytes:
+        """rosgraph_msgs/Clock (`convert.clock_of`)."""
+        sec, ns = self._time(stamp)
+        self._clock_sec(sec)
+        self._clock_ns(ns)
+        return self.clock.encode()
+
+    def scan_cdr(self, scan: Scan, stamp: float, ranges: np.ndarray | None = None) -> bytes:
+        """sensor_msgs/LaserScan (`convert.laser_scan_of`); ``ranges``: scan.ranges as float32."""
+        n = len(scan.ranges)
+        sec, ns = self._time(stamp)
+        self._scan_sec(sec)
+        self._scan_ns(ns)
+        values = (scan.angle_min, scan.angle_min + scan.angle_increment * max(0, n - 1),
+                  scan.angle_increment, scan.range_min, scan.range_max)
+        for set_value, value in zip(self._scan_geometry, values, strict=True):
+            set_value(value)
+        self._scan_ranges(np.fromiter(scan.ranges, dtype=np.float32, count=n)
+                          if ranges is None else ranges)
+        return self.scan.encode()
+
+    def odom_cdr(self, pose: convert.OdomIntegrator, odom: Odom, stamp: float) -> bytes:
+        """nav_msgs/Odometry after ``odom`` was added to ``pose`` (`OdomIntegrator.odometry`)."""
+        sec, ns = self._time(stamp)
+        self._odom_sec(sec)
+        self._odom_ns(ns)
+        qz, qw = self._quaternion(pose.theta)
+        self._odom_x(pose.x)
+        self._odom_y(pose.y)
+        self._odom_qz(qz)
+        self._odom_qw(qw)
+        self._covariance[_COVARIANCE_INDEX] = odom.covariance
+        self._odom_covariance(self._covariance)
+        dt = odom.dt
+        if dt > 0:
+            self._odom_vx(odom.dx / dt)
+            self._odom_vy(odom.dy / dt)
+            self._odom_wz(odom.dtheta / dt)
+        else:
+            self._odom_vx(0.0)
+            self._odom_vy(0.0)
+            self._odom_wz(0.0)
+        return self.odom.encode()
+
+    def tf_cdr(self, pose: convert.OdomIntegrator, stamp: float) -> bytes:
+        """tf2_msgs/TFMessage with odom -> base_link (`OdomIntegrator.transform`)."""
+        sec, ns = self._time(stamp)
+        self._tf_sec(sec)
+        self._tf_ns(ns)
+        qz, qw = self._quaternion(pose.theta)
+        self._tf_x(pose.x)
+        self._tf_y(pose.y)
+        self._tf_qz(qz)
+        self._tf_qw(qw)
+        return self.tf.encode()
+
+
 class Ros2Robot:
     """The ROS 2 side of the simulator: `begin` once, `publish` each period, `command` to drive.
 
@@ -86,14 +210,16 @@ class Ros2Robot:
                  epoch_clock: Callable[[], float]) -> None:
         self.node = node
         self.settings = settings
-        self._pubs = pubs
+        self.publishers = pubs
+        """The node's publishers, by topic."""
         self._cmd_vel = cmd_vel
         self._free = free
         self._cell_size = cell_size
         self._epoch_clock = epoch_clock
         self._offset = 0.0
         self._pose = convert.OdomIntegrator()
-        self._scan_frame: dict[str, Any] | None = None
+        self.messages = PeriodMessages(node.types)
+        """The messages of every period, kept built (what `publish` encodes)."""
         self.latest: CmdVel | None = None
         """The newest Twist taken, stamped with the simulated time it was taken at."""
         self.commands = 0
@@ -147,31 +273,33 @@ class Ros2Robot:
         if self.settings.realtime:
             self._offset = self._epoch_clock() - sim_time
         now = self.stamp(sim_time)
-        self._pubs.map.publish(convert.occupancy_grid(self._free, self._cell_size, now))
-        self._pubs.tf_static.publish(convert.static_laser_transform(now))
-        if self._pubs.clock is not None:
-            self._pubs.clock.publish(convert.clock_of(sim_time))
+        self.publishers.map.publish(convert.occupancy_grid(self._free, self._cell_size, now))
+        self.publishers.tf_static.publish(convert.static_laser_transform(now))
+        if self.publishers.clock is not None:
+            self.publishers.clock.publish(convert.clock_of(sim_time))
 
-    def publish(self, odom: Odom, scan: Scan | None) -> None:
-        """One control period: ``/clock``, then the scan (when a sweep ended), odometry, tf."""
-        now = self.stamp(odom.stamp)
-        if self._pubs.clock is not None:
-            self._pubs.clock.publish(convert.clock_of(odom.stamp))
+    def publish(self, odom: Odom, scan: Scan | None, ranges: np.ndarray | None = None) -> None:
+        """One control period: ``/clock``, then the scan (when a sweep ended), odometry, tf.
+
+        ``ranges``: the scan's ranges as a float32 array when the caller has them (no copy).
+        """
+        if self.publishers.clock is not None:
+            self.publishers.clock.publish_cdr(self.messages.clock_cdr(odom.stamp))
         if scan is not None:
-            self._pubs.scan.publish(self._laser_scan(scan, now))
-        self._pose.add(odom)
-        self._pubs.odom.publish(self._pose.odometry(odom, now))
-        self._pubs.tf.publish(self._pose.transform(now))
+            self.publish_scan(scan, ranges)
+        self.publish_odom(odom)
+        self.publishers.tf.publish_cdr(self.messages.tf_cdr(self._pose, self.stamp(odom.stamp)))
 
-    def _laser_scan(self, scan: Scan, stamp: float) -> dict[str, Any]:
-        """The LaserScan of a sweep; the fields a lidar never changes are built once."""
-        fixed = self._scan_frame
-        if fixed is None or len(fixed["ranges"]) != len(scan.ranges):
-            fixed = self._scan_frame = convert.laser_scan_of(scan)
-        msg = dict(fixed)
-        msg["header"] = convert.header(stamp, convert.LASER_FRAME)
-        msg["ranges"] = np.fromiter(scan.ranges, dtype=np.float32, count=len(scan.ranges))
-        return msg
+    def publish_scan(self, scan: Scan, ranges: np.ndarray | None = None) -> None:
+        """Publish one sweep on ``/scan``."""
+        self.publishers.scan.publish_cdr(self.messages.scan_cdr(scan, self.stamp(scan.stamp),
+                                                            ranges))
+
+    def publish_odom(self, odom: Odom) -> None:
+        """Add one increment to the pose and publish it on ``/odom`` (not ``/tf``)."""
+        self._pose.add(odom)
+        self.publishers.odom.publish_cdr(self.messages.odom_cdr(self._pose, odom,
+                                                            self.stamp(odom.stamp)))
 
     def take_commands(self, sim_time: float) -> None:
         """Take every Twist that has arrived (without waiting), stamped ``sim_time``."""

@@ -196,7 +196,7 @@ async def run_sim_node(transport: Transport, keys: Keys, world: OfficeWorld,
             if frame.walkers is not None:
                 await transport.publish(keys.walkers, frame.walkers)
             if ros is not None:
-                ros.publish(frame.odom, frame.scan)
+                ros.publish(frame.odom, frame.scan, frame.scan_ranges)
             stamps.append(frame.odom.stamp)
             wanted = stamps[0] if len(stamps) == stamps.maxlen else None
             if st.lockstep and not st.realtime and (answered or

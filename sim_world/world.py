@@ -73,6 +73,9 @@ class Frame:
     truth: Truth | None
     clock: Clock | None
     walkers: Walkers | None
+    scan_ranges: np.ndarray | None = None
+    """The scan's ranges as a float32 array (the values of ``scan.ranges``), for publishers
+    that encode arrays (ROS 2's LaserScan) without going through the tuple."""
 
 
 def wall_box_arrays(office: OfficeMap, height: float) -> tuple[np.ndarray, np.ndarray]:
@@ -205,19 +208,21 @@ class OfficeWorld:
             self._place_walkers()
         dx, dy, dth, cov = self.robot.odom()
         odom = Odom(stamp=t, dx=dx, dy=dy, dtheta=dth, dt=1.0 / st.control_hz, covariance=cov)
-        scan = truth = clock = walkers = None
+        scan = truth = clock = walkers = scan_ranges = None
         if self._period % (st.control_hz // st.scan_hz) == 0:
-            ranges = self.robot.scan()
+            ranges = np.round(self.robot.scan(), 3)
+            scan_ranges = ranges.astype(np.float32)
             lidar = self.robot.lidar
             scan = Scan(stamp=t, angle_min=lidar.angle_min, angle_increment=lidar.angle_increment,
                         range_max=st.robot.lidar_range_max, range_min=st.robot.lidar_range_min,
-                        ranges=tuple(np.round(ranges, 3).tolist()))
+                        ranges=tuple(ranges.tolist()))
         if self._period % (st.control_hz // st.truth_hz) == 0:
             truth = Truth(stamp=t, x=x, y=y, theta=theta)
             clock = Clock(stamp=t, step=self.steps)
         if self._period % (st.control_hz // st.walkers_hz) == 0:
             walkers = self.walkers_message(t)
-        return Frame(odom=odom, scan=scan, truth=truth, clock=clock, walkers=walkers)
+        return Frame(odom=odom, scan=scan, truth=truth, clock=clock, walkers=walkers,
+                     scan_ranges=scan_ranges)
 
     def walkers_message(self, t: float) -> Walkers:
         """The visible walkers and blocked areas now."""

@@ -16,8 +16,10 @@ services.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
+import struct
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import fields as dc_fields
 from dataclasses import is_dataclass
@@ -149,6 +151,11 @@ class Interfaces:
         text, _digest = self._store.generate_msgdef(ros_type, ros_version=2)
         return text
 
+    def buffer(self, ros_type: str, message: Mapping[str, Any] | None = None) -> MessageBuffer:
+        """A `MessageBuffer` of ``ros_type`` holding ``message`` (missing fields zero)."""
+        self._check(ros_type)
+        return MessageBuffer(self, ros_type, message)
+
     def encode(self, ros_type: str, message: Mapping[str, Any]) -> bytes:
         """CDR bytes (with the little-endian header) of a message given as nested dicts.
 
@@ -229,6 +236,98 @@ class Interfaces:
             return numbers
         item = self._field_builder((sub_kind, sub_rest))
         return lambda v: [item(x) for x in (v or ())]
+
+
+class MessageBuffer:
+    """One message built once and encoded again and again with some of its values changed.
+
+    For a publisher's hot path (odometry, transforms, scans, the clock at the control rate):
+    building a message from nested dicts (`Interfaces.encode`) costs about as much as
+    serialising it, so a buffer keeps the built message and changes only the values a caller
+    sets through setters made once per field path (`setter`). A setter of a number field
+    stores the value as given (`encode` raises CdrError when it does not fit the field); the
+    others coerce their value as `Interfaces.encode` does (strings, numpy arrays of the
+    field's dtype, nested messages from dicts).
+    """
+
+    def __init__(self, types: Interfaces, ros_type: str,
+                 message: Mapping[str, Any] | None = None) -> None:
+        self._types = types
+        self.ros_type = ros_type
+        self._message = types._builder(ros_type)(message or {})
+        self._msgdef = types._store.get_msgdef(ros_type)
+        self._out: memoryview | None = None
+
+    def setter(self, *path: str | int) -> Callable[[Any], None]:
+        """A function setting the value at ``path`` (field names; list indices as ints).
+
+        Raises:
+            CdrError: ``path`` names no field of the message (or indexes past a list).
+        """
+        if not path or not isinstance(path[-1], str):
+            raise CdrError(f"{self.ros_type}: a setter's path ends with a field name, not "
+                           f"{path!r}")
+        fielddefs = self._types._store.fielddefs
+        obj: Any = self._message
+        desc: Any = (Nodetype.NAME, self.ros_type)
+
+        for step in path[:-1]:
+            if isinstance(step, int):
+                if desc[0] not in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+                    raise CdrError(f"{self.ros_type}: {path!r} indexes a field that is no list")
+                try:
+                    obj = obj[step]
+                except IndexError:
+                    raise CdrError(f"{self.ros_type}: {path!r}: no item {step}") from None
+                desc = desc[1][0]
+            else:
+                desc = self._field(fielddefs, desc, step, path)
+                obj = getattr(obj, step)
+        name = path[-1]
+        leaf = self._field(fielddefs, desc, name, path)
+        if leaf[0] == Nodetype.BASE and leaf[1][0] in _NUMPY_DTYPES:
+            # A number is stored as given (the hot path); encode says when one does not fit.
+            return functools.partial(setattr, obj, name)
+        make = self._types._field_builder(leaf)
+        target = obj
+
+        def set_value(value: Any) -> None:
+            setattr(target, name, make(value))
+
+        return set_value
+
+    def _field(self, fielddefs: Mapping[str, Any], desc: Any, name: str,
+               path: tuple[str | int, ...]) -> Any:
+        if desc[0] != Nodetype.NAME:
+            raise CdrError(f"{self.ros_type}: {path!r} goes inside a field that is no message")
+        fields = dict(fielddefs[desc[1]][1])
+        if name not in fields:
+            raise CdrError(f"{desc[1]} has no field {name!r} (in {path!r})")
+        return fields[name]
+
+    def encode(self) -> bytes:
+        """The message's CDR bytes as it is now (with the little-endian header).
+
+        The bytes are written into the previous encode's buffer while the message keeps its
+        size (strings and sequences of the same lengths), which spares the sizing pass; a
+        message that outgrew it, or shrank, is sized and written afresh.
+        """
+        store, msgdef, out = self._types._store, self._msgdef, self._out
+        if out is not None:
+            try:
+                end = msgdef.serialize_cdr_le(out[4:], 0, self._message, store) + 4
+            except (struct.error, ValueError, IndexError):
+                end = -1
+            if end == len(out):
+                return bytes(out)
+        try:
+            out = memoryview(bytearray(4 + msgdef.getsize_cdr(0, self._message, store)))
+            out[:4] = CDR_HEADER
+            msgdef.serialize_cdr_le(out[4:], 0, self._message, store)
+        except (TypeError, ValueError, AttributeError, OverflowError, struct.error) as exc:
+            raise CdrError(f"cannot encode {self.ros_type}: {exc}") from None
+        self._out = out
+        return bytes(out)
 
 
 _NUMPY_DTYPES = {"int8": "int8", "uint8": "uint8", "char": "uint8", "byte": "uint8",

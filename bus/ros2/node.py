@@ -36,6 +36,7 @@ from bus.ros2.wire import (
     check_name,
     data_key,
     dds_type,
+    encode_attachment,
     entity_token,
     node_token,
     ros_type_of,
@@ -126,7 +127,7 @@ class Ros2Publisher(_Entity):
         """Send one message already encoded as CDR of this topic's type."""
         att = None
         if self.node.style is KeyStyle.RMW_ZENOH:
-            att = Attachment(next(self._seq), self.node.clock_ns(), self.gid).encode()
+            att = encode_attachment(next(self._seq), self.node.clock_ns(), self.gid)
         self._pub.put(cdr, att)
         self.published += 1
 

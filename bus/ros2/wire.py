@@ -119,7 +119,7 @@ class Attachment:
 
     def encode(self) -> bytes:
         """The 33 bytes on the wire."""
-        return _ATTACHMENT.pack(self.sequence, self.timestamp_ns, GID_SIZE, self.gid)
+        return encode_attachment(self.sequence, self.timestamp_ns, self.gid)
 
     @classmethod
     def decode(cls, data: bytes | None) -> Attachment:
@@ -132,6 +132,11 @@ class Attachment:
         if n != GID_SIZE:
             raise BadInputError(f"attachment GID length is {n}, not {GID_SIZE}")
         return cls(sequence=seq, timestamp_ns=stamp, gid=gid)
+
+
+def encode_attachment(sequence: int, timestamp_ns: int, gid: bytes) -> bytes:
+    """`Attachment.encode` without making an `Attachment` (a publisher's hot path)."""
+    return _ATTACHMENT.pack(sequence, timestamp_ns, GID_SIZE, gid)
 
 
 def check_domain(domain: int) -> int:
