@@ -19,9 +19,10 @@ test-all: bootstrap browser-deps
 	@bash scripts/test.sh -m "slow or not slow"
 
 # Re-resolve requirements.lock from pyproject.toml at the lock's own registry snapshot (an
-# unchanged pyproject.toml gives the same file); `make lock SNAPSHOT=now` upgrades everything.
+# unchanged pyproject.toml gives the same file); `make lock SNAPSHOT=now` upgrades everything,
+# `make lock LOCK_PYTHON=3.12` re-resolves for another Python.
 lock: bootstrap
-	@SNAPSHOT=$(SNAPSHOT) bash scripts/lock.sh
+	@SNAPSHOT=$(SNAPSHOT) LOCK_PYTHON=$(LOCK_PYTHON) bash scripts/lock.sh
 
 # The default suite in a throwaway environment of the newest versions the registries serve.
 test-latest: bootstrap

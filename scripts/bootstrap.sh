@@ -20,7 +20,7 @@ for candidate in "$PY" "$VENV/bin/python"; do
   have=$(py_of "$candidate")
   if [ "$have" != "$lock_py" ]; then
     echo "bootstrap: $LOCK was made for Python $lock_py, but $candidate is Python $have;" \
-         "set PYTHON=python$lock_py (and remove $VENV), or re-lock with make lock" >&2
+         "set PYTHON=python$lock_py (and remove $VENV), or re-lock: make lock LOCK_PYTHON=$have" >&2
     exit 2
   fi
 done

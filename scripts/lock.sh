@@ -9,13 +9,16 @@
 #   scripts/lock.sh                     re-resolve at the lock's own snapshot (pyproject changes)
 #   SNAPSHOT=now scripts/lock.sh        move the snapshot to this instant (an upgrade)
 #   SNAPSHOT=2027-01-15T00:00:00Z ...   move it to a chosen instant
+#   LOCK_PYTHON=3.12 scripts/lock.sh    resolve for another Python minor version
 # With OUT=FILE and SNAPSHOT=latest it writes an unlocked resolution of the newest versions
 # instead (make test-latest uses that).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 LOCK=requirements.lock
 OUT=${OUT:-$LOCK}
-PYTHON_LOCK=3.11
+# The Python minor version the lock is for: the lock's own, unless LOCK_PYTHON moves it.
+PYTHON_LOCK=${LOCK_PYTHON:-$(sed -n 's/^# python: //p' "$LOCK" 2>/dev/null || true)}
+PYTHON_LOCK=${PYTHON_LOCK:-3.11}
 PLATFORM=x86_64-unknown-linux-gnu
 
 UV=${UV:-.venv/bin/uv}
