@@ -74,7 +74,8 @@ def _spoken_delivery(tmp_path: Path, argv: list[str], timeout: float) -> None:
     rc, rt, room = asyncio.run(main())
     assert rc in (0, 130), rt.stderr.decode()[-2000:]
     spoken = [d for d in rt.lines if d.get("event") == "spoken"]
-    assert spoken[0]["text"].startswith("a coke for bob"), spoken[0]
+    # The slots are what must be heard; the recogniser may take the article for another.
+    assert "coke for bob" in spoken[0]["text"], spoken[0]
     outcome = next(d for d in rt.lines if _outcome(d))
     assert outcome["state"] == "done" and outcome["fulfilled"], outcome
     assert tuple(outcome["served"]) == TRUTH
