@@ -159,10 +159,15 @@ class Ros2Settings:
                    keys=KeyStyle(getattr(args, "ros2_keys", KeyStyle.RMW_ZENOH.value)))
 
 
-def add_ros2_options(parser: argparse.ArgumentParser, *, what: str) -> None:
-    """Add ``--ros2``, ``--ros-domain`` and ``--ros2-keys`` (docs/ros2.md)."""
+def add_ros2_options(parser: argparse.ArgumentParser, *, what: str | None) -> None:
+    """Add ``--ros2`` (helped by ``what``), ``--ros-domain`` and ``--ros2-keys`` (docs/ros2.md).
+
+    ``what=None`` leaves ``--ros2`` out, for a command whose other options say when it speaks
+    ROS 2 (`monitor --record-ros2`): only the domain and the key style then.
+    """
     g = parser.add_argument_group("ROS 2 (rmw_zenoh's wire format; docs/ros2.md)")
-    g.add_argument("--ros2", action="store_true", help=what)
+    if what is not None:
+        g.add_argument("--ros2", action="store_true", help=what)
     g.add_argument("--ros-domain", type=int, metavar="N",
                    help="ROS domain id, 0-232 (default: $ROS_DOMAIN_ID, else 0)")
     g.add_argument("--ros2-keys", choices=[k.value for k in KeyStyle],

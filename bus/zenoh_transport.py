@@ -31,7 +31,7 @@ from bus.config import OpenAttempt, ZenohConfig
 from bus.errors import ConfigError
 from bus.keyexpr import check_batch_s, check_expr, check_key
 from bus.messages import Message
-from bus.protocols import LivelinessEvent, WireSample
+from bus.protocols import LivelinessEvent, WireQuery, WireSample
 from bus.streams import ItemStream, QueueLivelinessWatch, QueueSubscription, RawQueueSubscription
 
 MAX_PUBLISHERS = 256
@@ -465,11 +465,11 @@ class ZenohTransport:
         self._wire[stream] = zsub
         return stream
 
-    def declare_queryable(self, key: str, *, maxsize: int = 64) -> ItemStream[ZenohWireQuery]:
+    def declare_queryable(self, key: str, *, maxsize: int = 64) -> ItemStream[WireQuery]:
         """Queries on ``key`` as `ZenohWireQuery` items for the loop to answer."""
         self._check_open()
         check_key(key)
-        stream: ItemStream[ZenohWireQuery] = ItemStream(key, maxsize,
+        stream: ItemStream[WireQuery] = ItemStream(key, maxsize,
                                                         lambda: self._forget_wire(stream))
         deliver = stream.deliver
 

@@ -9,8 +9,11 @@ Ctrl-C (or SIGTERM) stops it at once and closes the zenoh session.
 
 ``--foxglove`` serves a live view to Foxglove-compatible viewers instead of printing (port
 ``--port``, default 8765) and ``--record FILE.mcap`` records every sample as sent plus the view
-channels (`assistant.watch.foxglove_view`); the two combine. Either way the monitor is
-read-only: it declares no publisher (`assistant.watch.bridge` takes a `bus.protocols.BusReader`).
+channels (`assistant.watch.foxglove_view`); ``--record-ros2 DIR`` records the ROS 2 topics of
+``--ros-domain`` to a new rosbag2 folder for ROS tools (`assistant.watch.ros2_recorder`). The
+three combine. Either way the monitor is read-only: it declares no publisher
+(`assistant.watch.bridge` takes a `bus.protocols.BusReader`; the rosbag recorder only
+subscribes).
 """
 
 from __future__ import annotations
@@ -30,9 +33,15 @@ from typing import Any, TextIO
 
 from assistant.bars import bar
 from assistant.commands import stop_on_signals
-from assistant.settings import CommonSettings, add_bus_options, add_common_options
+from assistant.settings import (
+    CommonSettings,
+    add_bus_options,
+    add_common_options,
+    add_ros2_options,
+)
 from assistant.watch.bridge import BridgeStats, bridge
 from assistant.watch.foxglove_view import FoxgloveView
+from assistant.watch.ros2_recorder import Ros2BagRecorder, Ros2RecordStats
 from bus import codec
 from bus.config import ZenohConfig
 from bus.errors import BadInputError
@@ -58,6 +67,8 @@ from bus.messages import (
     Walkers,
 )
 from bus.protocols import BadPayload, LivelinessEvent, Received, Transport
+from bus.ros2.node import domain_from_env
+from bus.ros2.wire import KeyStyle
 from bus.zenoh_transport import ZenohTransport
 from sim_world.office_map import load_map
 
@@ -85,7 +96,8 @@ def add_parser(sub: Any) -> None:
     add_bus_options(p, "zenoh endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable)")
     p.add_argument("--bus-port", type=int, metavar="PORT",
                    help="loopback port of the bus hub (default: 7447)")
-    p.add_argument("--count", type=int, metavar="N", help="stop after N messages")
+    p.add_argument("--count", type=int, metavar="N",
+                   help="stop after N messages (with --record-ros2: N messages in the bag)")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument(
         "--throttle", type=float, default=0.5, metavar="S",
@@ -104,6 +116,11 @@ def add_parser(sub: Any) -> None:
                       help="address the live view listens on (default: 127.0.0.1)")
     view.add_argument("--record", metavar="FILE.mcap",
                       help="record every sample as sent, plus the view channels, to an MCAP file")
+    view.add_argument("--record-ros2", metavar="DIR",
+                      help="record the ROS 2 topics on the bus to a new rosbag2 folder (MCAP "
+                           "storage, CDR as sent) for `ros2 bag play`, `ros2 bag info` and "
+                           "Foxglove; with --record, both are written")
+    add_ros2_options(p, what=None)
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -138,12 +155,23 @@ class MonitorSettings:
     """Address the live view listens on."""
     record: Path | None = None
     """MCAP file to record to (``--record``), or None."""
+    record_ros2: Path | None = None
+    """New rosbag2 folder to record the ROS 2 topics to (``--record-ros2``), or None."""
+    ros_domain: int = 0
+    """The ROS domain recorded: ``--ros-domain``, else ``ROS_DOMAIN_ID``, else 0."""
+    ros2_keys: KeyStyle = KeyStyle.RMW_ZENOH
+    """``--ros2-keys``: with ``bridge``, zenoh-bridge-ros2dds's bare topic keys are recorded too."""
     nice: int = NICE
     """Niceness added to this process (``--nice``), in [0, 19]."""
 
     @property
     def viewing(self) -> bool:
         """True when the monitor serves a view or records instead of printing."""
+        return self.foxglove or self.record is not None or self.record_ros2 is not None
+
+    @property
+    def view(self) -> bool:
+        """True when the Foxglove view runs (a live view or an own-key MCAP recording)."""
         return self.foxglove or self.record is not None
 
     @classmethod
@@ -174,13 +202,22 @@ class MonitorSettings:
         record = getattr(args, "record", None)
         if record is not None and Path(record).is_dir():
             raise BadInputError(f"--record {record}: is a folder, give a file name")
+        record_ros2 = getattr(args, "record_ros2", None)
+        if record_ros2 is not None and Path(record_ros2).exists():
+            raise BadInputError(f"--record-ros2 {record_ros2}: exists; a rosbag2 is a new "
+                                "folder, give a path that does not exist yet")
+        ros_domain = domain_from_env(getattr(args, "ros_domain", None)) if record_ros2 else 0
         return cls(common=common, expr=expr, live_expr=None if args.no_liveliness else live_expr,
                    zenoh_config=args.zenoh_config, connect=tuple(args.connect),
                    count=args.count, duration=args.duration, throttle=float(args.throttle),
                    client=bool(getattr(args, "client", False)),
                    foxglove=bool(getattr(args, "foxglove", False)), port=port,
                    host=getattr(args, "host", "127.0.0.1"),
-                   record=Path(record) if record else None, nice=nice)
+                   record=Path(record) if record else None,
+                   record_ros2=Path(record_ros2) if record_ros2 else None,
+                   ros_domain=ros_domain,
+                   ros2_keys=KeyStyle(getattr(args, "ros2_keys", KeyStyle.RMW_ZENOH.value)),
+                   nice=nice)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -218,46 +255,78 @@ async def _main(
 
 def run_view(settings: MonitorSettings, config: ZenohConfig) -> int:
     """Serve the live view and/or record until Ctrl-C, SIGTERM or --duration."""
-    office = load_map(settings.common.map_path)
-    view = FoxgloveView(office, serve=settings.foxglove, host=settings.host, port=settings.port,
-                        record=settings.record)
+    view = None
+    if settings.view:
+        view = FoxgloveView(load_map(settings.common.map_path), serve=settings.foxglove,
+                            host=settings.host, port=settings.port, record=settings.record)
     try:
-        stats = asyncio.run(_view_main(config, settings, view))
+        stats, bag = asyncio.run(_view_main(config, settings, view))
     finally:
-        view.close()
-    where = f" to {settings.record}" if settings.record else ""
+        if view is not None:
+            view.close()
     if settings.common.json:
-        print(json.dumps({"event": "stopped", "samples": stats.samples, "bad": stats.bad,
-                          "dropped": stats.dropped, "counts": stats.counts,
-                          "record": None if settings.record is None else str(settings.record)}),
-              flush=True)
+        doc: dict[str, object] = {"event": "stopped", "samples": stats.samples, "bad": stats.bad,
+                                  "dropped": stats.dropped, "counts": stats.counts,
+                                  "record": None if settings.record is None
+                                  else str(settings.record)}
+        if bag is not None:
+            doc["ros2"] = {"record": str(settings.record_ros2), **bag.as_json()}
+        print(json.dumps(doc), flush=True)
     else:
-        print(f"monitor: {stats.samples} samples on {len(stats.counts)} keys{where}"
-              + (f", {stats.dropped} DROPPED" if stats.dropped else ""), file=sys.stderr)
+        if view is not None:
+            where = f" to {settings.record}" if settings.record else ""
+            print(f"monitor: {stats.samples} samples on {len(stats.counts)} keys{where}"
+                  + (f", {stats.dropped} DROPPED" if stats.dropped else ""), file=sys.stderr)
+        if bag is not None:
+            skipped = sum(bag.skipped.values())
+            print(f"monitor: {bag.messages} ROS 2 messages on {len(bag.counts)} topics to "
+                  f"{settings.record_ros2}"
+                  + (f", {skipped} skipped" if skipped else "")
+                  + (f", {bag.dropped} DROPPED" if bag.dropped else ""), file=sys.stderr)
     return 0
 
 
-async def _view_main(config: ZenohConfig, settings: MonitorSettings, view: FoxgloveView
-                     ) -> BridgeStats:
+async def _view_main(config: ZenohConfig, settings: MonitorSettings, view: FoxgloveView | None
+                     ) -> tuple[BridgeStats, Ros2RecordStats | None]:
     stop = stop_on_signals()
 
     def ready() -> None:
         parts = []
-        if view.port is not None:
+        if view is not None and view.port is not None:
             parts.append(f"live view on ws://{settings.host}:{view.port}")
         if settings.record is not None:
             parts.append(f"recording to {settings.record}")
+        if settings.record_ros2 is not None:
+            parts.append(f"recording ROS 2 domain {settings.ros_domain} to "
+                         f"{settings.record_ros2}")
         if settings.common.json:
-            print(json.dumps({"event": "ready", "expr": settings.expr, "port": view.port,
+            print(json.dumps({"event": "ready", "expr": settings.expr,
+                              "port": None if view is None else view.port,
                               "record": None if settings.record is None
-                              else str(settings.record)}), flush=True)
+                              else str(settings.record),
+                              "record_ros2": None if settings.record_ros2 is None
+                              else str(settings.record_ros2)}), flush=True)
         print(f"monitor: {'; '.join(parts)} ({settings.expr}); Ctrl-C to stop",
               file=sys.stderr, flush=True)
 
     async with await ZenohTransport.open(config) as bus:
         if settings.duration is not None:
             asyncio.get_running_loop().call_later(settings.duration, stop.set)
-        return await bridge(bus, settings.expr, view, stop, clock_ns=time.time_ns, ready=ready)
+        recorder = None
+        if settings.record_ros2 is not None:
+            recorder = Ros2BagRecorder(bus, settings.record_ros2, domain=settings.ros_domain,
+                                       style=settings.ros2_keys, limit=settings.count)
+            recorder.start()
+        async with asyncio.TaskGroup() as tg:
+            bag_task = None if recorder is None else tg.create_task(recorder.run(stop))
+            if view is not None:
+                stats = await bridge(bus, settings.expr, view, stop, clock_ns=time.time_ns,
+                                     ready=ready)
+            else:
+                stats = BridgeStats()
+                ready()
+                await stop.wait()
+        return stats, None if bag_task is None else bag_task.result()
 
 
 async def watch(

@@ -25,11 +25,14 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from rosbags.interfaces import Qos as BagQos
+from rosbags.interfaces import QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.base import Nodetype  # type: ignore[attr-defined]  # not re-exported
 
 from bus.errors import BadInputError
+from bus.ros2.wire import Durability, Qos, Reliability
 
 INTERFACES_DIR = Path(__file__).with_name("interfaces")
 """Where the shipped interface packages live (one folder per ROS 2 package)."""
@@ -295,10 +298,27 @@ def interfaces() -> Interfaces:
     return Interfaces()
 
 
+_INFINITE = QosTime(9223372036, 854775807)
+"""ROS 2's "no deadline / no lifespan / no lease" duration, as ``ros2 bag record`` writes it."""
+
+
+def _bag_qos(qos: Qos) -> BagQos:
+    return BagQos(
+        history=QosHistory.KEEP_LAST, depth=qos.depth,
+        reliability=(QosReliability.BEST_EFFORT if qos.reliability is Reliability.BEST_EFFORT
+                     else QosReliability.RELIABLE),
+        durability=(QosDurability.TRANSIENT_LOCAL
+                    if qos.durability is Durability.TRANSIENT_LOCAL else QosDurability.VOLATILE),
+        deadline=_INFINITE, lifespan=_INFINITE, liveliness=QosLiveliness.AUTOMATIC,
+        liveliness_lease_duration=_INFINITE, avoid_ros_namespace_conventions=False)
+
+
 class BagWriter:
     """A rosbag2 (MCAP storage, ``ros2msg`` schemas, CDR messages) that ``ros2 bag play`` opens.
 
-    Messages are written as the CDR bytes that crossed the wire, never re-encoded.
+    Messages are written as the CDR bytes that crossed the wire, never re-encoded. Each topic's
+    offered QoS (when its first message is written with one) goes into the bag, so
+    ``ros2 bag play`` publishes a transient-local topic such as ``/map`` latched again.
     """
 
     def __init__(self, path: Path, types: Interfaces | None = None) -> None:
@@ -311,15 +331,22 @@ class BagWriter:
         self._connections: dict[tuple[str, str], Any] = {}
         self.count = 0
 
-    def write(self, topic: str, ros_type: str, timestamp_ns: int, cdr: bytes) -> None:
-        """Append one message of ``ros_type`` on ``topic`` (received at ``timestamp_ns``)."""
+    def write(self, topic: str, ros_type: str, timestamp_ns: int, cdr: bytes,
+              qos: Qos | None = None) -> None:
+        """Append one message of ``ros_type`` on ``topic`` (received at ``timestamp_ns``).
+
+        ``qos`` is the publisher's offered QoS, recorded with the topic's first message (None:
+        none recorded, and players use ROS 2's default). CdrError for a type with no
+        message definition.
+        """
         if self._writer is None:
             raise RuntimeError(f"{self.path} is closed")
         conn = self._connections.get((topic, ros_type))
         if conn is None:
             conn = self._writer.add_connection(
                 topic, ros_type, msgdef=self._types.msgdef(ros_type),
-                rihs01=self._types.type_hash(ros_type))
+                rihs01=self._types.type_hash(ros_type),
+                offered_qos_profiles=() if qos is None else (_bag_qos(qos),))
             self._connections[(topic, ros_type)] = conn
         self._writer.write(conn, timestamp_ns, cdr)
         self.count += 1
@@ -329,6 +356,25 @@ class BagWriter:
         writer, self._writer = self._writer, None
         if writer is not None:
             writer.close()
+
+
+def bag_qos(path: Path) -> dict[str, list[Qos]]:
+    """The offered QoS profiles a rosbag2 holds, per topic."""
+    from rosbags.rosbag2 import Reader
+
+    out: dict[str, list[Qos]] = {}
+    with Reader(path) as reader:
+        for conn in reader.connections:
+            profiles = getattr(conn.ext, "offered_qos_profiles", [])
+            out.setdefault(conn.topic, []).extend(
+                Qos(depth=p.depth,
+                    durability=(Durability.TRANSIENT_LOCAL
+                                if p.durability is QosDurability.TRANSIENT_LOCAL
+                                else Durability.VOLATILE),
+                    reliability=(Reliability.BEST_EFFORT
+                                 if p.reliability is QosReliability.BEST_EFFORT
+                                 else Reliability.RELIABLE)) for p in profiles)
+    return out
 
 
 def read_bag(path: Path) -> Iterator[tuple[str, str, int, dict[str, Any]]]:

@@ -95,6 +95,22 @@ class Qos:
         dur = "" if self.durability is Durability.VOLATILE else str(int(self.durability))
         return f"{rel}:{dur}:,{self.depth}:,:,:,,"
 
+    @classmethod
+    def decode(cls, text: str) -> Qos:
+        """Parse a token's QoS string (`encode`'s form); BadInputError when it is not one.
+
+        Fields this type does not hold (deadline, lifespan, liveliness) are read past.
+        """
+        parts = text.split(":")
+        try:
+            rel, dur, hist = parts[0], parts[1], parts[2]
+            depth_text = hist.split(",")[1] if "," in hist else ""
+            return cls(depth=int(depth_text) if depth_text else DEFAULT_QOS.depth,
+                       durability=Durability(int(dur)) if dur else Durability.VOLATILE,
+                       reliability=Reliability(int(rel)) if rel else Reliability.RELIABLE)
+        except (IndexError, ValueError):
+            raise BadInputError(f"bad ROS 2 QoS string {text!r}") from None
+
 
 DEFAULT_QOS = Qos()
 """Reliable, volatile, keep last 10: ROS 2's default for topics and services."""
@@ -177,6 +193,62 @@ def data_key(domain: int, topic: str, ros_type: str, type_hash: str,
     if style is KeyStyle.BRIDGE:
         return bare
     return f"{check_domain(domain)}/{bare}/{dds_type(ros_type)}/{type_hash}"
+
+
+@dataclass(frozen=True, slots=True)
+class DataKey:
+    """What an rmw_zenoh data key names (`parse_data_key`)."""
+
+    domain: int
+    topic: str
+    """The topic (or service) with its leading slash."""
+    ros_type: str
+    """``pkg/msg/Name`` (``srv`` or ``action`` for those)."""
+    type_hash: str
+
+
+def parse_data_key(key: str) -> DataKey | None:
+    """The parts of an rmw_zenoh data key, or None when ``key`` is not one.
+
+    The topic is every chunk between the domain and the DDS type name.
+    """
+    parts = key.split("/")
+    if len(parts) < 4 or not parts[0].isdigit() or not parts[-1].startswith("RIHS01_"):
+        return None
+    try:
+        ros_type = ros_type_of(parts[-2])
+        topic = check_name("topic", "/".join(parts[1:-2]))
+        domain = check_domain(int(parts[0]))
+    except BadInputError:
+        return None
+    return DataKey(domain, topic, ros_type, parts[-1])
+
+
+@dataclass(frozen=True, slots=True)
+class EntityToken:
+    """What a publisher's, subscription's, service's or client's liveliness token says."""
+
+    domain: int
+    kind: EntityKind
+    topic: str
+    """The topic (or service) with its leading slash."""
+    ros_type: str
+    type_hash: str
+    qos: Qos
+
+
+def parse_entity_token(key: str) -> EntityToken | None:
+    """The parts of an entity's liveliness token, or None for a node's token or another key."""
+    parts = key.split("/")
+    if len(parts) != 13 or parts[0] != LIVELINESS_ROOT:
+        return None
+    try:
+        kind = EntityKind(parts[5])
+        return EntityToken(check_domain(int(parts[1])), kind,
+                           check_name("topic", parts[9].replace("%", "/")),
+                           ros_type_of(parts[10]), parts[11], Qos.decode(parts[12]))
+    except (BadInputError, ValueError):
+        return None
 
 
 def mangle(name: str) -> str:

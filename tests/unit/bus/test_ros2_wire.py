@@ -11,13 +11,18 @@ from bus.ros2.wire import (
     ATTACHMENT_SIZE,
     DEFAULT_QOS,
     LATCHED_QOS,
+    SENSOR_QOS,
     Attachment,
+    DataKey,
     EntityKind,
     KeyStyle,
+    Qos,
     data_key,
     dds_type,
     entity_token,
     node_token,
+    parse_data_key,
+    parse_entity_token,
     ros_type_of,
 )
 
@@ -55,6 +60,34 @@ def test_tokens_follow_the_graph_format() -> None:
 def test_qos_strings() -> None:
     assert DEFAULT_QOS.encode() == "::,10:,:,:,,"
     assert LATCHED_QOS.encode() == ":1:,1:,:,:,,"  # what a map server announces
+
+
+def test_qos_strings_parse_back() -> None:
+    for qos in (DEFAULT_QOS, LATCHED_QOS, SENSOR_QOS):
+        assert Qos.decode(qos.encode()) == qos
+    assert Qos.decode("1:2:1,7:,:,:,,") == Qos(depth=7)  # every default spelled out
+    with pytest.raises(BadInputError, match="bad ROS 2 QoS"):
+        Qos.decode("x:y")
+
+
+def test_data_keys_parse_back() -> None:
+    key = data_key(4, "/robot/scan", "sensor_msgs/msg/LaserScan", "RIHS01_ab")
+    assert parse_data_key(key) == DataKey(4, "/robot/scan", "sensor_msgs/msg/LaserScan",
+                                          "RIHS01_ab")
+    twist = "geometry_msgs::msg::dds_::Twist_"
+    for other in ("krr/robot1/pose", "cmd_vel", f"0/{twist}/RIHS01_a",
+                  "0/cmd_vel/Twist/RIHS01_a", f"999/cmd_vel/{twist}/RIHS01_a"):
+        assert parse_data_key(other) is None
+
+
+def test_entity_tokens_parse_back() -> None:
+    token = entity_token(2, "abc", 3, 4, EntityKind.PUBLISHER, "/krr", "krr_sim", "/map",
+                         "nav_msgs/msg/OccupancyGrid", "RIHS01_ab", LATCHED_QOS)
+    parsed = parse_entity_token(token)
+    assert parsed is not None
+    assert (parsed.domain, parsed.kind, parsed.topic, parsed.ros_type, parsed.qos) == (
+        2, EntityKind.PUBLISHER, "/map", "nav_msgs/msg/OccupancyGrid", LATCHED_QOS)
+    assert parse_entity_token(node_token(0, "abc", 3, "", "krr_sim")) is None
 
 
 @given(st.integers(1, 2**62), st.integers(0, 2**62), st.binary(min_size=16, max_size=16))
