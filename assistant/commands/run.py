@@ -76,6 +76,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--no-learn", action="store_true", help="no idle-time learning")
     p.add_argument("--record", metavar="FILE.mcap",
                    help="record the run to an MCAP file (a `monitor --record` process beside it)")
+    p.add_argument("--record-ros2", metavar="DIR",
+                   help="record the run's ROS 2 topics to DIR, a new rosbag2 folder for "
+                        "`ros2 bag play` (a `monitor --record-ros2` process beside it)")
     p.add_argument("--learn-budget", type=int, default=0, metavar="EPISODES",
                    help="stop idle learning after this many episodes (default: no limit)")
     p.add_argument("--learn-chunk", type=int, default=None, metavar="EPISODES",
@@ -93,11 +96,15 @@ def run(args: argparse.Namespace) -> int:
     settings = RunSettings.from_args(args)
     try:
         with contextlib.ExitStack() as stack:
-            if getattr(args, "record", None):
-                stack.enter_context(RecorderProcess(Path(args.record), settings.robot,
-                                                    RecorderProcess.bus_args(
-                                                        settings.zenoh_config, settings.connect,
-                                                        settings.client, settings.bus_port)))
+            record, bag = getattr(args, "record", None), getattr(args, "record_ros2", None)
+            if record or bag:
+                stack.enter_context(RecorderProcess(
+                    Path(record) if record else None, settings.robot,
+                    RecorderProcess.bus_args(settings.zenoh_config, settings.connect,
+                                             settings.client, settings.bus_port),
+                    Path(bag) if bag else None,
+                    RecorderProcess.ros2_args(getattr(args, "ros_domain", None),
+                                              getattr(args, "ros2_keys", None))))
             return asyncio.run(run_runtime(settings, sys.stdin))
     except KeyboardInterrupt:
         print("krr-assistant run: stopped", file=sys.stderr)

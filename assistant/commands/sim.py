@@ -60,6 +60,9 @@ def add_parser(sub: Any) -> None:
                    help="also run navigation here and drive a tour: shop -> each room -> shop")
     p.add_argument("--record", metavar="FILE.mcap",
                    help="record the run (a `monitor --record` process beside the simulator)")
+    p.add_argument("--record-ros2", metavar="DIR",
+                   help="record the run's ROS 2 topics to DIR, a new rosbag2 folder for "
+                        "`ros2 bag play` (a `monitor --record-ros2` process beside it)")
     p.add_argument("--sim-time", type=float, metavar="S",
                    help="stop after S simulated seconds (default: run until Ctrl-C)")
     add_common_options(p)
@@ -127,11 +130,15 @@ def run(args: argparse.Namespace) -> int:
     world = OfficeWorld(office, Streams.from_seed(settings.common.seed).world, gui=settings.gui)
     try:
         with contextlib.ExitStack() as stack:
-            if args.record:
-                stack.enter_context(RecorderProcess(Path(args.record), settings.robot,
-                                                    RecorderProcess.bus_args(
-                                                        settings.zenoh_config, settings.connect,
-                                                        settings.client)))
+            record, bag = getattr(args, "record", None), getattr(args, "record_ros2", None)
+            if record or bag:
+                stack.enter_context(RecorderProcess(
+                    Path(record) if record else None, settings.robot,
+                    RecorderProcess.bus_args(settings.zenoh_config, settings.connect,
+                                             settings.client),
+                    Path(bag) if bag else None,
+                    RecorderProcess.ros2_args(getattr(args, "ros_domain", None),
+                                              getattr(args, "ros2_keys", None))))
             stats = asyncio.run(_main(world, office, keys, config, node, settings))
     finally:
         world.close()

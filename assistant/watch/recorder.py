@@ -1,4 +1,4 @@
-"""`--record FILE.mcap` on `run` and `sim`: a `monitor --record` child process beside them.
+"""`--record FILE.mcap` and `--record-ros2 DIR` on `run` and `sim`: a `monitor` child beside them.
 
 The recorder is its own process, so recording never takes the simulator's or the runtime's
 time: it is started first, joins the same bus the same way, and is waited for until its
@@ -17,14 +17,17 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from assistant.runtime.simproc import _die_with_parent
-from bus.errors import BackendUnavailableError
+from bus.errors import BackendUnavailableError, BadInputError
 
 READY_S = 60.0
 """Seconds to wait for the recorder's ready line."""
 
 
 class RecorderProcess:
-    """A `krr-assistant monitor --record FILE` child (use as a context manager)."""
+    """A `krr-assistant monitor --record FILE --record-ros2 DIR` child (a context manager).
+
+    Either recording may be left out (None), not both.
+    """
 
     @staticmethod
     def bus_args(zenoh_config: str | Path | None, connect: Sequence[str], client: bool,
@@ -39,13 +42,27 @@ class RecorderProcess:
             args += ["--bus-port", str(bus_port)]
         return args
 
-    def __init__(self, path: Path, robot: str, bus_args: Sequence[str]) -> None:
+    @staticmethod
+    def ros2_args(ros_domain: int | None, ros2_keys: str | None) -> list[str]:
+        """The recorder's ROS 2 options (none given: its ``ROS_DOMAIN_ID`` and rmw_zenoh keys)."""
+        args = [] if ros_domain is None else ["--ros-domain", str(ros_domain)]
+        return args + ([] if ros2_keys is None else ["--ros2-keys", ros2_keys])
+
+    def __init__(self, path: Path | None, robot: str, bus_args: Sequence[str],
+                 ros2_bag: Path | None = None, ros2_args: Sequence[str] = ()) -> None:
+        if ros2_bag is not None and ros2_bag.exists():
+            raise BadInputError(f"--record-ros2 {ros2_bag}: exists; a rosbag2 is a new folder, "
+                                "give a path that does not exist yet")
         self.path = path
-        self.argv = [sys.executable, "-m", "assistant.cli", "monitor", "--record", str(path),
+        self.ros2_bag = ros2_bag
+        record = [] if path is None else ["--record", str(path)]
+        bag = [] if ros2_bag is None else ["--record-ros2", str(ros2_bag), *ros2_args]
+        self.argv = [sys.executable, "-m", "assistant.cli", "monitor", *record, *bag,
                      "--robot", robot, "--json", *bus_args]
         self.proc: subprocess.Popen[str] | None = None
         self.stopped: dict[str, object] = {}
-        """The recorder's closing line (samples, counts, dropped) once it has stopped."""
+        """The recorder's closing line (samples, counts, dropped; ``ros2``: the bag's) once it
+        has stopped."""
 
     def __enter__(self) -> RecorderProcess:
         self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,

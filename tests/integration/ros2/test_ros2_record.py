@@ -14,7 +14,11 @@ import sys
 from collections import Counter
 from pathlib import Path
 
+import pytest
+
+from assistant.watch.recorder import RecorderProcess
 from bus.config import ZenohConfig
+from bus.errors import BadInputError
 from bus.ros2.cdr import bag_qos, read_bag
 from bus.ros2.convert import BELIEF, LASER_SCAN, OCCUPANCY_GRID, TF, TWIST
 from bus.ros2.node import Ros2Node
@@ -178,3 +182,32 @@ def test_record_ros2_refuses_an_existing_folder(tmp_path: Path) -> None:
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "a rosbag2 is a new folder" in lines[0]
 
+
+
+def test_recorder_process_writes_a_bag_beside_a_run(tmp_path: Path) -> None:
+    """What `run`/`sim --record-ros2 DIR` start: a monitor child, stopped with SIGTERM."""
+    port = free_port()
+    bag = tmp_path / "sim_bag"
+    with pytest.raises(BadInputError, match="a rosbag2 is a new folder"):
+        RecorderProcess(None, "robot1", [], tmp_path)
+
+    async def scenario() -> RecorderProcess:
+        async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
+            node = await Ros2Node(bus, "robot", domain=5).start()
+            cmd = await node.publisher("/cmd_vel", TWIST)
+            rec = RecorderProcess(None, "robot1", RecorderProcess.bus_args(None, [], False, port),
+                                  bag, RecorderProcess.ros2_args(5, None))
+            await asyncio.wait_for(asyncio.to_thread(rec.__enter__), T)
+            try:
+                assert await bus.wait_for_subscribers(cmd.key, T)
+                cmd.publish({"linear": {"x": 1.0}})
+            finally:
+                await asyncio.wait_for(asyncio.to_thread(rec.__exit__, None, None, None), 40)
+            return rec
+
+    rec = asyncio.run(asyncio.wait_for(scenario(), 90))
+    assert "--record" not in rec.argv and rec.argv.count("--record-ros2") == 1
+    ros2 = rec.stopped["ros2"]
+    assert isinstance(ros2, dict)
+    assert (bag / "metadata.yaml").is_file()
+    assert Counter(t for t, *_ in read_bag(bag)) == Counter(ros2["counts"])
