@@ -115,7 +115,7 @@ def add_parser(sub: Any) -> None:
     view.add_argument("--record-ros2", metavar="DIR",
                       help="record the ROS 2 topics of --ros-domain to DIR, a new rosbag2 "
                            "folder (MCAP storage, CDR as sent, each topic's QoS): `ros2 bag "
-                           "play DIR`, or open DIR/DIR.mcap in Foxglove; beside --record, both "
+                           "play DIR`, or open its .mcap in Foxglove; beside --record, both "
                            "are written")
     add_ros2_options(p, what=None)
     add_common_options(p)
