@@ -11,7 +11,7 @@ A topic's offered QoS is taken from its publisher's liveliness token (read befor
 first message is written), else from `LATCHED_TOPICS`, so ``ros2 bag play`` latches ``/map``
 and ``/tf_static`` again. Services are queries, not samples, and are never recorded. A sample
 whose type the type store does not know, that has no message definition (an action's own
-message types) or that is not little-endian CDR is skipped, counted per reason and type, and
+message types) or that is not plain CDR is skipped, counted per reason and type, and
 said once. The bag is closed (its metadata.yaml written) whichever way recording stops.
 """
 
@@ -48,6 +48,9 @@ map servers and static transform broadcasters latch them)."""
 BRIDGE_TOPICS = {"/scan": LASER_SCAN, "/odom": ODOMETRY, "/tf": TF, "/tf_static": TF,
                  "/map": OCCUPANCY_GRID, "/clock": CLOCK, "/cmd_vel": TWIST}
 """The topics recorded from zenoh-bridge-ros2dds's bare keys, which carry no type."""
+
+_CDR_KINDS = (CDR_HEADER[:2], b"\x00\x00")
+"""The encapsulation kinds of plain CDR: little endian (what ROS 2 writes) and big endian."""
 
 Log = Callable[[str], None]
 
@@ -178,8 +181,8 @@ class Ros2BagRecorder:
         if not self.types.knows(ros_type):
             self._skip("unknown type", ros_type)
             return
-        if sample.payload[:2] != CDR_HEADER[:2]:
-            self._skip("not little-endian CDR", f"{topic} ({ros_type})")
+        if len(sample.payload) < len(CDR_HEADER) or sample.payload[:2] not in _CDR_KINDS:
+            self._skip("not CDR", f"{topic} ({ros_type})")
             return
         qos = None
         if (topic, ros_type) not in self._seen:
