@@ -76,11 +76,11 @@ class Ros2Message:
 
 class _Entity:
     def __init__(self, node: Ros2Node, topic: str, ros_type: str, kind: EntityKind,
-                 qos: Qos) -> None:
+                 qos: Qos, type_hash: str | None = None) -> None:
         self.node = node
         self.topic = check_name("name", topic)
         self.ros_type = ros_type
-        self.type_hash = node.types.type_hash(ros_type)
+        self.type_hash = type_hash or node.types.type_hash(ros_type)
         self.kind = kind
         self.qos = qos
         self.entity_id = node.next_entity_id()
@@ -140,8 +140,8 @@ class Ros2Subscription(_Entity):
     """Receives one topic's messages of one type; drops (and says) what is not one."""
 
     def __init__(self, node: Ros2Node, topic: str, ros_type: str, qos: Qos,
-                 maxsize: int) -> None:
-        super().__init__(node, topic, ros_type, EntityKind.SUBSCRIPTION, qos)
+                 maxsize: int, type_hash: str | None = None) -> None:
+        super().__init__(node, topic, ros_type, EntityKind.SUBSCRIPTION, qos, type_hash)
         # Every type's key on this topic, so a wrong type is seen (and said) not ignored.
         expr = self.key if node.style is KeyStyle.BRIDGE else self.key.rsplit("/", 2)[0] + "/*/*"
         self._stream: ItemSubscription[WireSample] = node.bus.subscribe_wire(
@@ -216,10 +216,8 @@ class Ros2ServiceClient(_Entity):
 
     def __init__(self, node: Ros2Node, name: str, srv_type: str,
                  type_hash: str | None = None) -> None:
-        super().__init__(node, name, srv_type, EntityKind.CLIENT, DEFAULT_QOS)
-        if type_hash is not None:  # a server announcing another definition's hash
-            self.type_hash = type_hash
-            self.key = data_key(node.domain, self.topic, srv_type, type_hash, node.style)
+        # type_hash: a server announcing another definition's hash
+        super().__init__(node, name, srv_type, EntityKind.CLIENT, DEFAULT_QOS, type_hash)
         self._seq = itertools.count(1)
 
     async def call(self, request: Mapping[str, Any], timeout: float = 5.0) -> dict[str, Any]:
@@ -329,10 +327,14 @@ class Ros2Node:
         return pub
 
     async def subscription(self, topic: str, ros_type: str, qos: Qos = DEFAULT_QOS,
-                           maxsize: int = 64) -> Ros2Subscription:
-        """A subscription (announced before it returns)."""
+                           maxsize: int = 64, type_hash: str | None = None
+                           ) -> Ros2Subscription:
+        """A subscription (announced before it returns).
+
+        ``type_hash`` overrides the computed one (a publisher announcing its own definition's).
+        """
         sub: Ros2Subscription = await self._add(
-            Ros2Subscription(self, topic, ros_type, qos, maxsize))
+            Ros2Subscription(self, topic, ros_type, qos, maxsize, type_hash))
         return sub
 
     async def client(self, name: str, srv_type: str,

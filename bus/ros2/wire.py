@@ -199,3 +199,42 @@ def entity_token(domain: int, zid: str, node_id: int, entity_id: int, kind: Enti
                      kind.value, mangle(enclave), mangle(namespace), node,
                      mangle(check_name("topic", topic)), dds_type(ros_type), type_hash,
                      qos.encode()))
+
+
+@dataclass(frozen=True, slots=True)
+class EntityToken:
+    """What an entity's liveliness token says (`parse_entity_token`)."""
+
+    domain: int
+    zid: str
+    kind: EntityKind
+    namespace: str
+    """The node's namespace ("" for the root)."""
+    node: str
+    topic: str
+    """The topic or service name, with its leading slash."""
+    dds_type: str
+    """The type chunk, e.g. ``geometry_msgs::msg::dds_::Twist_``."""
+    type_hash: str
+    """The ``RIHS01_...`` hash the entity announces (its own definition's)."""
+
+
+def parse_entity_token(key: str) -> EntityToken | None:
+    """The fields of a publisher, subscription, service or client token; None for anything else.
+
+    Node tokens, other roots and malformed keys give None (a watcher skips them).
+    """
+    parts = key.split("/")
+    if len(parts) < 13 or parts[0] != LIVELINESS_ROOT:
+        return None
+    try:
+        kind = EntityKind(parts[5])
+        domain = int(parts[1])
+    except ValueError:
+        return None
+    if kind is EntityKind.NODE:
+        return None
+    namespace = "" if parts[7] == "%" else parts[7].replace("%", "/")
+    return EntityToken(domain=domain, zid=parts[2], kind=kind, namespace=namespace,
+                       node=parts[8], topic=parts[9].replace("%", "/"), dds_type=parts[10],
+                       type_hash=parts[11])
