@@ -2,7 +2,7 @@
 executor, navigator and every bus message, headless, against the issue's target of 30x real time.
 
 The simulator node and the navigation node run as they do in production (sim_world.sim_node,
-nav.navigator.run_nav_node), joined by a bus, driving a tour shop -> each room -> shop with
+nav.node.run_nav_node), joined by a bus, driving a tour shop -> each room -> shop with
 walkers active. Figures: simulated seconds per wall second (the real-time factor) and per CPU
 second of this process (what the loop costs, independent of other load on the machine).
 
@@ -42,7 +42,8 @@ from bus.keys import Keys
 from bus.memory import MemoryHub, MemoryTransport
 from bus.messages import COMMAND_LAG_PERIODS, NavGoal, NavResult, Odom
 from bus.protocols import Transport
-from nav.navigator import NavStack, StackOutput, run_nav_node
+from nav.navigator import NavStack, StackOutput
+from nav.node import run_nav_node
 from sim_world.map_model import SHOP
 from sim_world.office_map import OfficeMap, load_map
 from sim_world.sim_node import SimNodeSettings, run_sim_node

@@ -4,12 +4,9 @@
 `Localizer`, the `MoveExecutor` and the task-level `Navigator`, fed by `Odom`/`Scan` messages and
 answering each odometry period with a drive command. Two drivers run it:
 
-* `run_nav_node` on a bus `Transport` (memory or zenoh): subscribes ``sim/odom``, ``sim/scan``
-  and ``nav/goal``, publishes ``cmd_vel`` (stamped with the odometry it answers, so a
-  lock-stepped simulator knows it is answered), ``pose``, ``nav/move`` and ``nav/result``, holds
-  ``alive/nav``. The simulator drives with each answer `COMMAND_LAG_PERIODS` periods late (so
-  the two processes run in parallel); the stack compensates by controlling on the pose
-  predicted for when the command takes effect (`nav.controller.CommandPredictor`).
+* `nav.node.run_nav_node` on a bus `Transport` (memory or zenoh), driving a robot through a
+  `nav.protocols.RobotLink` (our simulator's keys, or a ROS 2 robot's topics), with the
+  command lag of that robot compensated (`nav.controller.CommandPredictor`).
 * `PhysicalNavEnvironment` in-process on a `Plant`: a `nav.protocols.NavEnvironment`, so R-Max
   learns from physical moves exactly as from the grid simulator (no delay: each command drives
   the very next period).
@@ -19,9 +16,6 @@ The map arrives as plain data (free mask, cell size, region anchors); nav never 
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
-import gc
 import math
 from collections import deque
 from collections.abc import Callable, Mapping
@@ -29,10 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bus.keys import Keys
 from bus.messages import (
-    COMMAND_LAG_PERIODS,
-    CmdVel,
     Move,
     MoveResult,
     NavGoal,
@@ -42,7 +33,6 @@ from bus.messages import (
     Pose,
     Scan,
 )
-from bus.protocols import Transport
 from nav.controller import BaseLimits, CommandPredictor
 from nav.ekf import Localizer
 from nav.executor import ExecutorSettings, MoveExecutor, MoveReport, Plant
@@ -268,82 +258,6 @@ class NavStack:
             out.results.append(nxt)
         else:
             self.executor.begin(nxt, cell, t)
-
-
-async def run_nav_node(transport: Transport, keys: Keys, stack: NavStack,
-                       stop: asyncio.Event | None = None, pose_every: int = 2,
-                       command_delay: int = COMMAND_LAG_PERIODS, freeze_gc: bool = True) -> None:
-    """Serve navigation on the bus until `stop` is set or the transport closes.
-
-    Each `Odom` is answered with one `CmdVel` stamped with the odometry's time. `Pose` goes out
-    every `pose_every` periods (10 Hz by default), `MoveResult` and `NavResult` as they happen.
-    Only ``sim/odom`` and ``sim/scan`` are subscribed (truth, clock and walkers are not for
-    steering, so they do not cross to this process for nothing); a sweep is used with the
-    odometry of its own period. `command_delay` is how many periods late the simulator drives
-    with an answer (its `lag`; the bus protocol's `COMMAND_LAG_PERIODS` by default): the stack
-    then controls on the pose predicted that far ahead (`NavStack.set_command_delay`).
-    With `freeze_gc`, every object alive at start is hidden from the cyclic garbage collector
-    (`gc.freeze`, after one collection), so its periodic full collections do not walk the
-    whole process (the knowledge base, the maps, the modules) every few hundred periods.
-    """
-    stop = stop or asyncio.Event()
-    stack.set_command_delay(command_delay)
-    if freeze_gc:
-        gc.collect()
-        gc.freeze()
-    odoms = transport.subscribe(keys.odom, expected=Odom, maxsize=64)
-    scans = transport.subscribe(keys.scan, expected=Scan, maxsize=8)
-    goals = transport.subscribe(keys.nav_goal, expected=NavGoal, maxsize=32)
-    token = await transport.declare_token(keys.alive("nav"))
-
-    async def take_goals() -> None:
-        async for _key, msg in goals:
-            if isinstance(msg, NavGoal):
-                stack.submit(msg)
-
-    def take_scans() -> None:
-        # The simulator publishes a period's sweep before its odometry and both transports
-        # queue samples in arrival order, so when an odometry is served its sweep is already
-        # queued: take what is there (no waiting, no yielding) right before. `NavStack.on_odom`
-        # pairs the two by stamp, so sweeps taken early wait for their own period.
-        for _key, msg in scans.take_ready():
-            if isinstance(msg, Scan):
-                stack.on_scan(msg)
-
-    async def serve() -> None:
-        n = 0
-        async for _key, msg in odoms:
-            if isinstance(msg, Odom):
-                take_scans()
-                out = stack.on_odom(msg)
-                await transport.publish(keys.cmd_vel,
-                                        CmdVel(stamp=msg.stamp, v=out.v, omega=out.omega))
-                n += 1
-                if n % pose_every == 0:
-                    await transport.publish(keys.pose, out.pose)
-                for m in out.moves:
-                    await transport.publish(keys.nav_move, m)
-                for r in out.results:
-                    await transport.publish(keys.nav_result, r)
-            if stop.is_set():
-                return
-
-    goal_task = asyncio.create_task(take_goals(), name="nav-goals")
-    serve_task = asyncio.create_task(serve(), name="nav-serve")
-    stop_task = asyncio.create_task(stop.wait(), name="nav-stop")
-    tasks = (goal_task, serve_task, stop_task)
-    try:
-        await asyncio.wait({serve_task, stop_task}, return_when=asyncio.FIRST_COMPLETED)
-    finally:
-        for task in tasks:
-            task.cancel()
-        for task in tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
-        await odoms.close()
-        await scans.close()
-        await goals.close()
-        await token.undeclare()
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,4 +1,4 @@
-"""What navigation learners consume in-process: a grid environment, one episode or a batch.
+"""What navigation consumes in-process: a grid environment (one episode or a batch), a robot.
 
 R-Max (`nav.rmax`) learns against these protocols and never imports a simulator: the fast grid
 simulator (`sim_world.grid_sim`), the pybullet world behind the move executor, or a fake in a
@@ -20,7 +20,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from bus.messages import Move
+from bus.messages import CmdVel, Move, Odom, Scan
 
 Cell = tuple[int, int]
 
@@ -111,4 +111,31 @@ class BatchNavEnvironment(Protocol):
 
         Episodes that have ended ignore their action.
         """
+        ...
+
+
+@runtime_checkable
+class RobotLink(Protocol):
+    """Where the navigation node's sensing comes from and its drive commands go.
+
+    `nav.node.run_nav_node` serves one: our simulator's bus keys by default
+    (`nav.node.BusRobotLink`: ``sim/odom``, ``sim/scan``, ``cmd_vel``), a ROS 2 robot's
+    topics in ``run --ros2``. Odometry is our increment (`bus.messages.Odom`) whatever the
+    robot speaks; sweeps and increments carry stamps of one clock.
+    """
+
+    async def odom(self) -> Odom:
+        """The next odometry increment (EOFError once the link is closed)."""
+        ...
+
+    def scans(self) -> list[Scan]:
+        """The sweeps that have arrived, oldest first, without waiting."""
+        ...
+
+    async def command(self, cmd: CmdVel) -> None:
+        """Send one drive command (stamped with the odometry it answers)."""
+        ...
+
+    async def close(self) -> None:
+        """Stop receiving (idempotent)."""
         ...

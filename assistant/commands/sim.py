@@ -30,7 +30,8 @@ from bus.keys import Keys
 from bus.messages import NavGoal, NavResult
 from bus.protocols import Transport
 from bus.zenoh_transport import ZenohTransport
-from nav.navigator import NavStack, run_nav_node
+from nav.navigator import NavStack
+from nav.node import run_nav_node
 from sim_world.map_model import SHOP
 from sim_world.office_map import OfficeMap, load_map
 

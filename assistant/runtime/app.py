@@ -50,7 +50,8 @@ from bus.errors import PayloadError
 from bus.keys import Keys
 from bus.messages import DeliveryRequest, ErrorReply, TaskState
 from bus.protocols import BadPayload, Transport
-from nav.navigator import NavStack, run_nav_node
+from nav.navigator import NavStack
+from nav.node import run_nav_node
 from reasoning.protocols import Learner
 from reasoning.store import LearnedKnowledge
 from speech.protocols import ObservationKind, Recognition

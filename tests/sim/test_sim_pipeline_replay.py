@@ -13,7 +13,8 @@ from bus.keys import Keys
 from bus.memory import MemoryHub, MemoryTransport
 from bus.messages import COMMAND_LAG_PERIODS, CmdVel, NavGoal, NavResult, NavStatus, Truth
 from bus.protocols import Subscription
-from nav.navigator import NavStack, run_nav_node
+from nav.navigator import NavStack
+from nav.node import run_nav_node
 from sim_world.office_map import load_map
 from sim_world.sim_node import SimNodeSettings, run_sim_node
 from sim_world.world import OfficeWorld

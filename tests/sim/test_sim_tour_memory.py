@@ -11,7 +11,8 @@ import pytest
 from bus.keys import Keys
 from bus.memory import MemoryHub, MemoryTransport
 from bus.messages import NavGoal, NavResult, NavStatus, Pose, Truth
-from nav.navigator import NavStack, run_nav_node
+from nav.navigator import NavStack
+from nav.node import run_nav_node
 from sim_world.office_map import load_map
 from sim_world.sim_node import SimNodeSettings, run_sim_node
 from sim_world.world import OfficeWorld

@@ -15,7 +15,8 @@ from bus.config import ZenohConfig
 from bus.keys import Keys
 from bus.messages import NavGoal, NavResult, NavStatus, Truth
 from bus.zenoh_transport import ZenohTransport
-from nav.navigator import NavStack, run_nav_node
+from nav.navigator import NavStack
+from nav.node import run_nav_node
 from sim_world.office_map import load_map
 from tests.fixtures.net import free_port
 
