@@ -9,8 +9,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from assistant.runtime.settings import Asr, RunSettings, SimKind, Tts
-from assistant.settings import add_bus_options, add_common_options, add_dialog_option
+from assistant.runtime.settings import DEFAULT_TOPICS, Asr, NavKind, RunSettings, SimKind, Tts
+from assistant.settings import (
+    add_bus_options,
+    add_common_options,
+    add_dialog_option,
+    add_ros2_options,
+)
 from assistant.watch.recorder import RecorderProcess
 
 EPILOG = """\
@@ -21,6 +26,8 @@ examples:
                                              a headless recorded-audio delivery
   krr-assistant run --mic --sim grid         speak the request and the answers
   krr-assistant run --gui                    watch the robot in the pybullet window
+  krr-assistant run --ros2                   drive a ROS 2 robot (/scan, /odom -> /cmd_vel)
+  krr-assistant run --ros2 --nav nav2        hand each leg to Nav2's navigate_to_pose
   krr-assistant monitor                      (in another terminal) belief, pose and task live
 """
 
@@ -81,9 +88,36 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--learn-chunk", type=int, default=None, metavar="EPISODES",
                    help="episodes per idle-learning session, each ending in a write-back and "
                         "a re-solve (default: 20)")
+    p.add_argument("--leg-timeout", type=float, default=600.0, metavar="S",
+                   help="a leg not done in S seconds fails (a Nav2 goal is cancelled; "
+                        "default: 600)")
     add_dialog_option(p)
+    _add_ros2(p)
     add_common_options(p)
     p.set_defaults(func=run)
+
+
+def _add_ros2(p: argparse.ArgumentParser) -> None:
+    t = DEFAULT_TOPICS
+    add_ros2_options(p, what="drive a ROS 2 robot that publishes /scan and /odom and takes "
+                     "/cmd_vel (no simulator is started), and publish belief, dialog and task "
+                     f"on {t.belief}, {t.dialog}, {t.task}")
+    g = p.add_argument_group("ROS 2 robot (with --ros2)")
+    g.add_argument("--nav", choices=[k.value for k in NavKind], default=NavKind.OWN.value,
+                   help="who drives a leg: own (our EKF and learned policy, default) or nav2 "
+                        "(a navigate_to_pose goal per leg; implies --ros2)")
+    g.add_argument("--ros2-scan", metavar="TOPIC", help=f"the lidar topic (default: {t.scan})")
+    g.add_argument("--ros2-odom", metavar="TOPIC",
+                   help=f"the odometry topic (default: {t.odom})")
+    g.add_argument("--ros2-cmd-vel", metavar="TOPIC",
+                   help=f"the drive command topic (default: {t.cmd_vel})")
+    g.add_argument("--ros2-state-prefix", metavar="NAMESPACE",
+                   help=f"where belief, dialog and task go (default: {t.state_prefix})")
+    g.add_argument("--nav2-action", metavar="NAME",
+                   help=f"Nav2's NavigateToPose action (default: {t.nav2_action})")
+    g.add_argument("--ros2-command-delay", type=int, metavar="PERIODS",
+                   help="control periods a Twist takes to reach the wheels (default: 0, a "
+                        "base that drives each command as it arrives)")
 
 
 def run(args: argparse.Namespace) -> int:

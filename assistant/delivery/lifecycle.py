@@ -47,6 +47,9 @@ BACK_PROGRESS = 0.5
 """The delivery's progress while driving back to the shop after a "no"."""
 HOME_PROGRESS = 0.9
 """The delivery's progress while driving home once the outcome is decided otherwise."""
+LEG_SPAN = 0.1
+"""How far the delivery's progress moves over one leg, for drivers that report a leg's own
+progress (Nav2's feedback): every leg's span stays below the next state's progress."""
 
 _TERMINAL = frozenset({TaskState.DONE, TaskState.FAILED, TaskState.CANCELLED})
 _DRIVING = frozenset({TaskState.NAVIGATING, TaskState.RETURNING})
@@ -69,6 +72,10 @@ class Leg:
     counted: bool = True
     """Part of the delivery's navigation task (its cost counts in the reward); False for the
     drive home after the outcome is decided."""
+
+    def progress_at(self, done: float) -> float:
+        """The delivery's progress with ``done`` (in [0, 1]) of this leg driven."""
+        return min(1.0, self.progress + LEG_SPAN * min(1.0, max(0.0, done)))
 
 
 @dataclass(frozen=True, slots=True)

@@ -3,8 +3,11 @@
 Tasks (all in one asyncio TaskGroup; blocking work — plingo, solving, decoding, synthesis, the
 idle learner — runs in threads):
 
-* ``sim-watch``: follows the simulator's liveliness token (``alive/sim``);
-* ``nav``: the navigation stack (EKF, executor, navigator) serving ``nav/goal`` on the bus;
+* ``sim-watch``: follows the simulator's liveliness token (``alive/sim``), or with ``--ros2``
+  the ROS 2 robot's (its ``/odom`` publisher's) or Nav2's (`assistant.runtime.ros2`);
+* ``nav``: the navigation stack (EKF, executor, navigator) serving ``nav/goal`` on the bus,
+  steering our simulator over its keys or a ROS 2 robot over its topics (not with
+  ``--nav nav2``: each leg is then a Nav2 goal, `assistant.runtime.nav2legs`);
 * ``bus-requests``: validates text requests arriving on ``request`` (bad ones get an
   `ErrorReply` on ``request/error``) and queues them;
 * ``idle-learning``: `IdleLearning` runs learning sessions in a thread while the robot is idle
@@ -31,7 +34,7 @@ import contextlib
 import enum
 import itertools
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,17 +42,19 @@ from assistant.runtime.console import Console, LineSource
 from assistant.runtime.gridnav import GridLegs
 from assistant.runtime.knowledge import RobotKnowledge
 from assistant.runtime.learning import FIRST_EPISODES, IdleLearning, SessionEnd, SessionEnded
+from assistant.runtime.nav2legs import Nav2Legs
 from assistant.runtime.navigation import BusNavigation, SimWatch
 from assistant.runtime.publish import RuntimePublisher
+from assistant.runtime.ros2 import Ros2Side
 from assistant.runtime.session import DeliverySession, Listener
 from assistant.runtime.settings import InputMode, RunSettings, SimKind
 from assistant.runtime.simproc import SimulatorProcess
 from assistant.runtime.wiring import build_nav_stack, relocalise_at_shop, sim_argv
 from assistant.seeds import Streams
-from bus.errors import PayloadError
+from bus.errors import BadInputError, PayloadError
 from bus.keys import Keys
-from bus.messages import DeliveryRequest, ErrorReply, TaskState
-from bus.protocols import BadPayload, Transport
+from bus.messages import COMMAND_LAG_PERIODS, DeliveryRequest, ErrorReply, TaskState
+from bus.protocols import BadPayload, Transport, WireBus
 from nav.navigator import NavStack
 from nav.node import run_nav_node
 from reasoning.protocols import Learner
@@ -128,16 +133,27 @@ class Runtime:
         self.keys = Keys(settings.robot)
         self.clock = clock
         self.publisher = RuntimePublisher(bus, self.keys, clock)
-        self.navigation: BusNavigation | GridLegs
+        self.navigation: BusNavigation | GridLegs | Nav2Legs
         self.stack: NavStack | None = None
-        """The navigation stack of pybullet runs (built when the run starts)."""
-        if settings.sim is SimKind.GRID:
+        """The navigation stack of pybullet and ROS 2 runs (built when the run starts)."""
+        self.ros: Ros2Side | None = None
+        """The ROS 2 side of ``--ros2`` runs."""
+        if settings.ros2.enabled:
+            if not isinstance(bus, WireBus):
+                raise BadInputError("--ros2 needs the zenoh bus (rmw_zenoh's wire format)")
+            self.ros = Ros2Side(bus, settings, console.warn)
+            self.publisher.mirror = self.ros.mirror
+        if self.ros is not None and self.ros.action is not None:
+            self.navigation = Nav2Legs(self.ros.action, knowledge.office, bus, self.keys, clock)
+            self.sim_watch = self.navigation.sim
+        elif settings.sim is SimKind.GRID:
             self.navigation = GridLegs(knowledge.office, knowledge.policy_for, bus, self.keys,
                                        streams.grid, clock)
             self.sim_watch = self.navigation.sim
         else:
             self.sim_watch = SimWatch()
-            self.navigation = BusNavigation(bus, self.keys, self.sim_watch, clock)
+            self.navigation = BusNavigation(bus, self.keys, self.sim_watch, clock,
+                                            robot="simulator" if self.ros is None else "robot")
         self.sim: SimulatorProcess | None = None
         self.stop = asyncio.Event()
         self.queue: asyncio.Queue[Incoming] = asyncio.Queue(maxsize=16)
@@ -162,21 +178,34 @@ class Runtime:
 
     # --- tasks ---------------------------------------------------------------------------
 
-    async def _watch_sim(self) -> None:
+    async def _presence(self) -> AsyncIterator[bool]:
+        """The robot's comings and goings: ``alive/sim``, or the ROS 2 graph's (`Ros2Side`)."""
+        if self.ros is not None:
+            async for alive in self.ros.presence():
+                yield alive
+            return
         watch = self.bus.watch_liveliness(self.keys.alive("sim"), history=True)
         try:
             async for event in watch:
-                was_alive = self.sim_watch.alive.is_set()
-                self.sim_watch.set(event.alive)
-                if event.alive and not was_alive and self.stack is not None:
-                    relocalise_at_shop(self.stack, self.knowledge.office)
-                elif not event.alive and was_alive:
-                    self.console.warn("the simulator stopped (liveliness token gone)")
-                    await self.publisher.task("-", TaskState.INTERRUPTED,
-                                              message="simulator stopped")
-                    await self._respawn_sim()
+                yield event.alive
         finally:
             await watch.close()
+
+    async def _watch_sim(self) -> None:
+        what = "the simulator" if self.ros is None else self.ros.what
+        async for alive in self._presence():
+            was_alive = self.sim_watch.alive.is_set()
+            self.sim_watch.set(alive)
+            if alive and not was_alive and self.stack is not None:
+                if self.ros is not None and self.ros.link is not None:
+                    self.ros.link.reset()
+                relocalise_at_shop(self.stack, self.knowledge.office)
+            elif not alive and was_alive:
+                self.console.warn(f"{what} went away (liveliness token gone)")
+                await self.publisher.task("-", TaskState.INTERRUPTED,
+                                          message="simulator stopped" if self.ros is None
+                                          else "robot went away")
+                await self._respawn_sim()
 
     async def _respawn_sim(self) -> None:
         if self.sim is None or self.stop.is_set():
@@ -367,25 +396,39 @@ class Runtime:
         try:
             await asyncio.wait_for(self.sim_watch.alive.wait(), self.settings.sim_timeout_s)
         except TimeoutError:
-            self.console.warn(f"no simulator on the bus after {self.settings.sim_timeout_s:.0f} s"
-                              " (start one with `krr-assistant sim`, or drop --no-sim)")
+            wait = f"{self.settings.sim_timeout_s:.0f} s"
+            if self.ros is not None:
+                self.console.warn(f"no sign of {self.ros.what} in ROS domain "
+                                  f"{self.settings.ros2.domain} after {wait}")
+            else:
+                self.console.warn(f"no simulator on the bus after {wait} (start one with "
+                                  "`krr-assistant sim`, or drop --no-sim)")
             return False
         return True
 
     async def run(self) -> int:
         """Run until the input ends or `stop` is set; 0 on a clean end."""
         bullet = self.settings.sim is SimKind.BULLET
+        own_nav = bullet and not (self.ros is not None and self.ros.action is not None)
+        if self.ros is not None:
+            await self.ros.start()
         if bullet and self.settings.spawn_sim:
             self.sim = SimulatorProcess(sim_argv(self.settings))
         tasks: list[asyncio.Task[Any]] = []
         try:
             async with asyncio.TaskGroup() as tg:
                 if bullet:
+                    tasks.append(tg.create_task(self._watch_sim(), name="sim-watch"))
+                if own_nav:
                     self.stack = build_nav_stack(self.knowledge.office,
                                                  self.knowledge.policy_for)
-                    tasks.append(tg.create_task(self._watch_sim(), name="sim-watch"))
+                    link = self.ros.link if self.ros is not None else None
+                    delay = self.settings.command_delay
+                    if delay is None:  # a ROS 2 base drives each Twist as it arrives
+                        delay = COMMAND_LAG_PERIODS if link is None else 0
                     tasks.append(tg.create_task(
-                        run_nav_node(self.bus, self.keys, self.stack, self.stop), name="nav"))
+                        run_nav_node(self.bus, self.keys, self.stack, self.stop,
+                                     command_delay=delay, robot=link), name="nav"))
                 tasks.append(tg.create_task(self._bus_requests(), name="bus-requests"))
                 fold: asyncio.Task[None] | None = None
                 if self.learning is not None:
@@ -411,6 +454,8 @@ class Runtime:
             self.stop.set()
             if self.sim is not None:
                 await self.sim.stop()
+            if self.ros is not None:
+                await self.ros.close()
         return 0
 
 

@@ -14,7 +14,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from assistant.runtime.navigation import SimWatch
+from assistant.runtime.navigation import Progress, SimWatch
 from bus.keys import Keys
 from bus.messages import NavResult, NavStatus, Pose
 from bus.protocols import Transport
@@ -55,7 +55,8 @@ class GridLegs:
 
     async def navigate(self, task_id: str, goal: str, stamp: float = 0.0,
                        factors: Mapping[str, str] | None = None,
-                       timeout_s: float = 600.0) -> NavResult:
+                       timeout_s: float = 600.0, progress: Progress | None = None
+                       ) -> NavResult:
         """One leg from the current cell to the region `goal`, move by move."""
         leg_id = f"{task_id}/leg{next(self._ids)}"
         target = self.office.region(goal).anchor

@@ -15,21 +15,25 @@ import asyncio
 import contextlib
 import itertools
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Awaitable, Callable, Mapping
 from typing import Any, Protocol
 
 from bus.keys import Keys
 from bus.messages import NavGoal, NavResult, NavStatus
 from bus.protocols import Subscription, Transport
 
+Progress = Callable[[float, str], Awaitable[None]]
+"""Told a leg's progress as it drives: the fraction done, in [0, 1], and a line saying it."""
+
 
 class Legs(Protocol):
-    """What a delivery drives its legs with (the bus and pybullet, or the grid simulator)."""
+    """What a delivery drives its legs with (our navigation, Nav2, or the grid simulator)."""
 
     async def navigate(self, task_id: str, goal: str, stamp: float = 0.0,
                        factors: Mapping[str, str] | None = None,
-                       timeout_s: float = 600.0) -> NavResult:
-        """Drive to the region `goal` from wherever the robot is."""
+                       timeout_s: float = 600.0, progress: Progress | None = None
+                       ) -> NavResult:
+        """Drive to the region `goal` from wherever the robot is (`progress`: if it can tell)."""
         ...
 
     async def resume(self, timeout_s: float | None = None) -> bool:
@@ -59,8 +63,11 @@ class BusNavigation:
     """Sends navigation goals and awaits their results by task id."""
 
     def __init__(self, bus: Transport, keys: Keys, sim: SimWatch,
-                 clock: Callable[[], float] = time.monotonic, max_steps: int = 400) -> None:
+                 clock: Callable[[], float] = time.monotonic, max_steps: int = 400,
+                 robot: str = "simulator") -> None:
         self.bus = bus
+        self.robot = robot
+        """What drives the legs, as the failure messages name it."""
         self.clock = clock
         self.keys = keys
         self.sim = sim
@@ -94,10 +101,12 @@ class BusNavigation:
 
     async def navigate(self, task_id: str, goal: str, stamp: float = 0.0,
                        factors: Mapping[str, str] | None = None,
-                       timeout_s: float = 600.0) -> NavResult:
-        """Drive to the region `goal`; returns when the stack reports or the simulator dies."""
+                       timeout_s: float = 600.0, progress: Progress | None = None
+                       ) -> NavResult:
+        """Drive to the region `goal`; returns when the stack reports or the robot goes away."""
         if not self.sim.alive.is_set():  # no goal sent: the result names the delivery
-            return self._unanswered(task_id, NavStatus.INTERRUPTED, "simulator not running")
+            return self._unanswered(task_id, NavStatus.INTERRUPTED,
+                                    f"{self.robot} not running")
         leg_id = f"{task_id}/leg{next(self._ids)}"
         fut: asyncio.Future[NavResult] = asyncio.get_running_loop().create_future()
         self._waiting[leg_id] = fut
@@ -117,7 +126,7 @@ class BusNavigation:
         fut.cancel()
         if died in done:
             return self._unanswered(leg_id, NavStatus.INTERRUPTED,
-                                    "the simulator stopped during the leg")
+                                    f"the {self.robot} stopped during the leg")
         return self._unanswered(leg_id, NavStatus.FAILED, f"no result in {timeout_s:.0f} s")
 
     def _unanswered(self, task_id: str, status: NavStatus, message: str) -> NavResult:

@@ -1,4 +1,8 @@
-"""What the runtime puts on the bus: belief, dialog turns, task lifecycle, knowledge updates."""
+"""What the runtime puts on the bus: belief, dialog turns, task lifecycle, knowledge updates.
+
+With a `Mirror` (``run --ros2``: `assistant.runtime.ros2.StateMirror`) belief, dialog turns and
+task events also go out as ROS 2 messages, beside our keys.
+"""
 
 from __future__ import annotations
 
@@ -22,20 +26,30 @@ from bus.messages import (
 from bus.protocols import Transport
 from speech.protocols import Recognition
 
+Mirror = Callable[[Belief | DialogTurn | TaskEvent], None]
+"""Also publishes one of the runtime's messages elsewhere (as ROS 2 messages)."""
+
 
 class RuntimePublisher:
     """Typed publishing for the runtime's keys; the stamp comes from one injected clock."""
 
-    def __init__(self, bus: Transport, keys: Keys, clock: Callable[[], float]) -> None:
+    def __init__(self, bus: Transport, keys: Keys, clock: Callable[[], float],
+                 mirror: Mirror | None = None) -> None:
         self.bus = bus
         self.keys = keys
         self.clock = clock
+        self.mirror = mirror
+
+    async def _out(self, key: str, msg: Belief | DialogTurn | TaskEvent) -> None:
+        await self.bus.publish(key, msg)
+        if self.mirror is not None:
+            self.mirror(msg)
 
     async def task(self, task_id: str, state: TaskState, request: Request | None = None,
                    progress: float = 0.0, outcome: TaskOutcome | None = None,
                    message: str = "") -> None:
         """A lifecycle event on ``task`` (e.g. ``"-"``, INTERRUPTED when the simulator dies)."""
-        await self.bus.publish(self.keys.task, TaskEvent(
+        await self._out(self.keys.task, TaskEvent(
             stamp=self.clock(), task_id=task_id, state=state, request=request,
             progress=progress, outcome=outcome, message=message))
 
@@ -47,7 +61,7 @@ class RuntimePublisher:
     async def turn(self, task_id: str, turn: int, rec: Recognition, action: DialogAction,
                    next_action: DialogAction) -> None:
         """One dialog turn on ``dialog``: what was heard and what the robot does next."""
-        await self.bus.publish(self.keys.dialog, DialogTurn(
+        await self._out(self.keys.dialog, DialogTurn(
             stamp=self.clock(), task_id=task_id, turn=turn, heard=rec.text,
             confidence=float(rec.observation.confidence),
             observation=rec.observation.kind.value, action=next_action.kind.value,
@@ -55,7 +69,7 @@ class RuntimePublisher:
 
     async def belief(self, task_id: str, s: BeliefSummary) -> None:
         """The belief after a turn on ``belief``."""
-        await self.bus.publish(self.keys.belief, Belief(
+        await self._out(self.keys.belief, Belief(
             stamp=self.clock(), task_id=task_id, turn=s.turn,
             marginals={k: dict(v) for k, v in s.marginals.items()},
             top=tuple(RequestProbability(request=Request(*r), probability=float(p))

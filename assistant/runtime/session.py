@@ -163,7 +163,12 @@ class DeliverySession:
     async def _drive(self, d: Delivery) -> Delivery:
         leg = d.leg
         assert leg is not None  # NAVIGATING and RETURNING always have a leg
-        result = await self.nav.navigate(self.task_id, leg.goal)
+
+        async def driving(done: float, line: str) -> None:
+            await self.pub.task(self.task_id, d.state, d.request, leg.progress_at(done),
+                                message=line)
+
+        result = await self.nav.navigate(self.task_id, leg.goal, progress=driving)
         after = d.leg_ended(result)
         if after.state is TaskState.INTERRUPTED:
             self.console.warn(f"delivery {self.task_id} interrupted: {result.message}")
@@ -183,7 +188,8 @@ class DeliverySession:
 
     async def _failed(self, leg: Leg, result: NavResult) -> None:
         if leg.goal == SHOP:
-            self.console.warn(f"could not return to the shop: {result.status.value}")
+            self.console.warn(f"could not return to the shop ({result.status.value}"
+                              f"{': ' + result.message if result.message else ''})")
             return
         self.console.warn(f"delivery {self.task_id}: the leg to {leg.goal} failed "
                           f"({result.status.value}: {result.message})")

@@ -7,8 +7,9 @@ import enum
 from dataclasses import dataclass
 from pathlib import Path
 
-from assistant.settings import CommonSettings, DialogKind
+from assistant.settings import CommonSettings, DialogKind, Ros2Settings
 from bus.errors import BadInputError
+from bus.ros2.wire import KeyStyle, check_name
 
 
 class InputMode(enum.Enum):
@@ -56,6 +57,67 @@ class SimKind(enum.Enum):
     """The pybullet world (a child process) over the bus."""
     GRID = "grid"
     """The fast grid simulator in this process (long scripted runs, dialog-side tests)."""
+
+
+NO_ROS2 = Ros2Settings(enabled=False, domain=0, keys=KeyStyle.RMW_ZENOH)
+"""ROS 2 off (the default)."""
+
+
+class NavKind(enum.Enum):
+    """Who drives a leg (``--nav``)."""
+
+    OWN = "own"
+    """Our navigation: the EKF and the learned policy, move by move (`nav`)."""
+    NAV2 = "nav2"
+    """Nav2's ``navigate_to_pose`` action, one goal per leg (ROS 2)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Ros2Topics:
+    """The ROS 2 names ``run --ros2`` speaks (overridable for robots that remap them)."""
+
+    scan: str = "/scan"
+    """The robot's lidar (sensor_msgs/LaserScan)."""
+    odom: str = "/odom"
+    """The robot's odometry (nav_msgs/Odometry); its publisher's token says the robot is there."""
+    cmd_vel: str = "/cmd_vel"
+    """Drive commands to the robot (geometry_msgs/Twist)."""
+    state_prefix: str = "/krr"
+    """Where our own state goes: ``<prefix>/belief`` (krr_assistant_msgs/Belief),
+    ``<prefix>/dialog`` (DialogTurn), ``<prefix>/task`` (TaskEvent)."""
+    nav2_action: str = "/navigate_to_pose"
+    """Nav2's NavigateToPose action (``--nav nav2``)."""
+
+    @property
+    def belief(self) -> str:
+        """The belief topic."""
+        return self.state_prefix + "/belief"
+
+    @property
+    def dialog(self) -> str:
+        """The dialog-turn topic."""
+        return self.state_prefix + "/dialog"
+
+    @property
+    def task(self) -> str:
+        """The task-event topic."""
+        return self.state_prefix + "/task"
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> Ros2Topics:
+        """The names given on the command line, checked (BadInputError naming the option)."""
+        names = {}
+        for field, option in (("scan", "ros2_scan"), ("odom", "ros2_odom"),
+                              ("cmd_vel", "ros2_cmd_vel"), ("state_prefix", "ros2_state_prefix"),
+                              ("nav2_action", "nav2_action")):
+            value = getattr(args, option, None)
+            if value is not None:
+                names[field] = check_name(f"name for --{option.replace('_', '-')}", value)
+        return cls(**names)
+
+
+DEFAULT_TOPICS = Ros2Topics()
+"""The ROS 2 names of a robot that remaps nothing."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,6 +181,18 @@ class RunSettings:
     """Join as a zenoh client of the `connect` endpoints (``--client``)."""
     dialog: DialogKind = DialogKind.AUTO
     """Which dialog manager plans (``--dialog``; auto: by the number of requests)."""
+    ros2: Ros2Settings = NO_ROS2
+    """``--ros2``: drive a ROS 2 robot (no simulator spawned) and publish our state on ROS 2."""
+    topics: Ros2Topics = DEFAULT_TOPICS
+    """The ROS 2 names spoken with `ros2`."""
+    nav: NavKind = NavKind.OWN
+    """Who drives a leg; `NavKind.NAV2` implies `ros2`."""
+    leg_timeout_s: float = 600.0
+    """How long a leg may take before it counts as failed (a Nav2 goal is then cancelled)."""
+    command_delay: int | None = None
+    """Control periods between the odometry a command answers and the period it drives,
+    minus one (None: `bus.messages.COMMAND_LAG_PERIODS` for our lock-stepped simulator, 0
+    for a ROS 2 robot, which drives each Twist as it arrives)."""
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> RunSettings:
@@ -135,6 +209,18 @@ class RunSettings:
             raise BadInputError(f"--learn-chunk must be at least 1, not {chunk}")
         if args.br is not None and not 0.0 <= args.br <= 1.0:
             raise BadInputError(f"--br must be in [0, 1], not {args.br}")
+        nav = NavKind(getattr(args, "nav", NavKind.OWN.value))
+        ros_args = vars(args) | ({"ros2": True} if nav is NavKind.NAV2 else {})
+        ros2 = Ros2Settings.from_args(argparse.Namespace(**ros_args))
+        if ros2.enabled and args.sim == SimKind.GRID.value:
+            raise BadInputError("--ros2 drives a ROS 2 robot: it cannot go with --sim grid")
+        leg_timeout = float(getattr(args, "leg_timeout", 600.0))
+        if not leg_timeout > 0:
+            raise BadInputError(f"--leg-timeout must be a positive number of seconds, not "
+                                f"{leg_timeout}")
+        delay = getattr(args, "ros2_command_delay", None)
+        if delay is not None and delay < 0:
+            raise BadInputError(f"--ros2-command-delay must be at least 0, not {delay}")
         mode = (InputMode.SCRIPT if args.script else InputMode.AUDIO if args.audio
                 else InputMode.MIC if args.mic else InputMode.TEXT)
         return cls(
@@ -147,14 +233,17 @@ class RunSettings:
             out_dir=Path(args.out), robot=args.robot,
             zenoh_config=Path(args.zenoh_config) if args.zenoh_config else None,
             bus_port=int(args.bus_port),
-            sim=SimKind(args.sim), spawn_sim=not args.no_sim, gui=bool(args.gui),
+            sim=SimKind(args.sim), spawn_sim=not (args.no_sim or ros2.enabled),
+            gui=bool(args.gui),
             realtime=bool(args.realtime), br=args.br,
             learn=not args.no_learn, learn_budget=int(args.learn_budget), learn_chunk=chunk,
             mic_device=getattr(args, "mic_device", None),
             speaker_device=getattr(args, "speaker_device", None),
             connect=tuple(getattr(args, "connect", ())),
             client=bool(getattr(args, "client", False)),
-            dialog=DialogKind.from_arg(getattr(args, "dialog", "auto")))
+            dialog=DialogKind.from_arg(getattr(args, "dialog", "auto")),
+            ros2=ros2, topics=Ros2Topics.from_args(args), nav=nav,
+            leg_timeout_s=leg_timeout, command_delay=delay)
 
 
 def parse_truth(text: str | None) -> tuple[str, str, str] | None:
