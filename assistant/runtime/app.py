@@ -31,16 +31,14 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import enum
 import itertools
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable
-from dataclasses import dataclass
 from typing import Any
 
 from assistant.runtime.console import Console, LineSource
 from assistant.runtime.gridnav import GridLegs
-from assistant.runtime.knowledge import RobotKnowledge
+from assistant.runtime.knowledge import RobotKnowledge, learned_rates
 from assistant.runtime.learning import FIRST_EPISODES, IdleLearning, SessionEnd, SessionEnded
 from assistant.runtime.nav2legs import Nav2Legs
 from assistant.runtime.navigation import BusNavigation, SimWatch
@@ -49,6 +47,15 @@ from assistant.runtime.ros2 import Ros2Side
 from assistant.runtime.session import DeliverySession, Listener
 from assistant.runtime.settings import InputMode, RunSettings, SimKind
 from assistant.runtime.simproc import SimulatorProcess
+from assistant.runtime.waits import (
+    Heard,
+    Incoming,
+    Source,
+    Stopped,
+    Waited,
+    stopped,
+    tagged,
+)
 from assistant.runtime.wiring import build_nav_stack, relocalise_at_shop, sim_argv
 from assistant.seeds import Streams
 from bus.errors import BadInputError, PayloadError
@@ -58,54 +65,10 @@ from bus.protocols import BadPayload, Transport, WireBus
 from nav.navigator import NavStack
 from nav.node import run_nav_node
 from reasoning.protocols import Learner
-from reasoning.store import LearnedKnowledge
 from speech.protocols import ObservationKind, Recognition
 
 IDLE_GRACE_S = 0.5
 """Seconds without input before idle-time learning starts."""
-
-
-class Source(enum.Enum):
-    """Where a delivery request came from."""
-
-    BUS = "bus"
-    """A `DeliveryRequest` on the ``request`` key."""
-    AUDIO = "audio"
-    """The person speaking (recordings or the microphone)."""
-    CONSOLE = "console"
-    """A typed or scripted line."""
-
-
-@dataclass(frozen=True, slots=True)
-class Incoming:
-    """A delivery request waiting to be served: its opening recognition and where it came from."""
-
-    recognition: Recognition
-    source: Source
-
-
-@dataclass(frozen=True, slots=True)
-class Heard:
-    """What the person said or typed while the robot waited for a request (None: input ended)."""
-
-    said: Recognition | str | None
-    source: Source
-
-
-class Stopped(enum.Enum):
-    """The stop event was set while the robot waited for a request."""
-
-    STOPPED = "stopped"
-
-
-Waited = Incoming | Heard | Stopped
-"""What the main loop can be woken by between deliveries."""
-
-
-def learned_rates(learned: LearnedKnowledge) -> list[tuple[str, float, int, dict[str, str]]]:
-    """Success rate per (area, factor values), pooled over moves, for the ``knowledge`` key."""
-    return [(area, counts[0] / sum(counts), sum(counts), dict(factors))
-            for (area, factors), counts in learned.pooled().items()]
 
 
 class Runtime:
@@ -192,7 +155,8 @@ class Runtime:
             await watch.close()
 
     async def _watch_sim(self) -> None:
-        what = "the simulator" if self.ros is None else self.ros.what
+        gone = ("the simulator stopped" if self.ros is None
+                else f"{self.ros.what} went away")
         async for alive in self._presence():
             was_alive = self.sim_watch.alive.is_set()
             self.sim_watch.set(alive)
@@ -201,7 +165,7 @@ class Runtime:
                     self.ros.link.reset()
                 relocalise_at_shop(self.stack, self.knowledge.office)
             elif not alive and was_alive:
-                self.console.warn(f"{what} went away (liveliness token gone)")
+                self.console.warn(f"{gone} (liveliness token gone)")
                 await self.publisher.task("-", TaskState.INTERRUPTED,
                                           message="simulator stopped" if self.ros is None
                                           else "robot went away")
@@ -279,10 +243,10 @@ class Runtime:
         """What the robot waits on between deliveries, by task name."""
         waits: dict[str, Awaitable[Waited]] = {"wait-bus": self.queue.get()}
         if self.openings is not None:
-            waits["wait-opening"] = _tagged(self.openings(), Source.AUDIO)
+            waits["wait-opening"] = tagged(self.openings(), Source.AUDIO)
         elif self.lines is not None:
-            waits["wait-line"] = _tagged(self.lines.get(), Source.CONSOLE)
-        waits["wait-stop"] = _stopped(self.stop)
+            waits["wait-line"] = tagged(self.lines.get(), Source.CONSOLE)
+        waits["wait-stop"] = stopped(self.stop)
         return waits
 
     @staticmethod
@@ -457,13 +421,3 @@ class Runtime:
             if self.ros is not None:
                 await self.ros.close()
         return 0
-
-
-
-async def _tagged(said: Awaitable[Recognition | str | None], source: Source) -> Heard:
-    return Heard(await said, source)
-
-
-async def _stopped(stop: asyncio.Event) -> Stopped:
-    await stop.wait()
-    return Stopped.STOPPED

@@ -23,6 +23,7 @@ from assistant.runtime.wiring import runtime_policy
 from assistant.settings import DialogKind
 from reasoning.construction import DELIVERY_LEG
 from reasoning.protocols import KnowledgeSource
+from reasoning.store import LearnedKnowledge
 from sim_world.map_model import OfficeMap
 from speech.protocols import Expectation, PromptKind, Recognition
 from speech.text_recognizer import TextRecognizer
@@ -149,3 +150,9 @@ class RobotKnowledge:
                 self._policies.clear()
             self._policies[key] = cached
         return cached
+
+
+def learned_rates(learned: LearnedKnowledge) -> list[tuple[str, float, int, dict[str, str]]]:
+    """Success rate per (area, factor values), pooled over moves, for the ``knowledge`` key."""
+    return [(area, counts[0] / sum(counts), sum(counts), dict(factors))
+            for (area, factors), counts in learned.pooled().items()]

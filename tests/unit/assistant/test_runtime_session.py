@@ -57,7 +57,8 @@ class Legs:
         self.goals: list[str] = []
         self.resumed = 0
 
-    async def navigate(self, task_id, goal, stamp=0.0, factors=None, timeout_s=600.0):  # type: ignore[no-untyped-def]
+    async def navigate(self, task_id, goal, stamp=0.0, factors=None, timeout_s=600.0,  # type: ignore[no-untyped-def]
+                       progress=None):
         self.goals.append(goal)
         if self.interrupted:
             self.interrupted -= 1
