@@ -61,3 +61,29 @@ def test_goals_succeed_abort_and_cancel_against_an_outside_server() -> None:
             await node.close()
 
     asyncio.run(scenario())
+
+
+def test_the_client_speaks_with_the_hashes_the_server_announces() -> None:
+    """A Nav2 built from another definition announces other hashes: they are the ones used."""
+    other = "RIHS01_" + "ab" * 32
+
+    async def scenario() -> None:
+        port = free_port()
+        async with await ZenohTransport.open(ZenohConfig.loopback(port)) as bus:
+            node = await Ros2Node(bus, "krr_test").start()
+            client = await ActionClient(node, "/other_nav", NAV).start()
+            with RosPeer(f"tcp/127.0.0.1:{port}") as peer:
+                for part, srv in (("send_goal", f"{NAV}_SendGoal"),
+                                  ("get_result", f"{NAV}_GetResult")):
+                    peer.declare_entity("SS", f"/other_nav/_action/{part}", srv,
+                                        type_hash=other)
+                assert await client.wait_for_server(T, settle_s=0.5)
+                assert client.get_result.key.endswith("/" + other)
+                # No token for cancel_goal: our computed hash.
+                assert client.cancel_goal.key.endswith(
+                    "/" + node.types.type_hash("action_msgs/srv/CancelGoal"))
+            await asyncio.wait_for(client.down.wait(), T)
+            await client.close()
+            await node.close()
+
+    asyncio.run(scenario())
