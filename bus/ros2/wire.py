@@ -105,9 +105,12 @@ class Qos:
         try:
             rel, dur, hist = parts[0], parts[1], parts[2]
             depth_text = hist.split(",")[1] if "," in hist else ""
+            # Empty, or 0 (the system default), means the default.
             return cls(depth=int(depth_text) if depth_text else DEFAULT_QOS.depth,
-                       durability=Durability(int(dur)) if dur else Durability.VOLATILE,
-                       reliability=Reliability(int(rel)) if rel else Reliability.RELIABLE)
+                       durability=Durability(int(dur)) if dur not in ("", "0")
+                       else Durability.VOLATILE,
+                       reliability=Reliability(int(rel)) if rel not in ("", "0")
+                       else Reliability.RELIABLE)
         except (IndexError, ValueError):
             raise BadInputError(f"bad ROS 2 QoS string {text!r}") from None
 
@@ -224,33 +227,6 @@ def parse_data_key(key: str) -> DataKey | None:
     return DataKey(domain, topic, ros_type, parts[-1])
 
 
-@dataclass(frozen=True, slots=True)
-class EntityToken:
-    """What a publisher's, subscription's, service's or client's liveliness token says."""
-
-    domain: int
-    kind: EntityKind
-    topic: str
-    """The topic (or service) with its leading slash."""
-    ros_type: str
-    type_hash: str
-    qos: Qos
-
-
-def parse_entity_token(key: str) -> EntityToken | None:
-    """The parts of an entity's liveliness token, or None for a node's token or another key."""
-    parts = key.split("/")
-    if len(parts) != 13 or parts[0] != LIVELINESS_ROOT:
-        return None
-    try:
-        kind = EntityKind(parts[5])
-        return EntityToken(check_domain(int(parts[1])), kind,
-                           check_name("topic", parts[9].replace("%", "/")),
-                           ros_type_of(parts[10]), parts[11], Qos.decode(parts[12]))
-    except (BadInputError, ValueError):
-        return None
-
-
 def mangle(name: str) -> str:
     """A name as a liveliness-token chunk: ``/`` written ``%``, empty as ``%``."""
     return name.replace("/", "%") if name else "%"
@@ -285,10 +261,11 @@ class EntityToken:
     node: str
     topic: str
     """The topic or service name, with its leading slash."""
-    dds_type: str
-    """The type chunk, e.g. ``geometry_msgs::msg::dds_::Twist_``."""
+    ros_type: str
+    """``pkg/msg/Name`` (``srv`` or ``action`` for those)."""
     type_hash: str
     """The ``RIHS01_...`` hash the entity announces (its own definition's)."""
+    qos: Qos
 
 
 def parse_entity_token(key: str) -> EntityToken | None:
@@ -297,16 +274,16 @@ def parse_entity_token(key: str) -> EntityToken | None:
     Node tokens, other roots and malformed keys give None (a watcher skips them).
     """
     parts = key.split("/")
-    if len(parts) < 13 or parts[0] != LIVELINESS_ROOT:
+    if len(parts) != 13 or parts[0] != LIVELINESS_ROOT:
         return None
     try:
         kind = EntityKind(parts[5])
-        domain = int(parts[1])
-    except ValueError:
+        if kind is EntityKind.NODE:
+            return None
+        return EntityToken(
+            domain=check_domain(int(parts[1])), zid=parts[2], kind=kind,
+            namespace="" if parts[7] == "%" else parts[7].replace("%", "/"), node=parts[8],
+            topic=check_name("topic", parts[9].replace("%", "/")),
+            ros_type=ros_type_of(parts[10]), type_hash=parts[11], qos=Qos.decode(parts[12]))
+    except (BadInputError, ValueError):
         return None
-    if kind is EntityKind.NODE:
-        return None
-    namespace = "" if parts[7] == "%" else parts[7].replace("%", "/")
-    return EntityToken(domain=domain, zid=parts[2], kind=kind, namespace=namespace,
-                       node=parts[8], topic=parts[9].replace("%", "/"), dds_type=parts[10],
-                       type_hash=parts[11])
