@@ -95,6 +95,25 @@ class Qos:
         dur = "" if self.durability is Durability.VOLATILE else str(int(self.durability))
         return f"{rel}:{dur}:,{self.depth}:,:,:,,"
 
+    @classmethod
+    def decode(cls, text: str) -> Qos:
+        """Parse a token's QoS string (`encode`'s form); BadInputError when it is not one.
+
+        Fields this type does not hold (deadline, lifespan, liveliness) are read past.
+        """
+        parts = text.split(":")
+        try:
+            rel, dur, hist = parts[0], parts[1], parts[2]
+            depth_text = hist.split(",")[1] if "," in hist else ""
+            # Empty, or 0 (the system default), means the default.
+            return cls(depth=int(depth_text) if depth_text else DEFAULT_QOS.depth,
+                       durability=Durability(int(dur)) if dur not in ("", "0")
+                       else Durability.VOLATILE,
+                       reliability=Reliability(int(rel)) if rel not in ("", "0")
+                       else Reliability.RELIABLE)
+        except (IndexError, ValueError):
+            raise BadInputError(f"bad ROS 2 QoS string {text!r}") from None
+
 
 DEFAULT_QOS = Qos()
 """Reliable, volatile, keep last 10: ROS 2's default for topics and services."""
@@ -184,6 +203,35 @@ def data_key(domain: int, topic: str, ros_type: str, type_hash: str,
     return f"{check_domain(domain)}/{bare}/{dds_type(ros_type)}/{type_hash}"
 
 
+@dataclass(frozen=True, slots=True)
+class DataKey:
+    """What an rmw_zenoh data key names (`parse_data_key`)."""
+
+    domain: int
+    topic: str
+    """The topic (or service) with its leading slash."""
+    ros_type: str
+    """``pkg/msg/Name`` (``srv`` or ``action`` for those)."""
+    type_hash: str
+
+
+def parse_data_key(key: str) -> DataKey | None:
+    """The parts of an rmw_zenoh data key, or None when ``key`` is not one.
+
+    The topic is every chunk between the domain and the DDS type name.
+    """
+    parts = key.split("/")
+    if len(parts) < 4 or not parts[0].isdigit() or not parts[-1].startswith("RIHS01_"):
+        return None
+    try:
+        ros_type = ros_type_of(parts[-2])
+        topic = check_name("topic", "/".join(parts[1:-2]))
+        domain = check_domain(int(parts[0]))
+    except BadInputError:
+        return None
+    return DataKey(domain, topic, ros_type, parts[-1])
+
+
 def mangle(name: str) -> str:
     """A name as a liveliness-token chunk: ``/`` written ``%``, empty as ``%``."""
     return name.replace("/", "%") if name else "%"
@@ -204,3 +252,43 @@ def entity_token(domain: int, zid: str, node_id: int, entity_id: int, kind: Enti
                      kind.value, mangle(enclave), mangle(namespace), node,
                      mangle(check_name("topic", topic)), dds_type(ros_type), type_hash,
                      qos.encode()))
+
+
+@dataclass(frozen=True, slots=True)
+class EntityToken:
+    """What an entity's liveliness token says (`parse_entity_token`)."""
+
+    domain: int
+    zid: str
+    kind: EntityKind
+    namespace: str
+    """The node's namespace ("" for the root)."""
+    node: str
+    topic: str
+    """The topic or service name, with its leading slash."""
+    ros_type: str
+    """``pkg/msg/Name`` (``srv`` or ``action`` for those)."""
+    type_hash: str
+    """The ``RIHS01_...`` hash the entity announces (its own definition's)."""
+    qos: Qos
+
+
+def parse_entity_token(key: str) -> EntityToken | None:
+    """The fields of a publisher, subscription, service or client token; None for anything else.
+
+    Node tokens, other roots and malformed keys give None (a watcher skips them).
+    """
+    parts = key.split("/")
+    if len(parts) != 13 or parts[0] != LIVELINESS_ROOT:
+        return None
+    try:
+        kind = EntityKind(parts[5])
+        if kind is EntityKind.NODE:
+            return None
+        return EntityToken(
+            domain=check_domain(int(parts[1])), zid=parts[2], kind=kind,
+            namespace="" if parts[7] == "%" else parts[7].replace("%", "/"), node=parts[8],
+            topic=check_name("topic", parts[9].replace("%", "/")),
+            ros_type=ros_type_of(parts[10]), type_hash=parts[11], qos=Qos.decode(parts[12]))
+    except (BadInputError, ValueError):
+        return None
