@@ -21,7 +21,7 @@ import asyncio
 import contextlib
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -155,7 +155,7 @@ class Ros2BagRecorder:
                 first = await stream.recv()
                 await self._write_all([first, *stream.take_ready()])
 
-    async def _write_all(self, samples: list[WireSample]) -> None:
+    async def _write_all(self, samples: Sequence[WireSample]) -> None:
         for sample in samples:
             await self._write(sample, self.clock_ns())
 
