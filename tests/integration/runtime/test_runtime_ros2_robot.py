@@ -1,7 +1,7 @@
 """`run --ros2` drives a ROS 2 robot: navigation over /scan, /odom and /cmd_vel only.
 
-The robot runs in real time under another ``--robot`` id than the runtime (or speaks no
-``krr/`` keys at all), so no simulator key of ours can carry the legs: the runtime's EKF and
+The robot (`sim --ros2 --realtime`) runs under another ``--robot`` id than the runtime, so no
+simulator key of ours can carry the legs: the runtime's EKF and
 navigation steer it over ROS 2 only, and the delivery completes. The runtime's own keys
 (pose, nav/result, task...) stay.
 """
@@ -18,23 +18,15 @@ import pytest
 from runtime_harness import Captured, RuntimeProcess, TruthfulPerson, watched_bus
 
 from bus.messages import NavResult, Pose, TaskEvent
-from bus.protocols import Transport, WireBus
+from bus.protocols import Transport
 from sim_world.office_map import load_map
 from speech.phrases import request_sentence
-from tests.fixtures.ros2_robot import run_ros2_robot
 
 pytestmark = pytest.mark.sim
 
 TRUTH = ("coke", "room4", "bob")
 """room4 is three cells from the shop: a short leg each way in real time."""
 ROBOT_ARGS = ["--no-learn", "--br", "0"]
-
-
-def _sim_speaks_ros2() -> bool:
-    from assistant.cli import build_parser, command_modules
-
-    args, _unknown = build_parser(command_modules()).parse_known_args(["sim", "--ros2"])
-    return bool(getattr(args, "ros2", False))
 
 
 def _is(event: str, **fields: object):  # type: ignore[no-untyped-def]
@@ -91,7 +83,6 @@ async def _delivery(port: int, got: Captured, hub: Transport, tmp: Path) -> None
     assert "navigating" in states and states[-1] == "done"
 
 
-@pytest.mark.skipif(not _sim_speaks_ros2(), reason="`sim --ros2` is not built yet")
 def test_run_ros2_drives_sim_ros2_under_another_robot_id(tmp_path: Path) -> None:
     async def main() -> None:
         async with watched_bus() as (port, got, hub):
@@ -109,22 +100,5 @@ def test_run_ros2_drives_sim_ros2_under_another_robot_id(tmp_path: Path) -> None
                 except TimeoutError:
                     sim.kill()
                     await sim.wait()
-
-    asyncio.run(main())
-
-
-def test_run_ros2_drives_a_ros2_robot_stand_in(tmp_path: Path) -> None:
-    async def main() -> None:
-        async with watched_bus() as (port, got, hub):
-            assert isinstance(hub, WireBus)
-            stop = asyncio.Event()
-            robot = asyncio.create_task(run_ros2_robot(
-                hub, load_map(None).with_blocking_rate(0.0), stop))
-            try:
-                await _delivery(port, got, hub, tmp_path)
-            finally:
-                stop.set()
-                twists = await asyncio.wait_for(robot, 20)
-            assert twists > 0
 
     asyncio.run(main())
