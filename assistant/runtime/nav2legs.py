@@ -56,11 +56,7 @@ class Nav2Legs:
 
     async def resume(self, timeout_s: float | None = None) -> bool:
         """Wait until the server is back; False on timeout."""
-        try:
-            await asyncio.wait_for(self.sim.alive.wait(), timeout_s)
-        except TimeoutError:
-            return False
-        return True
+        return await self.sim.wait_alive(timeout_s)
 
     def goal_of(self, region: str) -> dict[str, Any]:
         """The NavigateToPose goal of a region: its anchor cell's centre in ``map``."""

@@ -49,6 +49,14 @@ class SimWatch:
         self.dead = asyncio.Event()
         self.dead.set()
 
+    async def wait_alive(self, timeout_s: float | None = None) -> bool:
+        """Wait until it is alive (at once if it is); False on timeout."""
+        try:
+            await asyncio.wait_for(self.alive.wait(), timeout_s)
+        except TimeoutError:
+            return False
+        return True
+
     def set(self, alive: bool) -> None:
         """Record an appear (True) or disappear (False) event."""
         if alive:
@@ -136,8 +144,4 @@ class BusNavigation:
 
     async def resume(self, timeout_s: float | None = None) -> bool:
         """Wait until a simulator is alive again; False on timeout."""
-        try:
-            await asyncio.wait_for(self.sim.alive.wait(), timeout_s)
-        except TimeoutError:
-            return False
-        return True
+        return await self.sim.wait_alive(timeout_s)

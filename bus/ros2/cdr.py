@@ -27,11 +27,17 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from rosbags.interfaces import (
+    Nodetype,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.interfaces import Qos as BagQos
-from rosbags.interfaces import QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-from rosbags.typesys.base import Nodetype  # type: ignore[attr-defined]  # not re-exported
 
 from bus.errors import BadInputError
 from bus.ros2.wire import Durability, Qos, Reliability

@@ -6,16 +6,13 @@ rmw_zenoh's wire format, receives a Twist the fixture publishes.
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import zenoh
 
-from tests.fixtures.net import free_port
 from tests.fixtures.ros2_peer import (
     ATTACHMENT_SIZE,
     DEFAULT_QOS,
@@ -26,6 +23,7 @@ from tests.fixtures.ros2_peer import (
     RosTypes,
     goal_uuid,
     parse_attachment,
+    zenoh_router,
 )
 
 T = 5.0  # seconds: generous for loopback
@@ -51,17 +49,8 @@ NAV = "nav2_msgs/action/NavigateToPose"
 
 @pytest.fixture
 def router() -> Iterator[str]:
-    """A zenoh router on a free loopback port, multicast off; yields its endpoint."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"router"')
-    conf.insert_json5("listen/endpoints", json.dumps([endpoint]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
-    try:
+    with zenoh_router() as endpoint:
         yield endpoint
-    finally:
-        session.close()
 
 
 @pytest.fixture

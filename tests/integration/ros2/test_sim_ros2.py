@@ -19,11 +19,9 @@ from pathlib import Path
 from typing import IO, Any
 
 import pytest
-import zenoh
 from rosbags.typesys import Stores, get_typestore
 
-from tests.fixtures.net import free_port
-from tests.fixtures.ros2_peer import ATTACHMENT_SIZE, RosPeer, make_attachment
+from tests.fixtures.ros2_peer import ATTACHMENT_SIZE, RosPeer, make_attachment, zenoh_router
 
 pytestmark = pytest.mark.sim
 
@@ -53,17 +51,8 @@ def _first_line(stream: IO[str], timeout: float) -> str:
 
 @pytest.fixture
 def router() -> Iterator[str]:
-    """A zenoh router on a free loopback port, multicast off (as rmw_zenohd); its endpoint."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"router"')
-    conf.insert_json5("listen/endpoints", json.dumps([endpoint]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
-    try:
+    with zenoh_router() as endpoint:
         yield endpoint
-    finally:
-        session.close()
 
 
 @pytest.fixture

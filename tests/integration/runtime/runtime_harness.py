@@ -25,6 +25,7 @@ from bus.config import ZenohConfig
 from bus.keys import Keys
 from bus.protocols import Transport
 from bus.zenoh_transport import ZenohTransport
+from speech.phrases import request_sentence
 from tests.fixtures.net import free_port
 from tests.fixtures.person import TypedPerson
 
@@ -235,6 +236,24 @@ class TruthfulPerson:
         async for _, doc in self.rt.follow(start):
             if is_question(doc):
                 await self.rt.send(self.answer(str(doc["text"])))
+
+
+def is_line(event: str, **fields: object) -> Callable[[Line], bool]:
+    """A predicate: the output line is this event with these field values."""
+    return lambda d: d.get("event") == event and all(d.get(k) == v for k, v in fields.items())
+
+
+async def deliver_typed(rt: RuntimeProcess, truth: tuple[str, str, str],
+                        task_id: str) -> tuple[int, Line]:
+    """Type the request, answer truthfully; (index of the request's first line, the outcome)."""
+    seen = len(rt.lines)
+    person = asyncio.create_task(TruthfulPerson(rt, truth).run(start=seen))
+    try:
+        await rt.send(request_sentence(*truth))
+        outcome = await rt.wait_line(is_line("outcome", task_id=task_id), 120, start=seen)
+    finally:
+        person.cancel()
+    return seen, outcome
 
 
 def learned_state(tmp: Path, br: float, episodes: int = 400, seed: int = 1,

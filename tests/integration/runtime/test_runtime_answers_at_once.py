@@ -5,30 +5,18 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
-from runtime_harness import RuntimeProcess, TruthfulPerson, watched_bus
+from runtime_harness import RuntimeProcess, deliver_typed, is_line, watched_bus
 
 from bus.messages import KnowledgeUpdate
-from speech.phrases import request_sentence
 
 TRUTH = ("coke", "room2", "bob")
 ENDLESS_SESSION = ["--learn-chunk", "1000000"]
 """A session that runs until a request cuts it: the request is sure to meet it running."""
 
 
-def _is(event: str, **fields: object):  # type: ignore[no-untyped-def]
-    return lambda d: d.get("event") == event and all(d.get(k) == v for k, v in fields.items())
 
 
-async def _deliver(rt: RuntimeProcess, task_id: str) -> tuple[int, dict[str, object]]:
-    """Type the request, answer truthfully; (index of the request's first line, the outcome)."""
-    seen = len(rt.lines)
-    person = asyncio.create_task(TruthfulPerson(rt, TRUTH).run(start=seen))
-    try:
-        await rt.send(request_sentence(*TRUTH))
-        outcome = await rt.wait_line(_is("outcome", task_id=task_id), 120, start=seen)
-    finally:
-        person.cancel()
-    return seen, outcome
+
 
 
 def test_a_request_while_learning_is_answered_before_the_session_is_written(
@@ -42,11 +30,11 @@ def test_a_request_while_learning_is_answered_before_the_session_is_written(
             rt = RuntimeProcess(["--sim", "grid", *ENDLESS_SESSION], port, tmp_path / "state")
             await rt.start(stdin=True)
             await rt.wait_event(lambda d: str(d.get("text", "")).startswith("ready"), 180)
-            await rt.wait_event(_is("learning", state="started"), 60)
-            seen, first = await _deliver(rt, "d1")
+            await rt.wait_event(is_line("learning", state="started"), 60)
+            seen, first = await deliver_typed(rt, TRUTH, "d1")
             assert first["state"] == "done", first
-            ended = await rt.wait_line(_is("info", ended="interrupted"), 60, start=seen)
-            await _deliver(rt, "d2")
+            ended = await rt.wait_line(is_line("info", ended="interrupted"), 60, start=seen)
+            await deliver_typed(rt, TRUTH, "d2")
             await got.wait_for("knowledge", lambda ms: any(
                 m.version == ended["kb_version"] for m in ms), 30)
             await rt.close_stdin()

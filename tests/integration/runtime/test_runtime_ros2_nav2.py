@@ -13,11 +13,10 @@ import asyncio
 from pathlib import Path
 
 import pytest
-from runtime_harness import RuntimeProcess, TruthfulPerson, watched_bus
+from runtime_harness import RuntimeProcess, deliver_typed, watched_bus
 
 from bus.messages import TaskEvent
 from sim_world.office_map import load_map
-from speech.phrases import request_sentence
 from tests.fixtures.ros2_peer import NavigateToPoseServer, RosPeer
 
 pytestmark = pytest.mark.sim
@@ -26,8 +25,7 @@ TRUTH = ("coke", "room2", "bob")
 INTERFACES = Path(__file__).parents[3] / "bus" / "ros2" / "interfaces" / "krr_assistant_msgs"
 
 
-def _is(event: str, **fields: object):  # type: ignore[no-untyped-def]
-    return lambda d: d.get("event") == event and all(d.get(k) == v for k, v in fields.items())
+
 
 
 def _register_state_types(peer: RosPeer) -> None:
@@ -38,15 +36,6 @@ def _register_state_types(peer: RosPeer) -> None:
         peer.types.register_msg(f"krr_assistant_msgs/msg/{name}", text)
 
 
-async def _deliver(rt: RuntimeProcess, task_id: str) -> tuple[int, dict[str, object]]:
-    seen = len(rt.lines)
-    person = asyncio.create_task(TruthfulPerson(rt, TRUTH).run(start=seen))
-    try:
-        await rt.send(request_sentence(*TRUTH))
-        outcome = await rt.wait_line(_is("outcome", task_id=task_id), 120, start=seen)
-    finally:
-        person.cancel()
-    return seen, outcome
 
 
 def test_nav2_legs_complete_a_delivery_and_an_aborted_goal_fails_it(tmp_path: Path) -> None:
@@ -67,7 +56,7 @@ def test_nav2_legs_complete_a_delivery_and_an_aborted_goal_fails_it(tmp_path: Pa
                 try:
                     await rt.wait_event(lambda d: str(d.get("text", "")).startswith("ready"),
                                         180)
-                    _, first = await _deliver(rt, "d1")
+                    _, first = await deliver_typed(rt, TRUTH, "d1")
                     assert first["state"] == "done" and first["fulfilled"], first
                     goals = server.goals
                     assert len(goals) == 2  # to the room, and home
@@ -84,7 +73,7 @@ def test_nav2_legs_complete_a_delivery_and_an_aborted_goal_fails_it(tmp_path: Pa
                     assert {e.message.task_id for e in ros_events} == {"d1"}
 
                     server.behaviour = "abort"
-                    seen, second = await _deliver(rt, "d2")
+                    seen, second = await deliver_typed(rt, TRUTH, "d2")
                     assert second["state"] == "failed" and not second["fulfilled"], second
                     assert len(server.goals) == 4  # the room (aborted), then home (tried)
                     why = [str(d.get("text")) for d in rt.lines[seen:]

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from runtime_harness import Captured, RuntimeProcess, TruthfulPerson, watched_bus
+from runtime_harness import Captured, RuntimeProcess, TruthfulPerson, is_line, watched_bus
 
 from bus.messages import NavResult, Pose, TaskEvent
 from bus.protocols import Transport
@@ -27,10 +27,6 @@ pytestmark = pytest.mark.sim
 TRUTH = ("coke", "room4", "bob")
 """room4 is three cells from the shop: a short leg each way in real time."""
 ROBOT_ARGS = ["--no-learn", "--br", "0"]
-
-
-def _is(event: str, **fields: object):  # type: ignore[no-untyped-def]
-    return lambda d: d.get("event") == event and all(d.get(k) == v for k, v in fields.items())
 
 
 async def _sim_keys(hub: Transport, into: list[str], stop: asyncio.Event) -> None:
@@ -60,7 +56,7 @@ async def _delivery(port: int, got: Captured, hub: Transport, tmp: Path) -> None
         person = asyncio.create_task(TruthfulPerson(rt, TRUTH).run(start=seen))
         try:
             await rt.send(request_sentence(*TRUTH))
-            outcome = await rt.wait_line(_is("outcome", task_id="d1"), 240, start=seen)
+            outcome = await rt.wait_line(is_line("outcome", task_id="d1"), 240, start=seen)
         finally:
             person.cancel()
         assert outcome["state"] == "done" and outcome["fulfilled"], outcome
