@@ -343,7 +343,7 @@ class Runtime:
                                   policy_version=self.knowledge.policy_version)
                 session = DeliverySession(task_id, self.knowledge.policy, self.listener,
                                           self.navigation, self.publisher, self.console,
-                                          self.say)
+                                          self.say, channel=self.knowledge.params)
                 outcome = await session.run(incoming.recognition)
                 self.console.event(
                     "outcome", f"  [delivery {task_id}: {outcome.state}, "

@@ -13,9 +13,11 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from assistant.delivery.lifecycle import Delivery, Leg
+from assistant.delivery.confirmation import Verdict, judge
+from assistant.delivery.lifecycle import DIALOGS, Delivery, Leg
 from assistant.dialog.actions import DialogAction
 from assistant.dialog.manager import DialogManager
+from assistant.dialog.pomdp import TYPED, ObservationParams
 from assistant.dialog.protocols import Policy
 from assistant.runtime.console import Console
 from assistant.runtime.navigation import Legs
@@ -23,7 +25,7 @@ from assistant.runtime.publish import RuntimePublisher
 from bus.messages import NavResult, Request, TaskState
 from sim_world.map_model import SHOP
 from speech.phrases import item_phrase, say
-from speech.protocols import Expectation, ObservationKind, Recognition
+from speech.protocols import Expectation, Recognition
 
 
 class Listener(Protocol):
@@ -40,6 +42,10 @@ class Listener(Protocol):
 
 Say = Callable[[str], Awaitable[None]]
 """Speak (and print) one robot sentence."""
+
+CONFIRM_ASKS = 2
+"""Times "Is that right?" is asked while nothing usable comes back (silence, a rejected
+hypothesis); after that the delivery stands, as when the input ends: nobody said no."""
 
 
 @dataclass(slots=True)
@@ -84,7 +90,8 @@ class DeliverySession:
 
     def __init__(self, task_id: str, policy: Policy, listener: Listener,
                  navigation: Legs, publisher: RuntimePublisher, console: Console,
-                 say: Say, resume_timeout_s: float = 60.0) -> None:
+                 say: Say, resume_timeout_s: float = 60.0,
+                 channel: ObservationParams = TYPED) -> None:
         self.task_id = task_id
         self.policy = policy
         self.listener = listener
@@ -93,6 +100,9 @@ class DeliverySession:
         self.console = console
         self.say = say
         self.resume_timeout_s = resume_timeout_s
+        self.channel = channel
+        """The channel the answers are heard through (the dialog's): it says how far a heard
+        "no" to "Is that right?" is believed (`assistant.delivery.confirmation`)."""
         self.outcome = SessionOutcome(task_id)
 
     async def run(self, opening: Recognition | None) -> SessionOutcome:
@@ -199,13 +209,33 @@ class DeliverySession:
         served = d.served
         assert served is not None  # CONFIRMING follows a serve
         person = say("person", served.person).title()
-        await self.say(f"Here is {item_phrase(served.item)} for {person} "
-                       f"in {say('room', served.room)}. Is that right?")
-        answer = await self.listener.confirm(served)
-        right = answer is None or answer.observation.kind is not ObservationKind.NO
+        question = (f"Here is {item_phrase(served.item)} for {person} "
+                    f"in {say('room', served.room)}. Is that right?")
+        await self.say(question)
+        verdict = Verdict.RIGHT  # the input ended: nobody said no
+        for ask in range(CONFIRM_ASKS):
+            if ask:
+                await self.say(f"Sorry, I did not catch that. {question}")
+            answer = await self.listener.confirm(served)
+            if answer is None:
+                break
+            judged = judge(answer.observation, self.channel)
+            self.console.event(
+                "confirmation", f"  (heard: {_heard(answer)}; the delivery is "
+                f"{judged.verdict.value})", task_id=self.task_id, text=answer.text,
+                observation=answer.observation.kind.value,
+                confidence=answer.observation.confidence, verdict=judged.verdict.value,
+                p_right=judged.p_right)
+            verdict = judged.verdict
+            if verdict is not Verdict.UNCLEAR:
+                break
+        right = verdict is not Verdict.WRONG
+        after = d.confirmed(right)
         if not right:
-            await self.say("Sorry about that. I will go back to the shop and ask again.")
-        return d.confirmed(right)
+            asks_again = after.dialogs < DIALOGS  # a second dialog follows the drive back
+            await self.say("Sorry about that. I will go back to the shop"
+                           f"{' and ask again' if asks_again else ''}.")
+        return after
 
 
 def _message(d: Delivery) -> str:

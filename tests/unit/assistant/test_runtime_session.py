@@ -232,3 +232,44 @@ def test_a_cancelled_delivery_reports_the_questions_it_asked(policy) -> None:  #
         assert outcome.questions == asked == answers + 1  # the last one went unanswered
         assert outcome.qa_cost > 0 and outcome.questions_per_dialog == [outcome.questions]
     assert cancelled  # the case under test happened
+
+
+class ConfirmsWith:
+    """A typed person who answers the dialog truthfully and "Is that right?" from a script."""
+
+    def __init__(self, *confirmations: str) -> None:
+        self.person = Typed(40)
+        self.rec = self.person.rec
+        self.script = list(confirmations)
+
+    async def listen(self, expect: Expectation):  # type: ignore[no-untyped-def]
+        return await self.person.listen(expect)
+
+    async def confirm(self, served):  # type: ignore[no-untyped-def]
+        answer = self.script.pop(0) if self.script else "yes"
+        return self.rec.recognize(answer, Expectation(PromptKind.CONFIRM, "item", served[0]))
+
+
+def test_an_unclear_answer_is_asked_again_and_a_no_then_goes_back(policy) -> None:  # type: ignore[no-untyped-def]
+    person = ConfirmsWith("what", "no")
+    outcome, events, said = asyncio.run(_run(policy, Legs(), 40, person))
+    S = TaskState
+    assert _states(events)[3:6] == [S.CONFIRMING, S.RETURNING, S.DIALOG]
+    again = [s for s in said if s.startswith("Sorry, I did not catch that. Here is")]
+    assert len(again) == 1 and again[0].endswith("Is that right?")
+    assert outcome.dialogs == 2 and outcome.fulfilled
+
+
+def test_nothing_usable_twice_leaves_the_delivery_standing(policy) -> None:  # type: ignore[no-untyped-def]
+    person = ConfirmsWith("what", "hmm")
+    outcome, _, said = asyncio.run(_run(policy, Legs(), 40, person))
+    assert outcome.state is TaskState.DONE and outcome.dialogs == 1
+    assert sum(s.startswith("Sorry, I did not catch that.") for s in said) == 1
+
+
+def test_a_second_no_ends_the_delivery_without_promising_to_ask_again(policy) -> None:  # type: ignore[no-untyped-def]
+    person = ConfirmsWith("no", "no")
+    outcome, _, said = asyncio.run(_run(policy, Legs(), 40, person))
+    assert outcome.state is TaskState.FAILED and outcome.dialogs == 2
+    assert said.count("Sorry about that. I will go back to the shop and ask again.") == 1
+    assert said.count("Sorry about that. I will go back to the shop.") == 1
