@@ -300,8 +300,8 @@ class Runtime:
         message = (f"idle learning {report.ended} after {len(report.episodes)} episodes "
                    f"({ended.episodes} in all); knowledge base v{kb.version}"
                    + ("; dialog policy re-solved" if changed else ""))
-        self.console.info(message, ended=ended.end.value, episodes=ended.episodes,
-                          kb_version=kb.version, resolved=changed, finished=ended.finished)
+        self.console.progress(message, ended=ended.end.value, episodes=ended.episodes,
+                              kb_version=kb.version, resolved=changed, finished=ended.finished)
         await self.publisher.knowledge(kb.version, learned_rates(kb.learned()), ended.episodes,
                                        ended.steps, message)
 

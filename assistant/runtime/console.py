@@ -1,9 +1,19 @@
-"""The runtime's console: lines in from stdin without blocking the loop, prose or JSON out."""
+"""The runtime's console: lines in from stdin without blocking the loop, prose or JSON out.
+
+On a terminal (prose to a TTY) idle learning's progress is one status line updated in place
+(`Console.progress`), not a line per learning session: the status line sits directly above the
+cursor, so the line a person is typing on stays where it is, and an update rewrites the status
+line and puts the cursor back (save cursor, up one line, erase it, write, restore cursor). Any
+other output, and any line the person enters, leaves the status line as it stands, one line of
+the transcript, and the next update starts a new one below. To a pipe or with ``--json`` a
+progress line is written as `Console.info` writes it, byte for byte.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import json
+import os
 import sys
 import threading
 import time
@@ -29,8 +39,12 @@ class LineSource:
     end and exit rather than wait for a line that never comes).
     """
 
-    def __init__(self, stream: TextIO, maxsize: int = 64) -> None:
+    def __init__(self, stream: TextIO, maxsize: int = 64,
+                 on_line: Callable[[], None] | None = None) -> None:
         self._stream = stream
+        self._on_line = on_line
+        """Called on the reader thread the moment each line is read (`Console.line_entered`:
+        the terminal moved the cursor down a line)."""
         self._queue: asyncio.Queue[str | None] = asyncio.Queue(maxsize)
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
@@ -49,6 +63,8 @@ class LineSource:
             return
         try:
             for raw in self._stream:
+                if self._on_line is not None:
+                    self._on_line()
                 self._room.acquire()
                 try:
                     loop.call_soon_threadsafe(self._queue.put_nowait, raw.rstrip("\r\n"))
@@ -83,16 +99,39 @@ class LineSource:
             yield line
 
 
+STATUS_UPDATE = "\x1b7\x1b[1A\r\x1b[2K{line}\x1b8"
+"""Rewrite the line above the cursor in place: save the cursor (DECSC), up one line, erase it,
+write, restore the cursor (DECRC), so whatever is being typed below it is left alone."""
+DEFAULT_WIDTH = 80
+"""Columns assumed when the terminal does not say."""
+
+
 class Console:
     """Prints what the runtime has to say: prose for a person, or one JSON object per line."""
 
     def __init__(self, json_lines: bool, out: TextIO | None = None, err: TextIO | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, live: bool | None = None) -> None:
+        """Print to `out` (stdout) and `err` (stderr).
+
+        Args:
+            json_lines: One JSON object per line instead of prose.
+            out: Where output goes (default stdout).
+            err: Where warnings go (default stderr).
+            clock: Stamps JSON lines.
+            live: Show `progress` as one status line updated in place (default: when the
+                output is prose to a terminal); never with `json_lines`.
+        """
         self.json_lines = json_lines
         self._clock = clock
         """Stamps JSON lines (``"t"``, seconds) so latencies can be read off a run's output."""
         self._out = out if out is not None else sys.stdout
         self._err = err if err is not None else sys.stderr
+        self.live = not json_lines and (_isatty(self._out) if live is None else live)
+        """Progress is a status line updated in place (module docstring)."""
+        self._status = False
+        """A status line is on screen, directly above the cursor."""
+        self._lock = threading.Lock()
+        """Output comes from the loop; `line_entered` from the stdin reader's thread."""
 
     def robot(self, text: str) -> None:
         """A sentence the robot says (also spoken when a synthesiser is on)."""
@@ -102,6 +141,25 @@ class Console:
         """A status line (start-up choices, task progress)."""
         self._emit({"event": "info", "text": text, **fields}, f"  [{text}]")
 
+    def progress(self, text: str, **fields: Any) -> None:
+        """An `info` line that a terminal shows as one status line updated in place."""
+        if not self.live:
+            self.info(text, **fields)
+            return
+        line = _fit(f"  [{text}]", _width(self._out))
+        with self._lock:
+            if self._status:
+                self._out.write(STATUS_UPDATE.format(line=line))
+            else:
+                self._out.write(line + "\n")
+                self._status = True
+            self._out.flush()
+
+    def line_entered(self) -> None:
+        """A line was entered at the terminal: the status line is no longer above the cursor."""
+        with self._lock:
+            self._status = False
+
     def event(self, name: str, prose: str, **fields: Any) -> None:
         """A structured event with its prose rendering."""
         self._emit({"event": name, **fields}, prose)
@@ -110,11 +168,37 @@ class Console:
         """A one-line problem the runtime carries on after (no audio device, bad request)."""
         if self.json_lines:
             self._emit({"event": "warning", "text": text}, "")
-        print(f"krr-assistant run: {text}", file=self._err, flush=True)
+        with self._lock:
+            self._status = False
+            print(f"krr-assistant run: {text}", file=self._err, flush=True)
 
     def _emit(self, doc: dict[str, Any], prose: str) -> None:
         if self.json_lines:
             doc = {**doc, "t": round(self._clock(), 6)}
             print(json.dumps(doc, default=str), file=self._out, flush=True)
         elif prose:
-            print(prose, file=self._out, flush=True)
+            with self._lock:
+                self._status = False
+                print(prose, file=self._out, flush=True)
+
+
+def _isatty(stream: TextIO) -> bool:
+    isatty = getattr(stream, "isatty", None)
+    try:
+        return bool(isatty()) if callable(isatty) else False
+    except ValueError:  # closed
+        return False
+
+
+def _width(stream: TextIO) -> int:
+    try:
+        return os.get_terminal_size(stream.fileno()).columns or DEFAULT_WIDTH
+    except (AttributeError, OSError, ValueError):  # not a real terminal (io.UnsupportedOperation)
+        return DEFAULT_WIDTH
+
+
+def _fit(line: str, width: int) -> str:
+    """`line` cut to one row of the terminal (a wrapped status line could not be rewritten)."""
+    if len(line) < width:
+        return line
+    return line[:max(0, width - 4)] + "..."

@@ -194,14 +194,16 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
     elif mic is not None:
         blocks, recognizer = mic
         voice = Voice.create(settings.tts, console, None, settings.speaker_device)
-        typed = LineSource(stdin)  # started only once the microphone is gone
+        # started only once the microphone is gone
+        typed = LineSource(stdin, on_line=console.line_entered)
         live = LiveListener(blocks, recognizer, console, on_speech_start=voice.interrupt,
                             fallback=TextListener(typed, knowledge.text, console))
         listener, openings, asr = live, live.opening, recognizer.name
         say = voice.say_background
     else:
         script = settings.input is InputMode.SCRIPT
-        lines = _script_lines(settings) if script else LineSource(stdin)
+        lines = (_script_lines(settings) if script
+                 else LineSource(stdin, on_line=console.line_entered))
         lines.start()
         listener = TextListener(lines, knowledge.text, console, echo=script)
         asr = "text"
