@@ -4,7 +4,9 @@ The grammar of a question is what a person may sensibly answer to it:
 
 * REQUEST ("How can I help you?"): request sentences naming any non-empty subset of item, room
   and person, in the forms of `speech.phrases.request_sentence` and a JSGF that generalises them;
-* ASK_SLOT ("Which item is it?"): one value of that slot, optionally wrapped ("a coke please");
+* ASK_SLOT ("Which item is it?"): one value of that slot, optionally wrapped ("a coke please"),
+  or any request sentence of the REQUEST grammar: a person asked one slot often answers with
+  the whole request ("a coke for bob to office two"), and every slot it names is heard;
 * CONFIRM ("Should I deliver a coke?"): yes or no forms, optionally followed by a value of the slot
   (the confirmed one or a correction).
 
@@ -14,6 +16,7 @@ reaches every grammar with no code change.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass
 
@@ -63,7 +66,9 @@ def _slot_forms(vocabulary: Vocabulary, slot: str) -> list[str]:
     return [f for v in vocabulary.values(slot) for f in spoken_forms(slot, v)]
 
 
-def _request_phrases(vocabulary: Vocabulary) -> list[str]:
+@functools.lru_cache(maxsize=4)
+def _request_phrases(vocabulary: Vocabulary) -> tuple[str, ...]:
+    """The request sentences (cached: a building's 75,000 reach four grammars)."""
     out: list[str] = []
     items = [None, *vocabulary.items]
     rooms = [None, *vocabulary.rooms]
@@ -78,7 +83,7 @@ def _request_phrases(vocabulary: Vocabulary) -> list[str]:
     # A bare value is a (partial) request too: "coke", "office two", "bob".
     for slot in SLOTS:
         out.extend(_slot_forms(vocabulary, slot))
-    return list(dict.fromkeys(out))
+    return tuple(dict.fromkeys(out))
 
 
 def _slot_phrases(vocabulary: Vocabulary, slot: str) -> list[str]:
@@ -112,7 +117,7 @@ def _jsgf(expect: Expectation, vocabulary: Vocabulary) -> str:
     }
     lines = ["#JSGF V1.0;", "grammar question;"]
     lines += [f"<{name}> = {body};" for name, body in rules.items()]
-    if expect.kind is PromptKind.REQUEST:
+    if expect.kind in (PromptKind.REQUEST, PromptKind.ASK_SLOT):
         lines += [
             f"<lead> = {_alts(REQUEST_LEADS)};",
             "<itemp> = [<art>] <item>;",
@@ -120,12 +125,15 @@ def _jsgf(expect: Expectation, vocabulary: Vocabulary) -> str:
             "<top> = to [the] <room>;",
             "<tail> = (<forp> [<top>]) | (<top> [<forp>]);",
             "<what> = (<itemp> [<tail>]) | ([it] <tail>);",
-            "public <utterance> = [<lead>] <what> [please];",
+            "<request> = [<lead>] <what> [please];",
         ]
+    if expect.kind is PromptKind.REQUEST:
+        lines.append("public <utterance> = <request>;")
     elif expect.kind is PromptKind.ASK_SLOT and expect.slot is not None:
         before = _alts(_SLOT_BEFORE[expect.slot])
         body = "[<art>] <item>" if expect.slot == "item" else f"<{expect.slot}>"
-        lines.append(f"public <utterance> = [{before}] {body} [please];")
+        lines.append(f"<answer> = [{before}] {body} [please];")
+        lines.append("public <utterance> = <answer> | <request>;")
     else:
         body = "[<art>] <item>" if expect.slot == "item" else f"<{expect.slot}>"
         lines += [
@@ -149,12 +157,14 @@ def build_grammar(expect: Expectation, vocabulary: Vocabulary) -> Grammar:
     Raises:
         ValueError: An ASK_SLOT or CONFIRM expectation without a known slot.
     """
+    phrases: list[str] | tuple[str, ...]
     if expect.kind is PromptKind.REQUEST:
         phrases = _request_phrases(vocabulary)
     elif expect.slot not in SLOTS:
         raise ValueError(f"{expect.kind.value} expectation needs a slot, got {expect.slot!r}")
     elif expect.kind is PromptKind.ASK_SLOT:
-        phrases = _slot_phrases(vocabulary, expect.slot)
+        phrases = tuple(dict.fromkeys((*_slot_phrases(vocabulary, expect.slot),
+                                       *_request_phrases(vocabulary))))
     else:
         phrases = _confirm_phrases(vocabulary, expect.slot)
     jsgf = _jsgf(expect, vocabulary)

@@ -13,7 +13,9 @@ def interpret(text: str, expect: Expectation, index: PhraseIndex,
     """Map words onto an observation under what the robot just asked.
 
     * REQUEST: VALUES with every slot named (UNKNOWN when none is).
-    * ASK_SLOT: VALUES with that slot's value only (UNKNOWN when it is not named).
+    * ASK_SLOT: VALUES with every slot named, the one asked about and any other (a whole
+      request "a coke for bob to office two" after "Which room should I deliver it to?"
+      names all three); UNKNOWN when none is.
     * CONFIRM: YES / NO for yes or no forms; the confirmed value itself counts as YES (with a no
       form as NO); another value of the slot is VALUES of it (a correction, "no, coffee").
       Contradictions ("yes no", "yes coffee" about coke) are UNKNOWN.
@@ -29,18 +31,15 @@ def interpret(text: str, expect: Expectation, index: PhraseIndex,
     """
     conf = min(1.0, max(0.0, float(confidence)))
     slots = index.parse(text)
-    if expect.kind is PromptKind.REQUEST:
+    slot = expect.slot
+    if expect.kind is PromptKind.REQUEST or (expect.kind is PromptKind.ASK_SLOT
+                                             and slot is not None):
         if not slots:
             return Observation.unknown()
         return Observation(ObservationKind.VALUES, MappingProxyType(slots), conf)
-    slot = expect.slot
     if slot is None:
         return Observation.unknown()
     value = slots.get(slot)
-    if expect.kind is PromptKind.ASK_SLOT:
-        if value is None:
-            return Observation.unknown()
-        return Observation(ObservationKind.VALUES, MappingProxyType({slot: value}), conf)
     answer = yes_no(text)
     if value is None:
         if answer is None:

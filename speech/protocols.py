@@ -4,7 +4,8 @@ The dialog manager never sees audio or raw text. It tells the recogniser what it
 `Expectation`), and gets back a `Recognition` whose `observation` is one of:
 
 * `VALUES`: slot values heard, e.g. ``{"item": "coke"}`` after "Which item is it?", or up to all
-  three slots after the opening request ("a coke for bob to office two");
+  three slots after the opening request ("a coke for bob to office two") or after a general
+  question answered with the whole request;
 * `YES` / `NO`: the answer to a confirming question;
 * `UNKNOWN`: nothing usable was heard (speech outside the grammar, silence, noise). This is an
   explicit observation, never a made-up value.

@@ -28,10 +28,23 @@ def test_request_grammar_has_the_paper_sentence() -> None:
 
 def test_slot_and_confirm_grammars() -> None:
     item = build_grammar(Expectation(PromptKind.ASK_SLOT, slot="item"), VOCAB)
-    assert "a coke" in item.phrases and "bob" not in item.words
+    assert {"a coke", "i want coke", "coke please"} <= set(item.phrases)
     confirm = build_grammar(Expectation(PromptKind.CONFIRM, slot="room", value="room2"), VOCAB)
     assert {"yes", "no", "office two", "no room three"} <= set(confirm.phrases)
     assert "<yes>" in confirm.jsgf
+
+
+@pytest.mark.parametrize("slot", ["item", "room", "person"])
+def test_a_slot_question_also_takes_the_whole_request(slot: str) -> None:
+    ask = build_grammar(Expectation(PromptKind.ASK_SLOT, slot=slot), VOCAB)
+    request = build_grammar(REQUEST, VOCAB)
+    assert set(request.phrases) <= set(ask.phrases)
+    assert "a coke for bob to office two" in ask.phrases
+    assert "public <utterance> = <answer> | <request>;" in ask.jsgf
+    confirm = build_grammar(Expectation(PromptKind.CONFIRM, slot=slot,
+                                        value=VOCAB.values(slot)[0]), VOCAB)
+    assert "a coke for bob to office two" not in confirm.phrases
+    assert "<request>" not in confirm.jsgf
 
 
 def test_a_new_person_and_room_reach_every_grammar() -> None:

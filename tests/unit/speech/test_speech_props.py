@@ -21,8 +21,8 @@ def test_any_text_gives_a_valid_observation(text: str, expect: Expectation) -> N
     assert all(v in VOCAB.values(s) for s, v in obs.slots.items())
     if obs.kind is not ObservationKind.VALUES:
         assert not obs.slots
-    if expect.kind is PromptKind.ASK_SLOT and obs.kind is ObservationKind.VALUES:
-        assert set(obs.slots) == {expect.slot}
+    if obs.kind is ObservationKind.VALUES and expect.kind is not PromptKind.CONFIRM:
+        assert obs.slots  # every slot named, the asked one or others; none named is UNKNOWN
 
 
 names = st.text(alphabet="abcdefghijklmnopqrstuvwxyz", min_size=3, max_size=8)

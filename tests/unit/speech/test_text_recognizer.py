@@ -47,10 +47,13 @@ def test_ask_slot(rec: TextRecognizer) -> None:
     ask_room = Expectation(PromptKind.ASK_SLOT, slot="room")
     obs = rec.recognize("office three please", ask_room).observation
     assert obs.kind is ObservationKind.VALUES and dict(obs.slots) == {"room": "room3"}
-    # only the asked slot is reported
+    # every slot named is reported, the asked one and the others
     obs = rec.recognize("coke to room 3", ask_room).observation
-    assert dict(obs.slots) == {"room": "room3"}
-    assert rec.recognize("coke", ask_room).observation.kind is ObservationKind.UNKNOWN
+    assert dict(obs.slots) == {"item": "coke", "room": "room3"}
+    obs = rec.recognize("a coke for bob to office two", ask_room).observation
+    assert dict(obs.slots) == {"item": "coke", "room": "room2", "person": "bob"}
+    assert dict(rec.recognize("coke", ask_room).observation.slots) == {"item": "coke"}
+    assert rec.recognize("the weather", ask_room).observation.kind is ObservationKind.UNKNOWN
 
 
 @pytest.mark.parametrize(
