@@ -5,8 +5,10 @@ The grammar of a question is what a person may sensibly answer to it:
 * REQUEST ("How can I help you?"): request sentences naming any non-empty subset of item, room
   and person, in the forms of `speech.phrases.request_sentence` and a JSGF that generalises them;
 * ASK_SLOT ("Which item is it?"): one value of that slot, optionally wrapped ("a coke please"),
-  or any request sentence of the REQUEST grammar: a person asked one slot often answers with
-  the whole request ("a coke for bob to office two"), and every slot it names is heard;
+  or a request sentence of the REQUEST grammar naming at least two slots: a person asked one
+  slot often answers with the whole request ("a coke for bob to office two"), and every slot
+  it names is heard. A lone value of another slot is left out: beside the asked slot's own
+  values it is easily misheard for them (a Korean model heard the name 영희 as the item 우유);
 * CONFIRM ("Should I deliver a coke?"): yes or no forms, optionally followed by a value of the slot
   (the confirmed one or a correction).
 
@@ -66,24 +68,29 @@ def _slot_forms(vocabulary: Vocabulary, slot: str) -> list[str]:
     return [f for v in vocabulary.values(slot) for f in spoken_forms(slot, v)]
 
 
-@functools.lru_cache(maxsize=4)
-def _request_phrases(vocabulary: Vocabulary) -> tuple[str, ...]:
-    """The request sentences (cached: a building's 75,000 reach four grammars)."""
+@functools.lru_cache(maxsize=8)
+def _request_sentences(vocabulary: Vocabulary, least: int) -> tuple[str, ...]:
+    """Request sentences naming at least `least` slots (cached: a building has 75,000)."""
     out: list[str] = []
     items = [None, *vocabulary.items]
     rooms = [None, *vocabulary.rooms]
     persons = [None, *vocabulary.persons]
     for item, room, person in itertools.product(items, rooms, persons):
-        if item is None and room is None and person is None:
+        if sum(x is not None for x in (item, room, person)) < least:
             continue
         for template in range(4):
             out.append(request_sentence(item, room, person, template))
             if room is not None:  # the other room noun ("office two" and "room two")
                 out.append(request_sentence(item, room, person, template, noun=1))
+    return tuple(dict.fromkeys(out))
+
+
+def _request_phrases(vocabulary: Vocabulary) -> list[str]:
+    out = list(_request_sentences(vocabulary, 1))
     # A bare value is a (partial) request too: "coke", "office two", "bob".
     for slot in SLOTS:
         out.extend(_slot_forms(vocabulary, slot))
-    return tuple(dict.fromkeys(out))
+    return list(dict.fromkeys(out))
 
 
 def _slot_phrases(vocabulary: Vocabulary, slot: str) -> list[str]:
@@ -124,16 +131,21 @@ def _jsgf(expect: Expectation, vocabulary: Vocabulary) -> str:
             "<forp> = for <person>;",
             "<top> = to [the] <room>;",
             "<tail> = (<forp> [<top>]) | (<top> [<forp>]);",
-            "<what> = (<itemp> [<tail>]) | ([it] <tail>);",
-            "<request> = [<lead>] <what> [please];",
         ]
     if expect.kind is PromptKind.REQUEST:
-        lines.append("public <utterance> = <request>;")
+        lines += [
+            "<what> = (<itemp> [<tail>]) | ([it] <tail>);",
+            "public <utterance> = [<lead>] <what> [please];",
+        ]
     elif expect.kind is PromptKind.ASK_SLOT and expect.slot is not None:
         before = _alts(_SLOT_BEFORE[expect.slot])
         body = "[<art>] <item>" if expect.slot == "item" else f"<{expect.slot}>"
-        lines.append(f"<answer> = [{before}] {body} [please];")
-        lines.append("public <utterance> = <answer> | <request>;")
+        lines += [
+            f"<answer> = [{before}] {body} [please];",
+            "<both> = (<forp> <top>) | (<top> <forp>);",
+            "<whole> = [<lead>] ((<itemp> <tail>) | ([it] <both>)) [please];",
+            "public <utterance> = <answer> | <whole>;",
+        ]
     else:
         body = "[<art>] <item>" if expect.slot == "item" else f"<{expect.slot}>"
         lines += [
@@ -157,14 +169,13 @@ def build_grammar(expect: Expectation, vocabulary: Vocabulary) -> Grammar:
     Raises:
         ValueError: An ASK_SLOT or CONFIRM expectation without a known slot.
     """
-    phrases: list[str] | tuple[str, ...]
     if expect.kind is PromptKind.REQUEST:
         phrases = _request_phrases(vocabulary)
     elif expect.slot not in SLOTS:
         raise ValueError(f"{expect.kind.value} expectation needs a slot, got {expect.slot!r}")
     elif expect.kind is PromptKind.ASK_SLOT:
-        phrases = tuple(dict.fromkeys((*_slot_phrases(vocabulary, expect.slot),
-                                       *_request_phrases(vocabulary))))
+        phrases = list(dict.fromkeys((*_slot_phrases(vocabulary, expect.slot),
+                                      *_request_sentences(vocabulary, 2))))
     else:
         phrases = _confirm_phrases(vocabulary, expect.slot)
     jsgf = _jsgf(expect, vocabulary)

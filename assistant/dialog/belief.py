@@ -29,6 +29,13 @@ def likelihood(model: DialogModel, action: int, obs: Observation | int) -> Float
     observation's confidence bin where the channel has bins (`ObservationParams.accuracy_of`),
     so a low-confidence "coke" weighs less than a clear one. A slot not heard, and UNKNOWN,
     give a likelihood that is the same for every state.
+
+    A general question answered with the whole request ("a coke for bob to office two" after
+    "Which room should I deliver it to?") is heard as the opening would hear it: each slot not
+    asked about, unprompted, at the accuracy of that slot in the opening request, which is the
+    value channel's (`ObservationParams.accuracy_of`; a calibration measures it mostly on
+    opening requests, `assistant.dialog.calibrated`). The policy is planned on one value per
+    question, so such an answer only tells the belief more than the plan expected.
     """
     if isinstance(obs, int | np.integer):
         if action == OPENING:

@@ -181,7 +181,11 @@ def slot_likelihood(model: ScaledModel, slot: str, heard: str | None,
 
 
 def likelihood(model: ScaledModel, action: int, obs: Observation) -> FloatArray:
-    """O(o | s, a) over the requests: `belief.likelihood` of the flat model, in closed form."""
+    """O(o | s, a) over the requests: `belief.likelihood` of the flat model, in closed form.
+
+    Every slot heard counts, also those a general question did not ask about (a whole request
+    given as the answer), each at the opening's accuracy of that slot.
+    """
     if action != OPENING and model.actions[action].kind is ActionKind.SERVE:
         return np.ones(model.n)
     p = model.params

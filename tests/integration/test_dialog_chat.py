@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from assistant.cli import main
 
 
@@ -64,3 +66,26 @@ def test_subprocess_conversation(tmp_path):
     assert "Traceback" not in proc.stderr
 
 
+
+
+@pytest.mark.parametrize(("dialog", "before"), [("flat", "xyzzy\n"),
+                                                ("scaled", "xyzzy\nno\n")])
+def test_a_whole_request_answers_a_general_question(monkeypatch, capsys, tmp_path, dialog,
+                                                    before):
+    # after a line not understood (and, for the scaled policy, a "no" to its first guess of
+    # the person) the robot asks a general question; the whole request answers every slot
+    whole = "a coffee for john to office four"
+    out = _chat(monkeypatch, capsys, before + whole + "\n" + "yes\n" * 10, "--json", "--once",
+                "--dialog", dialog, state=tmp_path)
+    events = [json.loads(line) for line in out.splitlines()]
+    asks = [i for i, e in enumerate(events) if e["event"] == "robot" and e["action"] == "ask"]
+    assert asks, "the robot asked no general question"
+    answer = next(e for e in events[asks[0]:] if e["event"] == "heard")
+    assert answer["text"] == whole
+    truth = {"item": "coffee", "room": "room4", "person": "john"}
+    assert answer["slots"] == truth
+    for slot, value in truth.items():
+        marginal = answer["belief"]["marginals"][slot]
+        assert max(marginal, key=marginal.get) == value and marginal[value] > 0.9
+    serve = next(e for e in events if e["event"] == "serve")
+    assert serve["request"] == truth

@@ -37,14 +37,16 @@ def test_slot_and_confirm_grammars() -> None:
 @pytest.mark.parametrize("slot", ["item", "room", "person"])
 def test_a_slot_question_also_takes_the_whole_request(slot: str) -> None:
     ask = build_grammar(Expectation(PromptKind.ASK_SLOT, slot=slot), VOCAB)
-    request = build_grammar(REQUEST, VOCAB)
-    assert set(request.phrases) <= set(ask.phrases)
-    assert "a coke for bob to office two" in ask.phrases
-    assert "public <utterance> = <answer> | <request>;" in ask.jsgf
+    assert {"a coke for bob to office two", "bring a soda to room three for john",
+            "for bob to room two", "a coffee to office five"} <= set(ask.phrases)
+    assert "public <utterance> = <answer> | <whole>;" in ask.jsgf
+    # a lone value of another slot is not an answer (too easily misheard for the asked one)
+    others = {"item": "coke", "room": "office two", "person": "bob"}
+    assert not {v for s, v in others.items() if s != slot} & set(ask.phrases)
     confirm = build_grammar(Expectation(PromptKind.CONFIRM, slot=slot,
                                         value=VOCAB.values(slot)[0]), VOCAB)
     assert "a coke for bob to office two" not in confirm.phrases
-    assert "<request>" not in confirm.jsgf
+    assert "<whole>" not in confirm.jsgf
 
 
 def test_a_new_person_and_room_reach_every_grammar() -> None:

@@ -204,3 +204,22 @@ def test_a_calibrated_channels_update_is_the_flat_models_bin_by_bin(action: int,
     space = of_model(model)
     b = np.random.default_rng(2).dirichlet(np.ones(model.n))
     np.testing.assert_allclose(scaled_update(b, action, obs, space), update(b, action, obs, model))
+
+
+@pytest.mark.parametrize("asked", ["item", "room", "person"])
+def test_a_whole_request_answering_a_general_question_is_heard_as_an_opening(asked: str
+                                                                             ) -> None:
+    """Every slot named counts, those not asked about at the opening's accuracy."""
+    model = build_model(requests(), prior(), td(PN), BINNED)
+    space = of_model(model)
+    ask = next(a for a, s in enumerate(model.actions)
+               if s.kind is ActionKind.ASK and s.slot == asked)
+    whole = Observation(ObservationKind.VALUES,
+                        {"item": "soda", "room": "room4", "person": "john"}, 0.6)
+    b = np.random.default_rng(4).dirichlet(np.ones(model.n))
+    opening = update(b, OPENING, whole, model)
+    np.testing.assert_allclose(update(b, ask, whole, model), opening)
+    np.testing.assert_allclose(scaled_update(b, ask, whole, space), opening)
+    clear = Observation(ObservationKind.VALUES, dict(whole.slots), 0.99)
+    post = scaled_update(model.prior, ask, clear, space)
+    assert model.requests[int(np.argmax(post))] == ("soda", "room4", "john")
