@@ -49,6 +49,11 @@ def add_parser(sub: Any) -> None:
                    help="mix white noise at this SNR into --make-recordings; several "
                         "(20,10,5): one file per SNR, tagged __snr<DB>")
     p.add_argument("--out", metavar="FILE", help="also write the JSON report here")
+    p.add_argument("--calibration", metavar="FILE",
+                   help="the channel the belief after each opening is computed with "
+                        "(belief_top_accuracy): a calibration file or 'assumed' (default: the "
+                        "recogniser's shipped calibration where it fits the knowledge base, "
+                        "else the assumed channel; --asr text: the typed channel)")
     p.add_argument("--calibrate", metavar="FILE",
                    help="also write the measured channel (per prompt kind and slot: right value, "
                         "other value, yes/no, unknown) to FILE, for run/chat --calibration")
@@ -56,13 +61,44 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _vocabulary(settings: CommonSettings) -> Any:
+def _knowledge(settings: CommonSettings) -> Any:
     from reasoning.kb import KnowledgeBase
     from sim_world.office_map import load_map
 
     office = load_map(settings.map_path)
     state = settings.state_dir if settings.state_dir.exists() else Path(tempfile.mkdtemp())
-    return KnowledgeBase.load(office, settings.kb_paths, state).vocabulary
+    return KnowledgeBase.load(office, settings.kb_paths, state)
+
+
+def _belief_channel(calibration: str | None, asr: str, vocabulary: Any) -> tuple[Any, str]:
+    """The channel the belief after the opening hears through, and how it is said."""
+    from assistant.dialog.pomdp import TYPED, ObservationParams
+    from assistant.runtime.wiring import ASSUMED_TEXT, TYPED_TEXT, speech_channel
+
+    if calibration is not None:
+        return speech_channel(calibration, asr, vocabulary)
+    if asr == "text":
+        return TYPED, TYPED_TEXT
+    try:
+        return speech_channel(None, asr, vocabulary)
+    except BadInputError:  # measured on another vocabulary (the building's 50 people)
+        return ObservationParams(), (f"{ASSUMED_TEXT}; the shipped calibration is for "
+                                     "another vocabulary")
+
+
+def _opening_scores(kb: Any, heard: list[tuple[Any, Any, Any]], params: Any,
+                    channel: str) -> Any:
+    """Per slot said in an opening: 1-best and belief-top accuracy (`opening_score`)."""
+    from assistant.dialog.opening_score import score_openings
+    from assistant.dialog.scaled_model import request_grid
+    from speech.protocols import SLOTS, PromptKind
+
+    v = kb.vocabulary
+    openings = [(dict(rec.slots), result.observation) for expect, rec, result in heard
+                if expect.kind is PromptKind.REQUEST and not rec.oov]
+    values = tuple(v.values(s) for s in SLOTS)
+    return score_openings(openings, kb.request_prior_factored(), values, request_grid(v),
+                          params, channel)
 
 
 def _write_calibration(path: Path, asr: str, vocabulary: Any, folder: Path,
@@ -106,7 +142,8 @@ def run(args: argparse.Namespace) -> int:
     )
 
     settings = CommonSettings.from_args(args)
-    vocabulary = _vocabulary(settings)
+    kb = _knowledge(settings)
+    vocabulary = kb.vocabulary
     folder = Path(args.dir)
     if args.make_recordings:
         voices = tuple(v.strip() for v in args.voices.split(",") if v.strip())
@@ -126,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     recordings = RecordingSet.load(folder, vocabulary)
     recognizer = make_recognizer(args.asr, vocabulary, args.vosk_model)
+    params, channel = _belief_channel(args.calibration, recognizer.name, vocabulary)
     if args.asr == "text":
         def recognise(path: Path, expect: Any, rec: Any) -> Any:
             return recognizer.recognize(rec.text if not rec.oov else path.stem, expect)
@@ -139,11 +177,12 @@ def run(args: argparse.Namespace) -> int:
     report = evaluate(recordings, vocabulary, recognizer.name, recognise, keep=heard)
     if args.calibrate:
         _write_calibration(Path(args.calibrate), recognizer.name, vocabulary, folder, heard)
-    data = report.to_json()
+    scores = _opening_scores(kb, heard, params, channel)
+    data = {**report.to_json(), **scores.to_json()}
     if args.out:
         Path(args.out).write_text(json.dumps(data, indent=1, ensure_ascii=False) + "\n")
     if settings.json:
         print(json.dumps(data, ensure_ascii=False))
     else:
-        print(report.table())
+        print("\n".join([report.table(), *scores.table_rows()]))
     return 0

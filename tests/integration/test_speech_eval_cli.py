@@ -52,6 +52,13 @@ def test_scores_a_folder_with_pocketsphinx(folder: Path, tmp_path: Path,
     assert data["slot_accuracy"] >= 0.7
     assert data["latency_mean_s"] >= 0.25
     assert {r["file"] for r in data["rows"]} == {p.name for p in small.glob("*.wav")}
+    # per slot said in an opening: the belief's top value after it, beside the 1-best
+    assert data["opening_slots"] == {"item": 2, "room": 2, "person": 2, "all": 6}
+    for key in ("belief_top_accuracy", "opening_slot_accuracy"):
+        assert set(data[key]) == {"item", "room", "person", "all"}
+        assert all(0.0 <= x <= 1.0 for x in data[key].values())
+    assert data["belief_top_accuracy"]["all"] >= 0.8
+    assert data["belief_channel"].startswith("default (measured on")
 
 
 def test_text_mode_and_table(folder: Path, tmp_path: Path,
@@ -60,6 +67,21 @@ def test_text_mode_and_table(folder: Path, tmp_path: Path,
                  "--state-dir", str(tmp_path / "state")]) == 0
     table = capsys.readouterr().out
     assert "| slot accuracy | " in table and "100.0%" in table
+    assert "| opening all: 1-best / belief top | " in table
+
+
+def test_the_belief_channel_can_be_chosen(folder: Path, tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["speech-eval", str(folder), "--asr", "text", "--json", "--calibration",
+                 "assumed", "--state-dir", str(tmp_path / "state")]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["belief_channel"].startswith("assumed")
+    assert data["opening_slot_accuracy"]["all"] == 1.0
+    assert data["belief_top_accuracy"]["all"] == 1.0
+    assert main(["speech-eval", str(folder), "--calibration", str(tmp_path / "nope.json"),
+                 "--state-dir", str(tmp_path / "state")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nope.json" in err[0]
 
 
 def test_bad_folder_is_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
