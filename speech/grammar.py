@@ -5,10 +5,14 @@ The grammar of a question is what a person may sensibly answer to it:
 * REQUEST ("How can I help you?"): request sentences naming any non-empty subset of item, room
   and person, in the forms of `speech.phrases.request_sentence` and a JSGF that generalises them;
 * ASK_SLOT ("Which item is it?"): one value of that slot, optionally wrapped ("a coke please"),
-  or a request sentence of the REQUEST grammar naming at least two slots: a person asked one
-  slot often answers with the whole request ("a coke for bob to office two"), and every slot
-  it names is heard. A lone value of another slot is left out: beside the asked slot's own
-  values it is easily misheard for them (a Korean model heard the name 영희 as the item 우유);
+  or, while the vocabulary has at most `WHOLE_ANSWER_MAX_REQUESTS` requests, a request
+  sentence of the REQUEST grammar naming at least two slots: a person asked one slot often
+  answers with the whole request ("a coke for bob to office two"), and every slot it names is
+  heard. In a larger vocabulary the whole requests are left out: that many more paths in the
+  search lower pocketsphinx's score of a bare answer below its rejection threshold
+  (docs/calibration.md). A lone value of another slot is always left out: beside the asked
+  slot's own values it is easily misheard for them (a Korean model heard the name 영희 as the
+  item 우유);
 * CONFIRM ("Should I deliver a coke?"): yes or no forms, optionally followed by a value of the slot
   (the confirmed one or a correction).
 
@@ -44,6 +48,18 @@ _SLOT_BEFORE = {
     "person": ("for", "it is for", "it is"),
 }
 _AFTER = ("please",)
+
+
+WHOLE_ANSWER_MAX_REQUESTS = 1000
+"""Above this many requests (items x rooms x persons) a slot question's grammar takes bare
+answers only. The office has far fewer; the 50-person building has 7,500, where whole-request
+answers cost bare answers their acceptance."""
+
+
+def takes_whole_answers(vocabulary: Vocabulary) -> bool:
+    """True when a slot question's grammar also takes whole requests (see the module doc)."""
+    n = len(vocabulary.items) * len(vocabulary.rooms) * len(vocabulary.persons)
+    return n <= WHOLE_ANSWER_MAX_REQUESTS
 
 
 @dataclass(frozen=True, slots=True)
@@ -144,7 +160,8 @@ def _jsgf(expect: Expectation, vocabulary: Vocabulary) -> str:
             f"<answer> = [{before}] {body} [please];",
             "<both> = (<forp> <top>) | (<top> <forp>);",
             "<whole> = [<lead>] ((<itemp> <tail>) | ([it] <both>)) [please];",
-            "public <utterance> = <answer> | <whole>;",
+            "public <utterance> = <answer> | <whole>;" if takes_whole_answers(vocabulary)
+            else "public <utterance> = <answer>;",
         ]
     else:
         body = "[<art>] <item>" if expect.slot == "item" else f"<{expect.slot}>"
@@ -174,8 +191,8 @@ def build_grammar(expect: Expectation, vocabulary: Vocabulary) -> Grammar:
     elif expect.slot not in SLOTS:
         raise ValueError(f"{expect.kind.value} expectation needs a slot, got {expect.slot!r}")
     elif expect.kind is PromptKind.ASK_SLOT:
-        phrases = list(dict.fromkeys((*_slot_phrases(vocabulary, expect.slot),
-                                      *_request_sentences(vocabulary, 2))))
+        whole = _request_sentences(vocabulary, 2) if takes_whole_answers(vocabulary) else ()
+        phrases = list(dict.fromkeys((*_slot_phrases(vocabulary, expect.slot), *whole)))
     else:
         phrases = _confirm_phrases(vocabulary, expect.slot)
     jsgf = _jsgf(expect, vocabulary)

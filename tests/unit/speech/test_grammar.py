@@ -1,6 +1,6 @@
 import pytest
 
-from speech.grammar import all_words, build_grammar, expectations
+from speech.grammar import all_words, build_grammar, expectations, takes_whole_answers
 from speech.phrases import PhraseIndex
 from speech.protocols import Expectation, PromptKind, Vocabulary
 from tests.fixtures.audio import VOCAB
@@ -65,3 +65,12 @@ def test_a_new_person_and_room_reach_every_grammar() -> None:
 def test_bad_expectations(expect: Expectation) -> None:
     with pytest.raises(ValueError, match="needs a slot"):
         build_grammar(expect, VOCAB)
+
+
+def test_a_large_vocabulary_takes_bare_answers_only() -> None:
+    big = Vocabulary(items=VOCAB.items, rooms=tuple(f"room{i}" for i in range(1, 31)),
+                     persons=tuple(f"p{i}" for i in range(50)))
+    assert takes_whole_answers(VOCAB) and not takes_whole_answers(big)
+    ask = build_grammar(Expectation(PromptKind.ASK_SLOT, slot="person"), big)
+    assert "public <utterance> = <answer>;" in ask.jsgf
+    assert not any(" for " in p and " to " in p for p in ask.phrases)
