@@ -12,7 +12,11 @@ the recogniser heard:
 
 The same four counts are kept per confidence bin (`BIN_EDGES`) of the recognition, in each
 cell (``bins``: what the dialog's confidence-dependent likelihoods are made of) and over all
-cells together (the file's top-level ``bins``). The file (JSON, `SCHEMA`) names the back end,
+cells together (the file's top-level ``bins``). A value prompt's cell also keeps which value
+was heard for which value said (``confusion``: said -> heard -> one count per bin; its
+diagonal adds up to the bins' ``right``, the rest to their ``other``), what the dialog's
+confusion model is made of (`assistant.dialog.confusion`); a file written before cells kept
+it loads without. The file (JSON, `SCHEMA`) names the back end,
 the vocabulary it was measured on, how many files, how it was made, and the rates (count /
 total of each cell) beside the counts.
 `load` checks all of it: a missing or malformed file, another vocabulary or a rate outside
@@ -25,7 +29,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -52,6 +56,9 @@ class Cell:
     bins: tuple[Mapping[str, int], ...] = ()
     """A (prompt kind, slot) cell: its counts split by the confidence bin of `BIN_EDGES` the
     recognition fell in (empty in a file written before cells kept them)."""
+    confusion: Mapping[str, Mapping[str, tuple[int, ...]]] = field(default_factory=dict)
+    """A value prompt's cell: said value -> heard value -> recognitions per confidence bin
+    (empty in a file written before cells kept it, and for confirmations)."""
 
     def in_bin(self, i: int) -> Cell:
         """The part of this cell in confidence bin `i` (empty when not kept)."""
@@ -109,6 +116,9 @@ class Calibration:
                    "rates": {o: round(c.rate(o), 6) for o in c.counts}}
             if c.bins:
                 doc["bins"] = [dict(b) for b in c.bins]
+            if c.confusion:
+                doc["confusion"] = {said: {h: list(n) for h, n in row.items()}
+                                    for said, row in c.confusion.items()}
             return doc
 
         return {
@@ -173,6 +183,7 @@ def measure(asr: str, vocabulary: Vocabulary,
     # Only the (kind, slot) x bin counts are kept: a cell is the sum of its bins and a
     # top-level bin the sum of that bin over the cells. Slots stay in first-seen order.
     cell_bins: dict[tuple[str, str], list[Counts]] = {}
+    confusion: dict[tuple[str, str], dict[str, dict[str, list[int]]]] = {}
     files = 0
     for kind, truth, rec in heard:
         files += 1
@@ -180,8 +191,17 @@ def measure(asr: str, vocabulary: Vocabulary,
         for slot, value in truth.items():
             got = outcome(kind, slot, value, rec)
             cell_bins.setdefault((kind.value, slot), empty())[b][got] += 1
-    cells = {k: {s: Cell(total(sb), tuple(sb)) for (sk, s), sb in cell_bins.items() if sk == k}
-             for k in KINDS}
+            if kind is not PromptKind.CONFIRM and got in ("right", "other"):
+                said = confusion.setdefault((kind.value, slot), {}).setdefault(str(value), {})
+                heard_as = str(rec.observation.slots[slot])
+                said.setdefault(heard_as, [0] * (len(BIN_EDGES) - 1))[b] += 1
+
+    def cell(key: tuple[str, str]) -> Cell:
+        rows = {said: {h: tuple(n) for h, n in row.items()}
+                for said, row in confusion.get(key, {}).items()}
+        return Cell(total(cell_bins[key]), tuple(cell_bins[key]), rows)
+
+    cells = {k: {s: cell((sk, s)) for (sk, s) in cell_bins if sk == k} for k in KINDS}
     return Calibration(
         asr=asr, vocabulary={s: tuple(vocabulary.values(s)) for s in SLOTS}, files=files,
         cells={k: v for k, v in cells.items() if v},
@@ -236,6 +256,13 @@ def parse(text: str, where: str, name: str) -> Calibration:
     unknown = set(cells) - set(KINDS)
     if unknown:
         raise BadInputError(f"{where}: unknown prompt kind {sorted(unknown)[0]!r}")
+    for k, slots in cells.items():
+        for s, c in slots.items():
+            named = {v for said, row in c.confusion.items() for v in (said, *row)}
+            stray = named - set(vocab.get(s, ()))
+            if stray:
+                raise BadInputError(f"{where}: {k}/{s}: confusion names {sorted(stray)[0]!r}, "
+                                    f"not a value of {s}")
     return Calibration(asr, vocab, files, cells, bins, str(doc.get("made", "")), name)
 
 
@@ -254,8 +281,28 @@ def _cell(doc: Any, where: str) -> Cell:
                             f"{', '.join(OUTCOMES)}, none negative")
     if bins and any(sum(b.get(o, 0) for b in bins) != n for o, n in counts.items()):
         raise BadInputError(f"{where}: the bins' counts do not add up to the cell's")
-    cell = Cell(counts, bins)
+    cell = Cell(counts, bins, _confusion(doc.get("confusion", {}), bins, where))
     for o, r in dict(doc.get("rates", {})).items():
         if cell.total and abs(float(r) - cell.rate(o)) > 1e-3:
             raise BadInputError(f"{where}: rate {o} = {r} does not match its counts")
     return cell
+
+
+def _confusion(doc: Any, bins: tuple[Counts, ...], where: str
+               ) -> dict[str, dict[str, tuple[int, ...]]]:
+    """A cell's ``confusion`` (said -> heard -> counts per bin), checked against its bins."""
+    rows = {str(said): {str(h): tuple(int(n) for n in ns) for h, ns in row.items()}
+            for said, row in doc.items()}
+    n_bins = len(BIN_EDGES) - 1
+    if rows and not bins:
+        raise BadInputError(f"{where}: confusion without bins")
+    flat = [(said, h, ns) for said, row in rows.items() for h, ns in row.items()]
+    if any(len(ns) != n_bins or min(ns, default=0) < 0 for _s, _h, ns in flat):
+        raise BadInputError(f"{where}: confusion counts must be {n_bins} per pair, none negative")
+    for b in range(n_bins if rows else 0):
+        right = sum(ns[b] for said, h, ns in flat if said == h)
+        other = sum(ns[b] for said, h, ns in flat if said != h)
+        if (right, other) != (bins[b].get("right", 0), bins[b].get("other", 0)):
+            raise BadInputError(f"{where}: the confusion's counts in bin {b} do not add up to "
+                                "its right and other")
+    return rows

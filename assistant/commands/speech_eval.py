@@ -102,7 +102,7 @@ def _opening_scores(kb: Any, heard: list[tuple[Any, Any, Any]], params: Any,
 
 
 def _write_calibration(path: Path, asr: str, vocabulary: Any, folder: Path,
-                       heard: list[tuple[Any, Any, Any]]) -> None:
+                       heard: list[tuple[Any, Any, Any]]) -> Any:
     """The channel measured on the folder's in-grammar files (`speech.calibration`)."""
     from speech.calibration import measure
     from speech.evaluation import truths
@@ -113,6 +113,19 @@ def _write_calibration(path: Path, asr: str, vocabulary: Any, folder: Path,
         calibration.write(path)
     except OSError as exc:
         raise BadInputError(f"--calibrate {path}: cannot write ({exc})") from None
+    return calibration
+
+
+def _confusion_loo(calibration: Any) -> tuple[str, list[dict[str, Any]]]:
+    """The confusion strengths' leave-one-out table (`calibrated.confusion_table`)."""
+    from assistant.dialog.calibrated import confusion_table
+    from assistant.dialog.confusion import format_table
+
+    table, chosen = confusion_table(calibration)
+    rows = [{"strength": None if math.isinf(r.strength) else r.strength,
+             "log_loss": r.log_loss, "values": r.values, "chosen": r.strength == chosen}
+            for r in table]
+    return "confusion smoothing, leave-one-out:\n" + format_table(table, chosen), rows
 
 
 def _snrs(text: str | None) -> tuple[float, ...] | None:
@@ -175,14 +188,19 @@ def run(args: argparse.Namespace) -> int:
 
     heard: list[tuple[Any, Any, Any]] = []
     report = evaluate(recordings, vocabulary, recognizer.name, recognise, keep=heard)
+    loo_text, loo_rows = "", list[dict[str, Any]]()
     if args.calibrate:
-        _write_calibration(Path(args.calibrate), recognizer.name, vocabulary, folder, heard)
+        measured = _write_calibration(Path(args.calibrate), recognizer.name, vocabulary,
+                                      folder, heard)
+        loo_text, loo_rows = _confusion_loo(measured)
     scores = _opening_scores(kb, heard, params, channel)
     data = {**report.to_json(), **scores.to_json()}
+    if loo_rows:
+        data["confusion_loo"] = loo_rows
     if args.out:
         Path(args.out).write_text(json.dumps(data, indent=1, ensure_ascii=False) + "\n")
     if settings.json:
         print(json.dumps(data, ensure_ascii=False))
     else:
-        print("\n".join([report.table(), *scores.table_rows()]))
+        print("\n".join([report.table(), *scores.table_rows(), *([loo_text] if loo_text else [])]))
     return 0

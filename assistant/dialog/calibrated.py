@@ -23,6 +23,12 @@ with per-slot rates and confidence bins beside them:
   a slot's own counts in a bin can lower the trust the pooled bins give it, and raise it only
   up to the floor.
 
+* confusion (`confusion`): per slot, which value was heard for which value said, per
+  confidence bin, pooled over the value prompts; the belief update shares a wrong hearing
+  among the other values as these counts say, smoothed towards the uniform share of the
+  rates above by a strength chosen by leave-one-out log-loss over the calibration's own values
+  heard (`assistant.dialog.confusion`). A file without the counts keeps the uniform share.
+
 Each of the three rates (right, other, unusable) of every one of these is raised to at least
 `FLOOR` before it is used (then renormalised), so no observation is impossible: a recogniser
 that heard every recording right still gets a small chance of mishearing, and one misheard
@@ -36,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterable
 
+from assistant.dialog.confusion import LooRow, SlotConfusion, best_strength, loo_table
 from assistant.dialog.pomdp import ObservationParams
 from speech.calibration import BIN_EDGES, OUTCOMES, Calibration, Cell
 from speech.protocols import SLOTS
@@ -68,9 +75,13 @@ def floored(right: float, other: float, unusable: float, floor: float = FLOOR
     return rates[0] / total, rates[1] / total, rates[2] / total
 
 
-def params_from(calibration: Calibration, floor: float = FLOOR, shrink: float = SHRINK
-                ) -> ObservationParams:
-    """The dialog channel a calibration measured (module docstring)."""
+def params_from(calibration: Calibration, floor: float = FLOOR, shrink: float = SHRINK,
+                strength: float | None = None) -> ObservationParams:
+    """The dialog channel a calibration measured (module docstring).
+
+    `strength` is the confusion counts' smoothing (None: the leave-one-out choice,
+    `confusion_table`).
+    """
     value = _pool(calibration.cell(k, s) for k in VALUE_KINDS for s in SLOTS)
     confirm = _pool(calibration.cell("confirm", s) for s in SLOTS)
     v_acc, v_unk = _channel(value, floor)
@@ -87,7 +98,47 @@ def params_from(calibration: Calibration, floor: float = FLOOR, shrink: float = 
         confirm_unknown=c_unk, slot_accuracy=tuple(slot_acc), slot_unknown=tuple(slot_unk),
         value_bins=_bins(calibration, VALUE_KINDS, floor),
         confirm_bins=_bins(calibration, ("confirm",), floor))
-    return dataclasses.replace(pooled, slot_bins=_slot_bins(calibration, pooled, floor, shrink))
+    rule = dataclasses.replace(pooled, slot_bins=_slot_bins(calibration, pooled, floor, shrink))
+    confusions = confusion_of(calibration)
+    if strength is None:
+        strength = best_strength(loo_table(confusions, _rule_accuracy(rule, confusions)))
+    return dataclasses.replace(rule, confusion=confusions, confusion_strength=strength)
+
+
+def confusion_of(calibration: Calibration) -> tuple[SlotConfusion, ...]:
+    """Per slot with counts, its (said, heard, bin) counts over the value prompts."""
+    out = []
+    n_bins = len(BIN_EDGES) - 1
+    for slot in SLOTS:
+        values = tuple(calibration.vocabulary.get(slot, ()))
+        where = {v: i for i, v in enumerate(values)}
+        counts = [[[0] * len(values) for _ in values] for _ in range(n_bins)]
+        seen = False
+        for kind in VALUE_KINDS:
+            for said, row in calibration.cell(kind, slot).confusion.items():
+                for heard, ns in row.items():
+                    for b, n in enumerate(ns):
+                        counts[b][where[said]][where[heard]] += n
+                        seen = seen or n > 0
+        if seen:
+            out.append(SlotConfusion(slot, values, BIN_EDGES, tuple(
+                tuple(tuple(r) for r in mat) for mat in counts)))
+    return tuple(out)
+
+
+def confusion_table(calibration: Calibration, floor: float = FLOOR, shrink: float = SHRINK
+                    ) -> tuple[tuple[LooRow, ...], float]:
+    """The leave-one-out table of the confusion strengths and the one chosen."""
+    params = params_from(calibration, floor, shrink, strength=float("inf"))
+    table = loo_table(params.confusion, _rule_accuracy(params, params.confusion))
+    return table, best_strength(table)
+
+
+def _rule_accuracy(params: ObservationParams, confusions: Iterable[SlotConfusion]
+                   ) -> list[list[float]]:
+    """Per slot and bin, the rule's accuracy of a value heard in it (the bin's midpoint)."""
+    return [[params.accuracy_of(c.slot, (c.edges[i] + c.edges[i + 1]) / 2)
+             for i in range(len(c.edges) - 1)] for c in confusions]
 
 
 def _slot_bins(calibration: Calibration, pooled: ObservationParams, floor: float,

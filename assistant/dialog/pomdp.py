@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from assistant.dialog.confusion import SlotConfusion, column
 from assistant.dialog.solver import Pomdp
 from bus.errors import BadInputError
 from speech.protocols import SLOTS, Vocabulary
@@ -94,6 +95,14 @@ class ObservationParams:
     accuracy is used as it is; a calibration measures them (`assistant.dialog.calibrated`),
     because how much a confidence says differs by slot (a heard item was never wrong at any
     confidence in the shipped calibration, a heard room often was at a middling one)."""
+    confusion: tuple[SlotConfusion, ...] = ()
+    """Per slot, counts of (said, heard, confidence bin) (`confusion.SlotConfusion`)."""
+    confusion_strength: float = math.inf
+    """Recognitions the accuracy rule is worth against the `confusion` counts (> 0)."""
+
+    def confusion_of(self, slot: str) -> SlotConfusion | None:
+        """The slot's confusion counts (None: not measured)."""
+        return next((c for c in self.confusion if c.slot == slot), None)
 
     def accuracy_of(self, slot: str, confidence: float | None = None) -> float:
         """P(the true value of `slot` is heard | a value is heard [with this confidence]).
@@ -143,6 +152,9 @@ class ObservationParams:
             if not (0.0 <= low < high <= 1.0 and 0.0 <= float(v) <= 1.0):
                 raise BadInputError(f"ObservationParams.slot_bins: {slot} bin [{low}, {high}) "
                                     f"with accuracy {v} is not a bin of [0, 1]")
+        if not float(self.confusion_strength) > 0.0:
+            raise BadInputError("ObservationParams.confusion_strength must be positive, not "
+                                f"{self.confusion_strength}")
         if self.value_unknown >= 1.0 or self.confirm_unknown >= 1.0:
             raise BadInputError("ObservationParams: an unknown rate of 1 makes questions useless")
 
@@ -323,18 +335,17 @@ def heard_value_likelihood(params: ObservationParams, values: Sequence[Sequence[
     The one form of the flat (`DialogModel.slot_likelihood`) and the summary-space
     (`scaled_model.slot_likelihood`) models: `heard=None` (nothing usable) gives the constant
     `unknown_of(slot)`; a heard value is right at `accuracy_of(slot, confidence)` and each
-    other value of the slot shares the rest.
+    other value of the slot shares the rest, uniformly, or as the slot's measured confusion
+    counts smoothed towards that rule say (`confusion.column`; counts of the confidence's bin,
+    of every bin without one). Over the heard values and nothing usable it sums to 1 per state.
     """
     k = SLOTS.index(slot)
-    m = len(values[k])
     unk = params.unknown_of(slot)
     if heard is None or heard not in values[k]:
         return np.full(len(value_index), unk)
-    acc = params.accuracy_of(slot, confidence)
-    right = (1.0 - unk) * (acc if m > 1 else 1.0)
-    wrong = (1.0 - unk) * (1.0 - acc) / max(m - 1, 1)
-    hit = value_index[:, k] == list(values[k]).index(heard)
-    return np.where(hit, right, wrong)
+    col = column(params.confusion_of(slot), values[k], heard, params.accuracy_of(slot, confidence),
+                 params.confusion_strength, confidence)
+    return np.asarray((1.0 - unk) * col[value_index[:, k]], dtype=np.float64)
 
 
 def heard_answer_likelihood(params: ObservationParams, values: Sequence[Sequence[str]],

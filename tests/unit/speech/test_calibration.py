@@ -110,6 +110,7 @@ def test_a_file_without_cell_bins_still_loads(tmp_path: Path) -> None:
         for slots in d["cells"].values():
             for cell in slots.values():
                 cell.pop("bins")
+                cell.pop("confusion", None)  # a file that old kept no confusion either
 
     cal = load(_bad(tmp_path, drop))
     assert cal.cell("request", "item").bins == ()
@@ -127,3 +128,35 @@ def test_the_shipped_pocketsphinx_calibration_loads() -> None:
     cal = shipped("pocketsphinx")
     assert cal is not None and cal.name == "default" and cal.files > 100
     assert shipped("no-such-backend") is None
+
+
+def test_value_prompts_keep_which_value_was_heard_for_which_said() -> None:
+    cal = _measured()
+    room = cal.cell("request", "room")
+    assert dict(room.confusion) == {"room2": {"room1": (0, 0, 0, 1)}}
+    assert dict(cal.cell("request", "item").confusion) == {"coke": {"coke": (1, 0, 0, 1)}}
+    assert not cal.cell("confirm", "item").confusion
+    assert not cal.cell("ask_slot", "item").confusion  # a yes heard: no value
+
+
+def test_the_confusion_round_trips_through_the_file(tmp_path: Path) -> None:
+    cal = _measured()
+    path = tmp_path / "cal.json"
+    cal.write(path)
+    again = load(path)
+    assert again.cell("request", "room").confusion == cal.cell("request", "room").confusion
+    assert again.to_json() == cal.to_json()
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda d: d["cells"]["request"]["room"]["confusion"]["room2"].update(
+        {"room1": [0, 0, 0, 2]}), "do not add up"),
+    (lambda d: d["cells"]["request"]["room"]["confusion"]["room2"].update(
+        {"room1": [0, 0, 1]}), "4 per pair"),
+    (lambda d: d["cells"]["request"]["room"]["confusion"].update(
+        {"room9": {"room1": [0, 0, 0, 0]}}), "'room9', not a value of room"),
+])
+def test_a_bad_confusion_is_one_line(tmp_path: Path, edit: object, message: str) -> None:
+    with pytest.raises(BadInputError, match=message) as err:
+        load(_bad(tmp_path, edit))
+    assert "\n" not in str(err.value)

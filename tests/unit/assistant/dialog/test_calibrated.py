@@ -18,6 +18,8 @@ from speech.protocols import Observation, ObservationKind, PromptKind, Recogniti
 
 VOCAB = Vocabulary(("coffee", "coke", "soda"), ("room1", "room2"), ("bob", "john"))
 REQUESTS = [(i, r, p) for i in VOCAB.items for r in VOCAB.rooms for p in VOCAB.persons]
+VOCAB3 = Vocabulary(("coke",), ("room1", "room2", "room3"), ("bob",))
+REQS3 = [("coke", r, "bob") for r in VOCAB3.rooms]
 
 
 def _all_right(n: int = 50):  # type: ignore[no-untyped-def]
@@ -189,3 +191,41 @@ def test_the_policy_has_points_where_a_clear_opening_lands() -> None:
         {"item": "coke", "room": "room1", "person": "bob"}), 0.99), model)
     assert np.abs(starts - clear).sum(axis=1).min() < 1e-9
     assert np.abs(plain - clear).sum(axis=1).min() > 1e-3
+
+
+def _confused() -> list[tuple[PromptKind, dict[str, str | bool], Recognition]]:
+    """Openings where room3, when misheard, is always heard as room2."""
+    heard: list[tuple[PromptKind, dict[str, str | bool], Recognition]] = []
+    for room in ("room1", "room2", "room3"):
+        heard += [(PromptKind.REQUEST, {"room": room}, _request(0.99, room=room))] * 30
+    heard += [(PromptKind.REQUEST, {"room": "room3"}, _request(0.99, room="room2"))] * 10
+    return heard
+
+
+def test_a_file_without_confusion_counts_keeps_the_uniform_share() -> None:
+    cal = measure("pocketsphinx", VOCAB3, _confused())
+    old = dataclasses.replace(cal, cells={
+        k: {s: dataclasses.replace(c, confusion={}) for s, c in slots.items()}
+        for k, slots in cal.cells.items()})
+    params = params_from(old)
+    assert params.confusion == () and params.confusion_strength == float("inf")
+    model = build_model(REQS3, np.ones(3), np.eye(3), params, vocabulary=VOCAB3)
+    lik = model.slot_likelihood("room", "room2", 0.99)
+    assert lik[0] == pytest.approx(lik[2])  # room1 and room3 alike
+
+
+def test_measured_confusions_make_a_misheard_value_point_at_its_usual_source() -> None:
+    params = params_from(measure("pocketsphinx", VOCAB3, _confused()))
+    assert params.confusion_strength < float("inf")
+    model = build_model(REQS3, np.ones(3), np.eye(3), params, vocabulary=VOCAB3)
+    for confidence in (0.99, None):
+        lik = model.slot_likelihood("room", "room2", confidence)
+        assert lik[2] > 5 * lik[0], confidence  # room3 is heard as room2, room1 never is
+        # the same row serves the planner (obs_prob) and the scaled manager's update
+    ask_room = 1
+    j = model.value_obs("room", "room2")
+    assert model.obs_prob[ask_room, 2, j] > 5 * model.obs_prob[ask_room, 0, j]
+    from assistant.dialog.scaled_model import of_model, slot_likelihood
+
+    assert slot_likelihood(of_model(model), "room", "room2", 0.99) == pytest.approx(
+        model.slot_likelihood("room", "room2", 0.99))
