@@ -59,9 +59,8 @@ from; a thinner cell falls back to the pooled one. At 20 one error moves a rate 
 SHRINK = 5
 """Recognitions the pooled estimate of a slot's confidence bin is worth against the slot's own
 counts in that bin (`slot_bins`). Chosen by the leave-one-out log-loss of right and wrong over
-the 644 values heard in the shipped calibration (`benchmarks/bench_calibration_loo.py`): 0.1181
-at 5, 0.1180-0.1196 from 2 to 40, against 0.1287 for the pooled bins alone and 0.2046 for the
-slot's rate alone."""
+the values heard in the shipped calibration (`benchmarks/bench_calibration_loo.py`; the figures
+are in docs/calibration.md)."""
 
 VALUE_KINDS = ("request", "ask_slot")
 """The prompt kinds whose cells make the value channel."""

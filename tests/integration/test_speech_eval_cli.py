@@ -114,3 +114,22 @@ def test_bad_noise_levels_are_exit_2(snr: str, tmp_path: Path,
                  "--state-dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--noise-snr" in err[0]
+
+
+def test_a_calibration_round_trips_with_its_confusion_counts(
+        folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from assistant.dialog.calibrated import params_from
+    from speech.calibration import load
+
+    path = tmp_path / "text.json"
+    assert main(["speech-eval", str(folder), "--asr", "text", "--calibrate", str(path),
+                 "--state-dir", str(tmp_path / "state")]) == 0
+    out = capsys.readouterr().out
+    assert "confusion smoothing, leave-one-out:" in out and "(chosen)" in out
+    cal = load(path)
+    assert json.loads(path.read_text()) == cal.to_json()
+    room = cal.cell("request", "room")
+    heard = sum(n for row in room.confusion.values() for ns in row.values() for n in ns)
+    assert heard == room.counts["right"] + room.counts["other"] > 0
+    params = params_from(cal)
+    assert {c.slot for c in params.confusion} == {"item", "room", "person"}
