@@ -42,15 +42,10 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterable
 
-from assistant.dialog.confusion import LooRow, SlotConfusion, best_strength, loo_table
+from assistant.dialog.confusion import FLOOR, LooRow, SlotConfusion, best_strength, loo_table
 from assistant.dialog.pomdp import ObservationParams
 from speech.calibration import BIN_EDGES, OUTCOMES, Calibration, Cell
 from speech.protocols import SLOTS
-
-FLOOR = 0.01
-"""Least rate of each outcome (right, other, unusable) of a channel: 1 %, about one file in a
-hundred, under what a folder of a few dozen recordings per cell can rule out. At 2 % the clean
-recordings' delivery asks a third question (docs/calibration.md)."""
 
 MIN_COUNT = 20
 """Fewest recognitions a slot's rates, or values heard a confidence bin's accuracy, are taken

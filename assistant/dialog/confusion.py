@@ -5,15 +5,22 @@ heard as itself with the slot's accuracy ``a`` (of the recognition's confidence 
 each of the other ``m - 1`` values with ``(1 - a) / (m - 1)``. A calibration also counts which
 value was heard for which value said, per confidence bin (`speech.calibration`), and
 pocketsphinx's mistakes are not uniform: "room three" is heard as "room two" far more often
-than as "room five". The confusion model mixes the two, a Dirichlet prior worth `strength`
-recognitions centred on the rule:
+than as "room five", and some values are misheard more often than others. The confusion model
+smooths both towards the rule, each with a Dirichlet prior worth `strength` recognitions:
 
-    P(heard = h | said = s, bin) = (C(s, h, bin) + k rule(h | s, bin)) / (C(s, bin) + k)
+    a(s)                          = clip((C(s, s, bin) + k a) / (C(s, bin) + k))
+    P(heard = s | said = s, bin)  = a(s)
+    P(heard = h | said = s, bin)  = (1 - a(s)) (W(s, h, bin) + k / (m - 1)) / (W(s, bin) + k)
 
-with ``C(s, bin)`` the values heard for ``s`` in that bin. Without a confidence the counts of
-every bin are pooled and the rule is the slot's pooled accuracy (what the policy plans on). Each
-row sums to 1 over the heard values, and at ``k = inf`` (or with no counts for ``s``) it is the
-rule exactly, so a calibration without confusion counts gives today's channel.
+with ``C(s, bin)`` the values heard for ``s`` in that bin, ``W(s, h, bin)`` the times it was
+heard as ``h != s`` and ``W(s, bin)`` all its mistakes there. ``clip`` keeps a value's accuracy
+within the floor (`FLOOR` to ``1 - FLOOR``, or the rule's own accuracy where that is already
+outside), as every rate of the calibrated channel is: a value heard right in every one of a few
+dozen recordings is not taken to be never misheard, and a hearing never counted keeps a share
+of the floored ``1 - a(s)``. Without a confidence the counts of every bin are pooled and ``a``
+is the slot's pooled accuracy (what the policy plans on). Each row sums to 1 over the heard
+values, and at ``k = inf`` (or with no counts for ``s``) it is the rule exactly, so a
+calibration without confusion counts gives today's channel.
 
 `strength` is chosen per calibration by leave-one-out log-loss (`loo_table`,
 `assistant.dialog.calibrated.params_from`).
@@ -29,6 +36,11 @@ import numpy as np
 import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
+
+FLOOR = 0.01
+"""Least rate of each outcome (right, other, unusable) of a calibrated channel, and of a
+value's accuracy here: 1 %, about one file in a hundred, under what a folder of a few dozen
+recordings per cell can rule out (docs/calibration.md; `assistant.dialog.calibrated` uses it)."""
 
 STRENGTHS = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, math.inf)
 """The smoothing strengths leave-one-out chooses among (`inf`: the accuracy rule alone)."""
@@ -73,9 +85,18 @@ def rule_column(m: int, heard: int, accuracy: float) -> FloatArray:
     return col
 
 
+def _clip(accuracy: float, rule: float) -> float:
+    return min(max(accuracy, min(rule, FLOOR)), max(rule, 1.0 - FLOOR))
+
+
+def smoothed_accuracy(right: float, said: float, rule: float, strength: float) -> float:
+    """A said value's accuracy from its counts, smoothed towards the rule's and floored."""
+    return _clip((right + strength * rule) / (said + strength), rule)
+
+
 def smoothed_column(counts: npt.NDArray[np.int64], heard: int, rule: FloatArray,
                     strength: float) -> FloatArray:
-    """[m] P(heard | said = each value): counts smoothed towards `rule` (module docstring).
+    """[m] P(heard | said = each value), the counts smoothed towards `rule` (module docstring).
 
     Args:
         counts: [said, heard] recognitions.
@@ -83,10 +104,21 @@ def smoothed_column(counts: npt.NDArray[np.int64], heard: int, rule: FloatArray,
         rule: [m] the rule's P(heard | said) for each said value.
         strength: Recognitions the rule is worth (> 0; `inf`: the rule).
     """
-    if math.isinf(strength):
+    m = len(rule)
+    if math.isinf(strength) or m < 2:
         return np.asarray(rule, dtype=np.float64)
-    said = counts.sum(axis=1).astype(np.float64)
-    return np.asarray((counts[:, heard] + strength * rule) / (said + strength), dtype=np.float64)
+    a = float(rule[heard])
+    said = counts.sum(axis=1)
+    right = np.diag(counts)
+    col = np.empty(m)
+    for s in range(m):
+        acc = smoothed_accuracy(float(right[s]), float(said[s]), a, strength)
+        if s == heard:
+            col[s] = acc
+        else:
+            wrong = float(said[s] - right[s])
+            col[s] = (1.0 - acc) * (counts[s, heard] + strength / (m - 1)) / (wrong + strength)
+    return col
 
 
 def column(confusion: SlotConfusion | None, values: Sequence[str], heard: str, accuracy: float,
@@ -126,9 +158,9 @@ def loo_table(confusions: Sequence[SlotConfusion], accuracy: Sequence[Sequence[f
     """Leave-one-out log-loss of each strength over every value heard in the counts.
 
     Each recognition (said s, heard h, bin b) is taken out of the counts and predicted from
-    the rest: ``(C(s, h, b) - 1 + k rule(h | s, b)) / (C(s, b) - 1 + k)``. The rule's accuracy
-    is the calibration's, from all the counts (a small in-sample advantage to the rule, the
-    ``inf`` row: the choice leans towards the rule).
+    the rest by the module docstring's model. The rule's accuracy is the calibration's, from
+    all the counts (a small in-sample advantage to the rule, the ``inf`` row: the choice leans
+    towards the rule).
 
     Args:
         confusions: One per slot.
@@ -143,11 +175,18 @@ def loo_table(confusions: Sequence[SlotConfusion], accuracy: Sequence[Sequence[f
             if m < 2:
                 continue
             for b, mat in enumerate(np.asarray(conf.counts, dtype=np.int64)):
-                said = mat.sum(axis=1)
+                said, right = mat.sum(axis=1), np.diag(mat)
+                a = accs[b]
                 for s, h in zip(*np.nonzero(mat), strict=True):
                     c = int(mat[s, h])
-                    rule = float(rule_column(m, int(h), accs[b])[s])
-                    p = rule if math.isinf(k) else (c - 1 + k * rule) / (said[s] - 1 + k)
+                    if math.isinf(k):
+                        p = a if s == h else (1.0 - a) / (m - 1)
+                    elif s == h:
+                        p = smoothed_accuracy(right[s] - 1.0, said[s] - 1.0, a, k)
+                    else:
+                        acc = smoothed_accuracy(float(right[s]), said[s] - 1.0, a, k)
+                        wrong = said[s] - right[s] - 1.0
+                        p = (1.0 - acc) * (c - 1 + k / (m - 1)) / (wrong + k)
                     total += -c * math.log(max(p, 1e-300))
                     n += c
         rows.append(LooRow(float(k), total / n if n else 0.0, n))

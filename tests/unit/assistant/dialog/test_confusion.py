@@ -40,19 +40,20 @@ def test_known_answer_of_one_bin() -> None:
     # said room3 six times: heard room3 twice, room2 four times; rule accuracy 0.8, k = 2
     conf = _one_bin([[0, 0, 0], [0, 0, 0], [0, 4, 2]])
     col = column(conf, ROOMS, "room2", 0.8, 2.0, confidence=0.99)
-    # said room3: (4 + 2 * 0.1) / (6 + 2); said room1/room2 unmeasured: the rule
-    assert col == pytest.approx([0.1, 0.8, 4.2 / 8])
+    # said room3: its accuracy (2 + 2 * 0.8) / (6 + 2) = 0.45, and all 4 of its mistakes were
+    # room2: (1 - 0.45) (4 + 2 / 2) / (4 + 2); said room1 and room2 are unmeasured: the rule
+    assert col == pytest.approx([0.1, 0.8, 0.55 * 5 / 6])
     # another bin holds none of them: the rule
     assert column(conf, ROOMS, "room2", 0.8, 2.0, confidence=0.6) == pytest.approx(
         [0.1, 0.8, 0.1])
     # without a confidence every bin is pooled
-    assert column(conf, ROOMS, "room2", 0.8, 2.0)[2] == pytest.approx(4.2 / 8)
+    assert column(conf, ROOMS, "room2", 0.8, 2.0)[2] == pytest.approx(0.55 * 5 / 6)
 
 
 def test_values_in_another_order_are_matched_by_name() -> None:
     conf = _one_bin([[0, 0, 0], [0, 0, 0], [0, 4, 2]])
     col = column(conf, ("room3", "room2", "room1"), "room2", 0.8, 2.0, confidence=0.99)
-    assert col == pytest.approx([4.2 / 8, 0.8, 0.1])
+    assert col == pytest.approx([0.55 * 5 / 6, 0.8, 0.1])
 
 
 counts_3x3 = st.lists(st.lists(st.lists(st.integers(0, 30), min_size=3, max_size=3),
@@ -96,15 +97,29 @@ def test_a_strength_must_be_positive() -> None:
 
 
 def test_leave_one_out_known_answer() -> None:
-    # one bin: said room1 heard room1 three times and room2 once; rule accuracy 0.5
-    conf = _one_bin([[3, 1, 0], [0, 0, 0], [0, 0, 0]])
+    # one bin: said room1 heard room1 three times, room2 twice, room3 once; accuracy 0.5, k = 1
+    conf = _one_bin([[3, 2, 1], [0, 0, 0], [0, 0, 0]])
     acc = [[0.5] * 4]
     (row_k1, row_inf) = loo_table([conf], acc, strengths=(1.0, math.inf))
-    # left out a right one: (2 + 0.5) / (3 + 1); the wrong one: (0 + 0.25) / (3 + 1)
-    want = -(3 * math.log(2.5 / 4) + math.log(0.25 / 4)) / 4
-    assert row_k1 == LooRow(1.0, pytest.approx(want), 4)  # type: ignore[arg-type]
-    assert row_inf.log_loss == pytest.approx(-(3 * math.log(0.5) + math.log(0.25)) / 4)
-    assert best_strength((row_k1, row_inf)) == math.inf  # 0.93 > 0.87: the rule wins here
+    right = (2 + 0.5) / (5 + 1)  # a right one left out: 2 right of 5 left
+    miss = 1 - (3 + 0.5) / (5 + 1)  # a mistake left out: 3 right of 5 left
+    want = -(3 * math.log(right) + 2 * math.log(miss * (1 + 0.5) / (2 + 1))
+             + math.log(miss * (0 + 0.5) / (2 + 1))) / 6
+    assert row_k1 == LooRow(1.0, pytest.approx(want), 6)  # type: ignore[arg-type]
+    assert row_inf.log_loss == pytest.approx(-(3 * math.log(0.5) + 3 * math.log(0.25)) / 6)
+    assert best_strength((row_k1, row_inf)) == math.inf  # 1.40 > 1.04: the rule wins here
+
+
+def test_accuracy_is_smoothed_and_floored_and_mistakes_follow_the_counts() -> None:
+    from assistant.dialog.confusion import rule_column, smoothed_column
+
+    counts = np.array([[30, 9, 1], [0, 40, 0], [0, 0, 40]])
+    col = smoothed_column(counts, 1, rule_column(3, 1, 0.8), 2.0)  # heard room2
+    assert col[1] == pytest.approx(0.99)  # 41.6 / 42 right, floored at 1 - 1 %
+    room1 = (30 + 1.6) / (40 + 2)
+    assert col[0] == pytest.approx((1 - room1) * (9 + 1) / (10 + 2))  # room1's usual mistake
+    never = smoothed_column(counts, 0, rule_column(3, 0, 0.8), 2.0)  # room2 never heard room1
+    assert never[1] == pytest.approx(0.01 * (0 + 1) / (0 + 2))  # the floor's uniform share
 
 
 def test_counts_that_say_more_than_the_rule_choose_a_finite_strength() -> None:
