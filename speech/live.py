@@ -7,6 +7,12 @@ When the VAD hears `hangover_s` of silence the stream is finished, so the result
 hangover plus a few milliseconds after the person stops. No speech within `wait_s` of audio is
 UNKNOWN. `speech.sounddevice_backend.MicrophoneSource` is such an iterable over a microphone;
 `stop` lets the caller abandon a listen that nobody waits for any more.
+
+With an `EchoGate` the robot's own voice is nobody's turn: a frame the played reference explains
+counts as silence for the VAD until an utterance started (so the echo neither starts one nor cuts
+the robot off), and an utterance recognised as the robot's own words is dropped and listening goes
+on. A frame's time is the source's `block_time_s` (when its latest block's first sample was
+recorded) where it has one, else the block's arrival less its length.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from speech.audio import TARGET_RATE
+from speech.echo_gate import EchoGate
 from speech.protocols import Audio, Expectation, Observation, Recognition, Recognizer
 from speech.vad import FRAME_S, EnergyVad, VadSettings, frame_energy_db
 
@@ -31,7 +38,8 @@ _FRAME = round(TARGET_RATE * FRAME_S)
 def listen(source: Iterable[npt.NDArray[np.int16]], recognizer: Recognizer,
            expect: Expectation, vad: VadSettings | None = None,
            on_speech_start: Callable[[], None] | None = None,
-           wait_s: float = 8.0, stop: threading.Event | None = None) -> Recognition:
+           wait_s: float = 8.0, stop: threading.Event | None = None,
+           gate: EchoGate | None = None) -> Recognition:
     """Listen for one utterance and recognise it (see the module docstring).
 
     Args:
@@ -42,6 +50,7 @@ def listen(source: Iterable[npt.NDArray[np.int16]], recognizer: Recognizer,
         on_speech_start: Called once when speech starts (barge-in hook).
         wait_s: Audio seconds to wait for speech before giving up (UNKNOWN, no error).
         stop: Set by another thread to give up at the next block (UNKNOWN).
+        gate: Tells the robot's echo from the person (None: every sound is the person's).
 
     Returns:
         The recognition; ``latency_s`` is the hangover plus the work after the end was heard.
@@ -56,18 +65,30 @@ def listen(source: Iterable[npt.NDArray[np.int16]], recognizer: Recognizer,
     make_stream = getattr(recognizer, "stream", None)
     frames_seen = 0
     speech_frames = 0
+    started_s = 0.0
     for block in source:
         if stop is not None and stop.is_set():
             break
-        data = np.concatenate([rest, np.asarray(block, dtype=np.int16).reshape(-1)])
+        raw = np.asarray(block, dtype=np.int16).reshape(-1)
+        t_block = getattr(source, "block_time_s", None)
+        if t_block is None:
+            t_block = time.monotonic() - len(raw) / TARGET_RATE
+        t_data = float(t_block) - len(rest) / TARGET_RATE
+        data = np.concatenate([rest, raw])
         n = len(data) // _FRAME
         rest = data[n * _FRAME:]
         frames = data[: n * _FRAME].reshape(n, _FRAME) if n else np.zeros((0, _FRAME), np.int16)
         energy = frame_energy_db(frames.reshape(-1), TARGET_RATE)
-        for frame, e in zip(frames, energy, strict=True):
+        for k, (frame, e) in enumerate(zip(frames, energy, strict=True)):
             frames_seen += 1
-            event = detector.push(float(e))
+            t = t_data + k * FRAME_S
+            level = float(e)
+            if (gate is not None and not detector.in_speech and detector.floor_db is not None
+                    and gate.is_echo(t, level)):
+                level = min(level, detector.floor_db)
+            event = detector.push(level)
             if event == "start":
+                started_s = t
                 if on_speech_start is not None:
                     on_speech_start()
                 start = [*pre, frame]
@@ -82,7 +103,11 @@ def listen(source: Iterable[npt.NDArray[np.int16]], recognizer: Recognizer,
                 if stream is not None:
                     stream.feed(frame.tobytes())
                 if event == "end" or speech_frames * FRAME_S >= s.max_utterance_s:
-                    return _finish(recognizer, expect, stream, heard, s)
+                    rec = _finish(recognizer, expect, stream, heard, s)
+                    if gate is None or not gate.self_speech(rec.text, started_s):
+                        return rec
+                    gate.dropped.append(rec.text)  # the robot heard itself: listen on
+                    heard, stream, speech_frames = [], None, 0
             else:
                 pre.append(frame)
                 if frames_seen * FRAME_S >= wait_s:

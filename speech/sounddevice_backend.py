@@ -8,7 +8,10 @@
   with `DeviceLostError` instead of an endless stream of nothing.
 * `PortAudioPlayer` plays WAV files on an output device from a callback: `cancel()` (barge-in)
   aborts the stream, which drops what is buffered, so the sound stops within one callback
-  period; each playback's start and end on the monotonic clock are kept (`last`).
+  period; each playback's start and end on the monotonic clock are kept (`last`), and each
+  playback is told to its `reference` (`speech.echo_gate.PlayedAudio`), so the listener can
+  tell the robot's echo from the person.
+* A `MicrophoneSource` block's recording time is `block_time_s` once it was yielded.
 
 PortAudio's ALSA host API prints its own diagnostics on stderr when a device fails; they are
 not ours to silence. Our errors are one line each.
@@ -32,6 +35,7 @@ from scipy.signal import firwin, lfilter, resample_poly
 
 from bus.errors import BackendUnavailableError, BadInputError, DeviceLostError
 from speech.audio import TARGET_RATE, decode_wav
+from speech.echo_gate import PlayedAudio
 
 try:
     import sounddevice
@@ -197,14 +201,22 @@ class MicrophoneSource:
         self._resampler = (None if self.rate == TARGET_RATE
                            else StreamResampler(self.rate, TARGET_RATE))
         self.stall_s = stall_s
-        self._queue: queue.Queue[npt.NDArray[np.int16]] = queue.Queue(maxsize=max_blocks)
+        self._queue: queue.Queue[tuple[float, npt.NDArray[np.int16]]] = queue.Queue(
+            maxsize=max_blocks)
         self._closing = False
         self._finished = threading.Event()
+        self.block_time_s: float | None = None
+        """When the first sample of the block yielded last was recorded (monotonic)."""
+        rate = self.rate
 
         def callback(indata: Any, frames: int, when: Any, status: Any) -> None:
+            now = time.monotonic()
+            age = float(getattr(when, "currentTime", 0.0)
+                        - getattr(when, "inputBufferAdcTime", 0.0))
+            recorded = now - (age if 0.0 < age < 1.0 else frames / rate)
             # When the reader falls behind, new audio is dropped rather than blocking PortAudio.
             with contextlib.suppress(queue.Full):
-                self._queue.put_nowait(np.array(indata, dtype=np.int16))
+                self._queue.put_nowait((recorded, np.array(indata, dtype=np.int16)))
 
         try:
             self._stream = sd.InputStream(
@@ -241,7 +253,7 @@ class MicrophoneSource:
         waited = 0.0
         while not self._closing:
             try:
-                block = self._queue.get(timeout=0.1)
+                recorded, block = self._queue.get(timeout=0.1)
             except queue.Empty:
                 waited += 0.1
                 if self._closing:
@@ -251,6 +263,7 @@ class MicrophoneSource:
                         f"the microphone {self.device.name!r} stopped delivering audio") from None
                 continue
             waited = 0.0
+            self.block_time_s = recorded
             yield self._mono16k(block)
 
     def close(self) -> None:
@@ -295,6 +308,8 @@ class PortAudioPlayer:
         self._wake = threading.Event()
         self.last: Playback | None = None
         """The latest playback's timing (None before the first)."""
+        self.reference = PlayedAudio()
+        """Every playback's sound and timing, for the listener's echo gate."""
 
     def _rate_for(self, rate: int) -> int:
         try:
@@ -343,6 +358,7 @@ class PortAudioPlayer:
             if not first:
                 first.append(time.monotonic()
                              + max(0.0, when.outputBufferDacTime - when.currentTime))
+                self.reference.started(first[0], samples, out_rate)
             if self.epoch != epoch:
                 raise sd.CallbackAbort
             chunk = samples[pos:pos + frames]
@@ -368,6 +384,7 @@ class PortAudioPlayer:
                                   f"({_one_line(exc)})") from None
         cut = self.epoch != epoch
         end = time.monotonic()
+        self.reference.ended(end)
         self.last = Playback(first[0] if first else end, end, cut)
         if not cut and not completed.is_set():
             raise DeviceLostError(f"the loudspeaker {self.device.name!r} stopped mid-sentence")

@@ -14,6 +14,7 @@ import numpy.typing as npt
 from assistant.runtime.console import Console, LineSource
 from bus.errors import DeviceLostError
 from speech import live
+from speech.echo_gate import EchoGate
 from speech.frontend import AudioFrontend
 from speech.protocols import SLOTS, Expectation, PromptKind, Recognition, Recognizer
 from speech.recordings import RecordingSet
@@ -94,12 +95,16 @@ class LiveListener:
     with the same expectation picks up the same listen and its result, so nothing said in
     between is lost or split between two readers. When the microphone goes away
     (`DeviceLostError`) the listener says so once and reads `fallback`, typed lines, from then on.
+    With a `gate` the robot's own voice coming back into the microphone is never a turn (each
+    utterance dropped as the robot's own words is said in an ``echo`` event).
     """
 
     def __init__(self, blocks: Iterable[npt.NDArray[np.int16]], recognizer: Recognizer,
                  console: Console, on_speech_start: Callable[[], None] | None = None,
-                 wait_s: float = 8.0, fallback: TextListener | None = None) -> None:
+                 wait_s: float = 8.0, fallback: TextListener | None = None,
+                 gate: EchoGate | None = None) -> None:
         self.blocks = blocks
+        self.gate = gate
         self.recognizer = recognizer
         self.console = console
         self.on_speech_start = on_speech_start
@@ -112,6 +117,7 @@ class LiveListener:
         self._pending: asyncio.Future[Recognition] | None = None
         self._pending_expect: Expectation | None = None
         self._stop = threading.Event()
+        self._dropped = 0
 
     def _listen_now(self, expect: Expectation, stop: threading.Event) -> Recognition:
         # Audio from before this question was asked (the robot getting ready, a drive) is
@@ -120,7 +126,7 @@ class LiveListener:
         if callable(drain):
             drain()
         return live.listen(self.blocks, self.recognizer, expect, None, self.on_speech_start,
-                           self.wait_s, stop)
+                           self.wait_s, stop, self.gate)
 
     async def _abandon(self) -> None:
         """Stop a listen nobody waits for any more (a different question is asked now)."""
@@ -151,6 +157,10 @@ class LiveListener:
                               if self.fallback is not None else f"{exc}; input ended")
             return await self._typed(expect)
         self._pending = None
+        if self.gate is not None:
+            for text in self.gate.dropped[self._dropped:]:
+                self.console.event("echo", "", text=text)
+            self._dropped = len(self.gate.dropped)
         self.console.event("spoken", f"you> ({rec.text or '...'})", text=rec.text,
                            latency_s=rec.latency_s)
         return rec

@@ -32,6 +32,7 @@ from reasoning.kb import KnowledgeBase
 from reasoning.learning import IdleLearner, LearnConfig
 from sim_world.office_map import load_map
 from speech.backends import make_recognizer
+from speech.echo_gate import EchoGate
 from speech.frontend import AudioFrontend
 from speech.protocols import Recognition, Recognizer
 from speech.recordings import RecordingSet
@@ -196,8 +197,10 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
         voice = Voice.create(settings.tts, console, None, settings.speaker_device)
         # started only once the microphone is gone
         typed = LineSource(stdin, on_line=console.line_entered)
+        played = getattr(voice.player, "reference", None)
         live = LiveListener(blocks, recognizer, console, on_speech_start=voice.interrupt,
-                            fallback=TextListener(typed, knowledge.text, console))
+                            fallback=TextListener(typed, knowledge.text, console),
+                            gate=None if played is None else EchoGate(played))
         listener, openings, asr = live, live.opening, recognizer.name
         say = voice.say_background
     else:

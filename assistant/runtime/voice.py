@@ -78,6 +78,9 @@ class Voice:
                 slug = re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")[:48]
                 await self.synth.to_file(text, str(self.out_dir / f"{self._n:03d}_{slug}.wav"))
             elif self.aloud:
+                played = getattr(self.player, "reference", None)
+                if played is not None:
+                    played.said(text)
                 await self.synth.speak(text)
                 self._report(text)
         except BackendUnavailableError as exc:
