@@ -11,7 +11,11 @@ player's first callback) and the sentences said. `EchoGate` judges a microphone 
   learnt as a high quantile of (microphone - reference) over the last frames judged echo
   (`history` of them, kept across playbacks: the room does not change between sentences); until
   `warmup` frames are in, it is 0 dB (the echo as loud as the loudspeaker), so a person who
-  talks over the first moment of the robot's very first sentence is taken for its echo;
+  talks over the first moment of the robot's very first sentence is taken for its echo. It is
+  never taken below `min_gain_db`: an echo canceller's residue comes in bursts (while it
+  converges, when it resyncs) far above its usual level, and a person who barges in speaks
+  about as loud as the loudspeaker plays, so a barge-in needs to be no louder than
+  `min_gain_db + margin_db` (-8 dB) below what the loudspeaker plays;
 * `self_speech(text, started_s)` is a recognised utterance's second test: one that began while
   the robot played (or in the window after) and whose words are all the robot's own words of
   the last sentences is the robot hearing itself.
@@ -105,12 +109,14 @@ class EchoGate:
     """Judges microphone frames against `PlayedAudio` (see the module docstring)."""
 
     def __init__(self, played: PlayedAudio, margin_db: float = 6.0, window_s: float = 0.45,
-                 quantile: float = 95.0, history: int = 300, warmup: int = 8) -> None:
+                 quantile: float = 95.0, history: int = 300, warmup: int = 8,
+                 min_gain_db: float = -14.0) -> None:
         self.played = played
         self.margin_db = margin_db
         self.window_s = window_s
         self.quantile = quantile
         self.warmup = warmup
+        self.min_gain_db = min_gain_db
         self._history: deque[float] = deque(maxlen=history)
         self.gain_db = 0.0
         """The echo path's gain as learnt: microphone over loudspeaker, dB."""
@@ -129,7 +135,8 @@ class EchoGate:
         if echo:  # learn from the echo only: a person's barge-in does not raise the gain
             self._history.append(d)
             if len(self._history) >= self.warmup:
-                self.gain_db = float(np.percentile(self._history, self.quantile))
+                self.gain_db = max(self.min_gain_db,
+                                   float(np.percentile(self._history, self.quantile)))
             self.explained += 1
         return echo
 

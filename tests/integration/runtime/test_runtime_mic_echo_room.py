@@ -9,7 +9,10 @@ reports hearing is one the person said, never its own prompt coming back.
 from __future__ import annotations
 
 import asyncio
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -59,12 +62,23 @@ async def _answer_aloud(rt: RuntimeProcess, room: Room, person: TypedPerson,
             question = None
 
 
-def _delivery_in(tmp_path: Path, acoustics: Acoustics) -> tuple[RuntimeProcess, list[str]]:
+def echo_cancel(room: Room) -> str:
+    """`krr-assistant devices --echo-cancel` in `room`: its one line."""
+    out = subprocess.run([sys.executable, "-m", "assistant.cli", "devices", "--echo-cancel"],
+                         env={**os.environ, **room.env}, capture_output=True, text=True,
+                         timeout=60, check=True)
+    return out.stdout.splitlines()[0]
+
+
+def _delivery_in(tmp_path: Path, acoustics: Acoustics, cancel: bool = False
+                 ) -> tuple[RuntimeProcess, list[str]]:
     person = TypedPerson(TRUTH)
     said = [person.request()]
 
     async def main() -> RuntimeProcess:
         with Room(tmp_path / "room", acoustics) as room:
+            if cancel:
+                assert echo_cancel(room).startswith("echo cancellation on"), room.log
             async with watched_bus() as (port, _got, _hub):
                 rt = RuntimeProcess(MIC, port, tmp_path / "state", env=room.env)
                 await rt.start(stdin=True)
@@ -81,10 +95,12 @@ def _delivery_in(tmp_path: Path, acoustics: Acoustics) -> tuple[RuntimeProcess, 
     return asyncio.run(main()), said
 
 
-@pytest.mark.parametrize("acoustics", [ECHO_25, ECHO_60, TALKATIVE], ids=lambda a: a.name)
+@pytest.mark.parametrize(("acoustics", "cancel"), [
+    (ECHO_25, False), (ECHO_60, False), (TALKATIVE, False), (ECHO_25, True), (ECHO_60, True)],
+    ids=["echo25", "echo60", "talkative", "echo25-cancelled", "echo60-cancelled"])
 def test_the_robot_serves_the_person_and_never_hears_itself(
-        tmp_path: Path, acoustics: Acoustics) -> None:
-    rt, said = _delivery_in(tmp_path, acoustics)
+        tmp_path: Path, acoustics: Acoustics, cancel: bool) -> None:
+    rt, said = _delivery_in(tmp_path, acoustics, cancel)
     assert "Traceback" not in rt.stderr.decode(), rt.stderr.decode()[-2000:]
     person_words = set().union(*(_words(s) for s in said))
     heard = [str(d["text"]) for d in rt.lines if d.get("event") == "spoken" and d.get("text")]
