@@ -9,7 +9,9 @@ player's first callback) and the sentences said. `EchoGate` judges a microphone 
   room's reverberation), or when its energy is beyond what the played reference explains: the
   loudest frame played in that window, plus the echo path's gain, plus `margin_db`. The gain is
   learnt as a high quantile of (microphone - reference) over the last frames judged echo
-  (`history` of them, kept across playbacks: the room does not change between sentences); until
+  (`history` of them, kept across playbacks: the room does not change between sentences), but
+  not while someone else may be talking (`hold_s` after a frame judged the person's: their
+  quieter syllables must not teach the gate that the echo is loud); until
   `warmup` frames are in, it is 0 dB (the echo as loud as the loudspeaker), so a person who
   talks over the first moment of the robot's very first sentence is taken for its echo. It is
   never taken below `min_gain_db`: an echo canceller's residue comes in bursts (while it
@@ -110,13 +112,15 @@ class EchoGate:
 
     def __init__(self, played: PlayedAudio, margin_db: float = 6.0, window_s: float = 0.45,
                  quantile: float = 95.0, history: int = 300, warmup: int = 8,
-                 min_gain_db: float = -14.0) -> None:
+                 min_gain_db: float = -14.0, hold_s: float = 0.3) -> None:
         self.played = played
         self.margin_db = margin_db
         self.window_s = window_s
         self.quantile = quantile
         self.warmup = warmup
         self.min_gain_db = min_gain_db
+        self.hold_s = hold_s
+        self._hold_until = float("-inf")
         self._history: deque[float] = deque(maxlen=history)
         self.gain_db = 0.0
         """The echo path's gain as learnt: microphone over loudspeaker, dB."""
@@ -132,12 +136,14 @@ class EchoGate:
             return False
         d = energy_db - ref
         echo = d < self.gain_db + self.margin_db
-        if echo:  # learn from the echo only: a person's barge-in does not raise the gain
+        if not echo:
+            self._hold_until = t + self.hold_s
+        elif t > self._hold_until:  # learn from the echo alone, never from double talk
             self._history.append(d)
             if len(self._history) >= self.warmup:
                 self.gain_db = max(self.min_gain_db,
                                    float(np.percentile(self._history, self.quantile)))
-            self.explained += 1
+        self.explained += int(echo)
         return echo
 
     def self_speech(self, text: str, started_s: float) -> bool:

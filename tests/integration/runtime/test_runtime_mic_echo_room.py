@@ -105,10 +105,15 @@ def test_the_robot_serves_the_person_and_never_hears_itself(
     person_words = set().union(*(_words(s) for s in said))
     heard = [str(d["text"]) for d in rt.lines if d.get("event") == "spoken" and d.get("text")]
     assert heard, "nothing was heard"
-    robot_words = set().union(*(_words(str(d["text"])) for d in rt.lines
-                                if d.get("event") == "say"))
     strangers = [h for h in heard if not _words(h) <= person_words]
-    itself = [h for h in strangers if _words(h) <= robot_words]
+    itself = []  # heard texts made of what the robot had said before they were heard
+    robot_words: set[str] = set()
+    for d in rt.lines:
+        if d.get("event") == "say":
+            robot_words |= _words(str(d["text"]))
+        elif d.get("event") == "spoken" and d.get("text") in strangers \
+                and _words(str(d["text"])) <= robot_words:
+            itself.append(str(d["text"]))
     assert not itself, f"the robot heard itself: {itself} (the person said: {said})"
     if not acoustics.background:  # a voice behind the person may add its words to theirs
         assert not strangers, f"heard what the person never said: {strangers} ({said})"
