@@ -256,7 +256,7 @@ def main() -> int:
     if not levels:
         return 0
     print(f"{'room':<28} {'canceller':<9} {'ERLE':>7} {'barge-in p95':>13} {'turn p95':>9} "
-          f"{'self heard':>10} {'self cut':>8} {'dropped':>7} {'n turns/barge':>13}")
+          f"{'never said':>10} {'self cut':>8} {'dropped':>7} {'n turns/barge':>13}")
     for leak in levels:
         acoustics = Acoustics(leak=leak, reverb=True, noise=60.0)
         for cancel in (False, True):
