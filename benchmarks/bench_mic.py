@@ -96,7 +96,7 @@ async def session(room: Room, turns: int, barge_ins: int, barge_every: int,
     port = free_port()
     async with await open_hub(port):
         rt = RuntimeProcess(["--mic", "--sim", "grid", "--asr", "pocketsphinx", "--tts",
-                             "pyttsx3", "--no-learn"], port, state, env=room.env)
+                             "pyttsx3", "--no-learn", "--echo-gate"], port, state, env=room.env)
         await rt.start(stdin=True)
         ready = await rt.wait_event(lambda d: d.get("event") == "info"
                                     and str(d.get("text", "")).startswith("ready"), timeout=300)

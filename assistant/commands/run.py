@@ -48,6 +48,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--mic-device", metavar="DEVICE",
                    help="--mic: the input device, by index or name (`krr-assistant devices`; "
                    "default: the system default)")
+    p.add_argument("--echo-gate", action="store_true",
+                   help="--mic: judge the microphone against what the robot played, so its own "
+                        "voice reaching the microphone is never taken for the person's "
+                        "(docs/microphone.md; with a canceller: krr-assistant devices "
+                        "--echo-cancel)")
     p.add_argument("--speaker-device", metavar="DEVICE",
                    help="the output device of the robot's voice, by index or name (default: the "
                    "system default)")

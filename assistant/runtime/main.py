@@ -200,7 +200,8 @@ async def run_runtime(settings: RunSettings, stdin: TextIO) -> int:
         played = getattr(voice.player, "reference", None)
         live = LiveListener(blocks, recognizer, console, on_speech_start=voice.interrupt,
                             fallback=TextListener(typed, knowledge.text, console),
-                            gate=None if played is None else EchoGate(played))
+                            gate=EchoGate(played) if settings.echo_gate and played is not None
+                            else None)
         listener, openings, asr = live, live.opening, recognizer.name
         say = voice.say_background
     else:

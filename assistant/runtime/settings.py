@@ -175,6 +175,9 @@ class RunSettings:
     """--mic-device: the input device's index or (part of its) name (None: the default)."""
     speaker_device: str | None = None
     """--speaker-device: the output device's index or (part of its) name (None: the default)."""
+    echo_gate: bool = False
+    """``--echo-gate`` (with --mic): judge the microphone against what the robot played, so its
+    own voice leaking into the microphone is nobody's turn (`speech.echo_gate`)."""
     connect: tuple[str, ...] = ()
     """Zenoh endpoints to join instead of the loopback hub (``--connect``, e.g. a router)."""
     client: bool = False
@@ -239,6 +242,7 @@ class RunSettings:
             learn=not args.no_learn, learn_budget=int(args.learn_budget), learn_chunk=chunk,
             mic_device=getattr(args, "mic_device", None),
             speaker_device=getattr(args, "speaker_device", None),
+            echo_gate=bool(getattr(args, "echo_gate", False)),
             connect=tuple(getattr(args, "connect", ())),
             client=bool(getattr(args, "client", False)),
             dialog=DialogKind.from_arg(getattr(args, "dialog", "auto")),

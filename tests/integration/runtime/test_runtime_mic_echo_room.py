@@ -30,12 +30,16 @@ from tests.fixtures.room import (
     Room,
 )
 
-pytestmark = [pytest.mark.skipif(not HAVE_PULSEAUDIO, reason=SKIP_REASON),
+# slow: five real-time deliveries whose echo judgement is still sensitive to load (one of the
+# five failed in a full run on the loaded 2-core machine); `make test-all` runs them.
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(not HAVE_PULSEAUDIO, reason=SKIP_REASON),
               pytest.mark.skipif(not HAVE_ESPEAK, reason="needs espeak-ng"),
               pytest.mark.timeout(600)]
 
 TRUTH = ("coke", "room2", "bob")
-MIC = ["--mic", "--sim", "grid", "--asr", "pocketsphinx", "--tts", "pyttsx3", "--no-learn"]
+MIC = ["--mic", "--sim", "grid", "--asr", "pocketsphinx", "--tts", "pyttsx3", "--no-learn",
+       "--echo-gate"]
 FILLER = {"a", "the", "to", "for", "in", "of", "please", "office", "room"}
 """Words a recogniser may put in or take out of anyone's sentence."""
 

@@ -113,10 +113,8 @@ def test_barge_in_stops_the_robot_within_0_3_s(tmp_path: Path) -> None:
                 await rt.wait_event(_ready, timeout=240)
                 room.say("a coke for bob")  # no room: the robot asks, at length
                 asked = await rt.wait_event(is_question, timeout=60)
-                # Answer once the question has been heard from the loudspeaker for a moment
-                # (the robot's first sentence is also where it learns its echo path).
+                # Answer as soon as the question is heard from the loudspeaker.
                 await asyncio.to_thread(room.wait_sound, asked["t"])
-                await asyncio.sleep(0.4)
                 said = room.say(person.reply(str(asked["text"])))
                 await asyncio.to_thread(said.wait)
                 cut = await rt.wait_event(lambda d: d.get("event") == "voice", timeout=30)
