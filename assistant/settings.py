@@ -9,8 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bus.errors import BadInputError
-from bus.ros2.node import domain_from_env
-from bus.ros2.wire import KeyStyle
+from bus.ros2.wire import KeyStyle, domain_from_env
 
 
 def default_state_dir() -> Path:

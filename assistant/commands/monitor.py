@@ -64,8 +64,7 @@ from bus.messages import (
     Walkers,
 )
 from bus.protocols import BadPayload, LivelinessEvent, Received, Transport
-from bus.ros2.node import domain_from_env
-from bus.ros2.wire import KeyStyle
+from bus.ros2.wire import KeyStyle, domain_from_env
 from bus.zenoh_transport import ZenohTransport
 
 STREAMS: tuple[type, ...] = (Clock, Scan, Odom, Truth, Walkers, CmdVel, Pose)

@@ -36,6 +36,7 @@ from bus.ros2.wire import (
     check_name,
     data_key,
     dds_type,
+    domain_from_env,
     encode_attachment,
     entity_token,
     node_token,
@@ -47,19 +48,6 @@ Log = Callable[[str], None]
 
 def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
-
-
-def domain_from_env(override: int | None = None) -> int:
-    """``override`` if given, else ``ROS_DOMAIN_ID`` (0 when unset), checked."""
-    if override is not None:
-        return check_domain(override)
-    text = os.environ.get("ROS_DOMAIN_ID", "").strip()
-    if not text:
-        return 0
-    try:
-        return check_domain(int(text))
-    except ValueError:
-        raise BadInputError(f"bad ROS_DOMAIN_ID {text!r}: want a number 0-232") from None
 
 
 @dataclass(frozen=True, slots=True)

@@ -20,6 +20,7 @@ hash in the key, no attachment, no tokens), for a DDS-only robot behind that bri
 from __future__ import annotations
 
 import enum
+import os
 import struct
 from dataclasses import dataclass
 
@@ -163,6 +164,19 @@ def check_domain(domain: int) -> int:
     if not 0 <= domain <= 232:
         raise BadInputError(f"bad ROS domain id {domain}: use 0 to 232")
     return domain
+
+
+def domain_from_env(override: int | None = None) -> int:
+    """``override`` if given, else ``ROS_DOMAIN_ID`` (0 when unset), checked."""
+    if override is not None:
+        return check_domain(override)
+    text = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return 0
+    try:
+        return check_domain(int(text))
+    except ValueError:
+        raise BadInputError(f"bad ROS_DOMAIN_ID {text!r}: want a number 0-232") from None
 
 
 def check_name(what: str, name: str) -> str:
